@@ -1,0 +1,21 @@
+// Thesis: Sobel edges per channel, weighted to grey; at or over the threshold
+// the pixel is ink (black), else the background: the image, white or paper.
+// P(0) threshold, P(1) background (0 image, 1 white, 2 paper).
+vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
+                  vec4 bl, vec4 b, vec4 br) {
+    vec3 gx = 2.0 * (l.rgb - r.rgb) + tl.rgb + bl.rgb - tr.rgb - br.rgb;
+    vec3 gy = 2.0 * (t.rgb - b.rgb) + tl.rgb + tr.rgb - bl.rgb - br.rgb;
+    vec3 s = abs(gx) + abs(gy);
+    float g = 0.3 * s.r + 0.59 * s.g + 0.11 * s.b;
+    if (g >= P(0)) {
+        return vec4(0.0, 0.0, 0.0, c.a);
+    }
+    int background = int(P(1));
+    if (background == 1) {
+        return vec4(1.0, 1.0, 1.0, c.a);
+    }
+    if (background == 2) {
+        return vec4(npr_paper(p), c.a);
+    }
+    return c;
+}

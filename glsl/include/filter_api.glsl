@@ -1,0 +1,64 @@
+// What every filter body may use. A filter is one function:
+//   vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr,
+//                              vec4 l,  vec4 c, vec4 r,
+//                              vec4 bl, vec4 b, vec4 br)
+// p is the pixel (row 0 at the top), the nine values its 3x3 neighbourhood as
+// seen on screen (t is the row above), borders already clamped. Parameters
+// arrive as floats P(0)..P(15), in the order the filter declares them in
+// src/filters/registry.rs. One body serves every path (compute on images,
+// compute on packed buffers, full-screen fragment).
+
+layout(push_constant) uniform PassParams {
+    ivec2 size;    // image size in pixels
+    int stride;    // pixels per row in packed buffers (>= size.x)
+    int iteration; // 0-based iteration of this step
+    int exact8;    // 1 when intermediates are 8-bit (rgba8 precision)
+    int _pad0;
+    int _pad1;
+    int _pad2;
+    vec4 p[4];
+} pc;
+
+float P(int i) { return pc.p[i / 4][i % 4]; }
+vec3 P3(int i) { return vec3(P(i), P(i + 1), P(i + 2)); }
+
+// The average of n 8-bit values whose sum is `sum`. With 8-bit intermediates
+// it is rounded half up in integer steps, so every device (and the CPU
+// reference) gets the same byte: a sum of four picks often ends in exactly
+// .5, where float rounding would otherwise differ by one and iterated
+// filters would amplify it. With rgba16f it is the plain float average.
+vec3 npr_average(vec3 sum, float n) {
+    if (pc.exact8 != 0) {
+        return floor(round(sum * 255.0) / n + 0.5) / 255.0;
+    }
+    return sum / n;
+}
+
+// Paper texture made by the project: value noise at three scales on a warm
+// off-white, a pure function of the pixel so every path and the CPU reference
+// agree. Mirrored in src/filters/paper.rs.
+uint npr_hash(uvec2 q) {
+    uint h = q.x * 374761393u + q.y * 668265263u;
+    h = (h ^ (h >> 13u)) * 1274126177u;
+    return h ^ (h >> 16u);
+}
+float npr_lattice(ivec2 c, uint seed) {
+    return float(npr_hash(uvec2(c) + uvec2(seed, seed * 7u)) >> 8u) / 16777215.0;
+}
+float npr_value_noise(ivec2 p, int cell, uint seed) {
+    ivec2 c = p / cell;
+    vec2 f = vec2(p - c * cell) / float(cell);
+    float a = npr_lattice(c, seed);
+    float b = npr_lattice(c + ivec2(1, 0), seed);
+    float d = npr_lattice(c + ivec2(0, 1), seed);
+    float e = npr_lattice(c + ivec2(1, 1), seed);
+    float top = a + (b - a) * f.x;
+    float bottom = d + (e - d) * f.x;
+    return top + (bottom - top) * f.y;
+}
+vec3 npr_paper(ivec2 p) {
+    float n = 0.5 * npr_value_noise(p, 32, 1u) + 0.3 * npr_value_noise(p, 8, 2u)
+            + 0.2 * npr_value_noise(p, 2, 3u);
+    float shade = 0.86 + 0.14 * n;
+    return vec3(0.98, 0.95, 0.88) * shade;
+}

@@ -1,0 +1,8 @@
+//! The filter chain: a style's steps expanded into passes and run on the GPU
+//! over ping-pong storage.
+#![forbid(unsafe_code)]
+
+mod chain;
+pub mod registry;
+
+pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, PathChoice, Pass};

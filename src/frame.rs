@@ -1,0 +1,42 @@
+//! Frames as they cross between I/O and the GPU: 8-bit RGBA, rows top-down.
+#![forbid(unsafe_code)]
+
+/// Largest side we accept from any input (Vulkan's common image limit).
+pub const MAX_SIDE: u32 = 16384;
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// `width * height * 4` bytes, RGBA, row 0 at the top.
+    pub rgba: Vec<u8>,
+}
+
+impl Frame {
+    pub fn new(width: u32, height: u32) -> Frame {
+        Frame { width, height, rgba: vec![0; width as usize * height as usize * 4] }
+    }
+
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 4] {
+        let i = (y as usize * self.width as usize + x as usize) * 4;
+        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+    }
+
+    pub fn set_pixel(&mut self, x: u32, y: u32, v: [u8; 4]) {
+        let i = (y as usize * self.width as usize + x as usize) * 4;
+        self.rgba[i..i + 4].copy_from_slice(&v);
+    }
+}
+
+/// Checks a size read from a file header before anything is allocated.
+pub fn check_size(width: u64, height: u64) -> Result<(), String> {
+    if width == 0 || height == 0 {
+        return Err(format!("frame size {width}x{height} is empty"));
+    }
+    if width > MAX_SIDE as u64 || height > MAX_SIDE as u64 {
+        return Err(format!(
+            "frame size {width}x{height} is larger than the supported {MAX_SIDE}x{MAX_SIDE}"
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,438 @@
+use super::resources::COLOR_RANGE;
+use super::{check, Buffer, Context, Image, Pipeline, PipelineLayout, Result};
+use ash::vk;
+
+/// What a command does to a resource. One table maps each kind to its
+/// pipeline stage, access mask and image layout, so a barrier reads as
+/// "from A to B".
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    /// Whatever came before (earlier submissions too); image contents are
+    /// discarded. Used where a frame starts overwriting a resource.
+    AnyPrevious,
+    TransferRead,
+    TransferWrite,
+    /// Sampled or texel-buffer read in a compute shader; images in GENERAL.
+    ComputeRead,
+    /// Storage write in a compute shader; images in GENERAL.
+    ComputeWrite,
+    /// Sampled read in a fragment shader.
+    FragmentRead,
+    ColorAttachmentWrite,
+    HostRead,
+}
+
+impl Access {
+    fn info(self) -> (vk::PipelineStageFlags2, vk::AccessFlags2, vk::ImageLayout) {
+        use vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+        match self {
+            Access::AnyPrevious => (S::ALL_COMMANDS, A::NONE, L::UNDEFINED),
+            Access::TransferRead => (S::COPY | S::BLIT, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL),
+            Access::TransferWrite => {
+                (S::COPY | S::BLIT, A::TRANSFER_WRITE, L::TRANSFER_DST_OPTIMAL)
+            }
+            Access::ComputeRead => (S::COMPUTE_SHADER, A::SHADER_SAMPLED_READ, L::GENERAL),
+            Access::ComputeWrite => (S::COMPUTE_SHADER, A::SHADER_STORAGE_WRITE, L::GENERAL),
+            Access::FragmentRead => (
+                S::FRAGMENT_SHADER,
+                A::SHADER_SAMPLED_READ,
+                L::SHADER_READ_ONLY_OPTIMAL,
+            ),
+            Access::ColorAttachmentWrite => (
+                S::COLOR_ATTACHMENT_OUTPUT,
+                A::COLOR_ATTACHMENT_WRITE,
+                L::COLOR_ATTACHMENT_OPTIMAL,
+            ),
+            Access::HostRead => (S::HOST, A::HOST_READ, L::GENERAL),
+        }
+    }
+
+    pub fn layout(self) -> vk::ImageLayout {
+        self.info().2
+    }
+}
+
+/// One dependency: everything in `from` (done before) happens-before and is
+/// visible to everything in `to`.
+pub enum Barrier<'a> {
+    Memory { from: &'a [Access], to: &'a [Access] },
+    /// Also transitions the image from `from[0]`'s layout to `to[0]`'s.
+    Image { image: &'a Image, from: &'a [Access], to: &'a [Access] },
+}
+
+fn combine(accesses: &[Access]) -> (vk::PipelineStageFlags2, vk::AccessFlags2, vk::ImageLayout) {
+    let mut stages = vk::PipelineStageFlags2::NONE;
+    let mut access = vk::AccessFlags2::NONE;
+    for a in accesses {
+        let (s, m, _) = a.info();
+        stages |= s;
+        access |= m;
+    }
+    let layout = accesses.first().map_or(vk::ImageLayout::UNDEFINED, |a| a.layout());
+    (stages, access, layout)
+}
+
+/// A primary command buffer with its fence, reusable frame after frame.
+pub struct CommandStream {
+    pub(crate) cb: vk::CommandBuffer,
+    pub(crate) fence: vk::Fence,
+    pending: std::cell::Cell<bool>,
+}
+
+/// Records commands into a [`CommandStream`]; obtained from [`Context::record`].
+pub struct Recorder<'a> {
+    ctx: &'a Context,
+    cb: vk::CommandBuffer,
+}
+
+/// Timestamp queries, one pool per recorded frame.
+pub struct TimestampPool {
+    pub(crate) raw: vk::QueryPool,
+    pub count: u32,
+}
+
+impl Context {
+    pub fn create_stream(&self, name: &str) -> Result<CommandStream> {
+        let ai = vk::CommandBufferAllocateInfo::default()
+            .command_pool(self.command_pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: the pool is live and used from this thread only.
+        let cb = check("vkAllocateCommandBuffers", unsafe {
+            self.device.allocate_command_buffers(&ai)
+        })?[0];
+        // SAFETY: valid device.
+        let fence = match unsafe { self.device.create_fence(&vk::FenceCreateInfo::default(), None) } {
+            Ok(f) => f,
+            Err(e) => {
+                // SAFETY: never submitted.
+                unsafe { self.device.free_command_buffers(self.command_pool, &[cb]) };
+                return check("vkCreateFence", Err(e));
+            }
+        };
+        self.name(cb, name);
+        self.name(fence, &format!("{name} fence"));
+        Ok(CommandStream { cb, fence, pending: std::cell::Cell::new(false) })
+    }
+
+    pub fn destroy_stream(&self, stream: CommandStream) {
+        // SAFETY: wait for any pending work before freeing.
+        unsafe {
+            if stream.pending.get() {
+                let _ = self.device.wait_for_fences(&[stream.fence], true, u64::MAX);
+            }
+            self.device.destroy_fence(stream.fence, None);
+            self.device.free_command_buffers(self.command_pool, &[stream.cb]);
+        }
+    }
+
+    /// Records `f` into the stream's command buffer (replacing what it held).
+    pub fn record<T>(
+        &self,
+        stream: &CommandStream,
+        f: impl FnOnce(&mut Recorder<'_>) -> Result<T>,
+    ) -> Result<T> {
+        self.wait(stream)?;
+        // SAFETY: the buffer is not pending (waited above); pool allows reset.
+        unsafe {
+            check(
+                "vkResetCommandBuffer",
+                self.device
+                    .reset_command_buffer(stream.cb, vk::CommandBufferResetFlags::empty()),
+            )?;
+            check(
+                "vkBeginCommandBuffer",
+                self.device
+                    .begin_command_buffer(stream.cb, &vk::CommandBufferBeginInfo::default()),
+            )?;
+        }
+        let mut rec = Recorder { ctx: self, cb: stream.cb };
+        let out = f(&mut rec);
+        // SAFETY: recording state; ended even if `f` failed so the buffer can be reset.
+        let ended = check("vkEndCommandBuffer", unsafe {
+            self.device.end_command_buffer(stream.cb)
+        });
+        let out = out?;
+        ended?;
+        Ok(out)
+    }
+
+    /// Submits the stream's recorded commands; [`Context::wait`] waits for them.
+    pub fn submit(&self, stream: &CommandStream) -> Result<()> {
+        self.wait(stream)?;
+        let cbs = [vk::CommandBufferSubmitInfo::default().command_buffer(stream.cb)];
+        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cbs)];
+        // SAFETY: the buffer is fully recorded and not pending; fence unsignalled.
+        check("vkQueueSubmit2", unsafe {
+            self.device.queue_submit2(self.queue, &submit, stream.fence)
+        })?;
+        stream.pending.set(true);
+        Ok(())
+    }
+
+    pub fn wait(&self, stream: &CommandStream) -> Result<()> {
+        if !stream.pending.get() {
+            return Ok(());
+        }
+        // SAFETY: the fence belongs to this device.
+        unsafe {
+            check(
+                "vkWaitForFences",
+                self.device.wait_for_fences(&[stream.fence], true, u64::MAX),
+            )?;
+            check("vkResetFences", self.device.reset_fences(&[stream.fence]))?;
+        }
+        stream.pending.set(false);
+        Ok(())
+    }
+
+    /// Records, submits and waits for a one-off batch of commands.
+    pub fn one_shot<T>(&self, name: &str, f: impl FnOnce(&mut Recorder<'_>) -> Result<T>) -> Result<T> {
+        let stream = self.create_stream(name)?;
+        let r = self
+            .record(&stream, f)
+            .and_then(|v| self.submit(&stream).map(|_| v))
+            .and_then(|v| self.wait(&stream).map(|_| v));
+        self.destroy_stream(stream);
+        r
+    }
+
+    pub fn create_timestamps(&self, name: &str, count: u32) -> Result<TimestampPool> {
+        let ci = vk::QueryPoolCreateInfo::default()
+            .query_type(vk::QueryType::TIMESTAMP)
+            .query_count(count.max(1));
+        // SAFETY: valid create info.
+        let raw = check("vkCreateQueryPool", unsafe { self.device.create_query_pool(&ci, None) })?;
+        self.name(raw, name);
+        Ok(TimestampPool { raw, count: count.max(1) })
+    }
+
+    pub fn destroy_timestamps(&self, pool: TimestampPool) {
+        // SAFETY: owner's guarantee that no query is pending.
+        unsafe { self.device.destroy_query_pool(pool.raw, None) };
+    }
+
+    /// Reads the first `n` timestamps (after the stream's fence), in ms.
+    pub fn read_timestamps_ms(&self, pool: &TimestampPool, n: u32) -> Result<Vec<f64>> {
+        let mut ticks = vec![0u64; n.min(pool.count) as usize];
+        // SAFETY: the queries were written by a finished submission.
+        check("vkGetQueryPoolResults", unsafe {
+            self.device.get_query_pool_results(
+                pool.raw,
+                0,
+                &mut ticks,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )
+        })?;
+        let period = self.info().timestamp_period_ns as f64;
+        Ok(ticks.iter().map(|t| *t as f64 * period / 1e6).collect())
+    }
+}
+
+impl Recorder<'_> {
+    pub fn barrier(&mut self, barriers: &[Barrier<'_>]) {
+        let mut memory = Vec::new();
+        let mut images = Vec::new();
+        for b in barriers {
+            match b {
+                Barrier::Memory { from, to } => {
+                    let (ss, sa, _) = combine(from);
+                    let (ds, da, _) = combine(to);
+                    memory.push(
+                        vk::MemoryBarrier2::default()
+                            .src_stage_mask(ss)
+                            .src_access_mask(sa)
+                            .dst_stage_mask(ds)
+                            .dst_access_mask(da),
+                    );
+                }
+                Barrier::Image { image, from, to } => {
+                    let (ss, sa, sl) = combine(from);
+                    let (ds, da, dl) = combine(to);
+                    images.push(
+                        vk::ImageMemoryBarrier2::default()
+                            .src_stage_mask(ss)
+                            .src_access_mask(sa)
+                            .dst_stage_mask(ds)
+                            .dst_access_mask(da)
+                            .old_layout(sl)
+                            .new_layout(dl)
+                            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                            .image(image.raw)
+                            .subresource_range(COLOR_RANGE),
+                    );
+                }
+            }
+        }
+        let dep = vk::DependencyInfo::default()
+            .memory_barriers(&memory)
+            .image_memory_barriers(&images);
+        // SAFETY: recording state; all handles are live.
+        unsafe { self.ctx.device.cmd_pipeline_barrier2(self.cb, &dep) };
+    }
+
+    pub fn copy_buffer(&mut self, src: &Buffer, dst: &Buffer, bytes: u64) {
+        let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: bytes }];
+        // SAFETY: both buffers are live and large enough (caller sizes them).
+        unsafe { self.ctx.device.cmd_copy_buffer(self.cb, src.raw, dst.raw, &region) };
+    }
+
+    fn image_copy(image: &Image, row_pixels: u32) -> [vk::BufferImageCopy; 1] {
+        [vk::BufferImageCopy::default()
+            .buffer_row_length(row_pixels)
+            .image_subresource(vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            })
+            .image_extent(vk::Extent3D { width: image.width, height: image.height, depth: 1 })]
+    }
+
+    /// Buffer rows of `row_pixels` pixels into `image` (in TRANSFER_DST layout).
+    pub fn copy_buffer_to_image(&mut self, src: &Buffer, image: &Image, row_pixels: u32) {
+        let region = Self::image_copy(image, row_pixels);
+        // SAFETY: image is in TRANSFER_DST_OPTIMAL (caller's barrier), buffer large enough.
+        unsafe {
+            self.ctx.device.cmd_copy_buffer_to_image(
+                self.cb,
+                src.raw,
+                image.raw,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &region,
+            )
+        };
+    }
+
+    /// `image` (in TRANSFER_SRC layout) into buffer rows of `row_pixels` pixels.
+    pub fn copy_image_to_buffer(&mut self, image: &Image, dst: &Buffer, row_pixels: u32) {
+        let region = Self::image_copy(image, row_pixels);
+        // SAFETY: as above.
+        unsafe {
+            self.ctx.device.cmd_copy_image_to_buffer(
+                self.cb,
+                image.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                dst.raw,
+                &region,
+            )
+        };
+    }
+
+    /// Same-size format-converting copy (`src` TRANSFER_SRC, `dst` TRANSFER_DST).
+    pub fn blit(&mut self, src: &Image, dst: &Image) {
+        let layers = vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        };
+        let corner = |i: &Image| {
+            [
+                vk::Offset3D { x: 0, y: 0, z: 0 },
+                vk::Offset3D { x: i.width as i32, y: i.height as i32, z: 1 },
+            ]
+        };
+        let region = [vk::ImageBlit::default()
+            .src_subresource(layers)
+            .src_offsets(corner(src))
+            .dst_subresource(layers)
+            .dst_offsets(corner(dst))];
+        // SAFETY: layouts set by the caller's barriers.
+        unsafe {
+            self.ctx.device.cmd_blit_image(
+                self.cb,
+                src.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                dst.raw,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &region,
+                vk::Filter::NEAREST,
+            )
+        };
+    }
+
+    pub fn bind(&mut self, pipeline: &Pipeline, set: vk::DescriptorSet) {
+        // SAFETY: pipeline and set are live and compatible (same layout).
+        unsafe {
+            self.ctx.device.cmd_bind_pipeline(self.cb, pipeline.bind_point, pipeline.raw);
+            self.ctx.device.cmd_bind_descriptor_sets(
+                self.cb,
+                pipeline.bind_point,
+                pipeline.layout,
+                0,
+                &[set],
+                &[],
+            );
+        }
+    }
+
+    pub fn push_constants(&mut self, layout: &PipelineLayout, bytes: &[u8]) {
+        // SAFETY: the range was declared in the layout.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_push_constants(self.cb, layout.raw, layout.push_stages, 0, bytes)
+        };
+    }
+
+    pub fn dispatch(&mut self, x: u32, y: u32) {
+        // SAFETY: a compute pipeline is bound.
+        unsafe { self.ctx.device.cmd_dispatch(self.cb, x, y, 1) };
+    }
+
+    /// Draws a full-screen triangle into `target` (COLOR_ATTACHMENT layout).
+    pub fn draw_fullscreen(&mut self, target: &Image) {
+        let extent = vk::Extent2D { width: target.width, height: target.height };
+        let area = vk::Rect2D { offset: vk::Offset2D { x: 0, y: 0 }, extent };
+        let attachments = [vk::RenderingAttachmentInfo::default()
+            .image_view(target.view)
+            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+            // Every pixel is overwritten, so the old contents need not be loaded.
+            .load_op(vk::AttachmentLoadOp::DONT_CARE)
+            .store_op(vk::AttachmentStoreOp::STORE)];
+        let info = vk::RenderingInfo::default()
+            .render_area(area)
+            .layer_count(1)
+            .color_attachments(&attachments);
+        let viewport = [vk::Viewport {
+            x: 0.0,
+            y: 0.0,
+            width: target.width as f32,
+            height: target.height as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        }];
+        // SAFETY: a graphics pipeline for this format is bound by the caller.
+        unsafe {
+            let d = &self.ctx.device;
+            d.cmd_begin_rendering(self.cb, &info);
+            d.cmd_set_viewport(self.cb, 0, &viewport);
+            d.cmd_set_scissor(self.cb, 0, &[area]);
+            d.cmd_draw(self.cb, 3, 1, 0, 0);
+            d.cmd_end_rendering(self.cb);
+        }
+    }
+
+    pub fn reset_timestamps(&mut self, pool: &TimestampPool) {
+        // SAFETY: outside a render pass; pool is live.
+        unsafe { self.ctx.device.cmd_reset_query_pool(self.cb, pool.raw, 0, pool.count) };
+    }
+
+    /// Writes timestamp `index` once all previous commands have finished.
+    pub fn timestamp(&mut self, pool: &TimestampPool, index: u32) {
+        if index >= pool.count {
+            return;
+        }
+        // SAFETY: the query was reset earlier in this command buffer.
+        unsafe {
+            self.ctx.device.cmd_write_timestamp2(
+                self.cb,
+                vk::PipelineStageFlags2::ALL_COMMANDS,
+                pool.raw,
+                index,
+            )
+        };
+    }
+}

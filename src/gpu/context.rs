@@ -1,0 +1,559 @@
+use super::{check, GpuError, Result};
+use ash::vk;
+use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use std::ffi::{c_void, CStr, CString};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::Mutex;
+
+/// How to create a [`Context`].
+#[derive(Clone, Debug, Default)]
+pub struct ContextOptions {
+    /// Enable `VK_LAYER_KHRONOS_validation` with synchronization validation.
+    pub validate: bool,
+    /// Device by index (as listed by `devices`) or name substring; `None`
+    /// prefers a real GPU and falls back to a CPU device such as lavapipe.
+    pub device: Option<String>,
+}
+
+/// What the program needs to know about the chosen device.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DeviceInfo {
+    pub index: usize,
+    pub name: String,
+    pub device_type: String,
+    pub api_version: String,
+    pub driver: String,
+    pub is_cpu: bool,
+    /// Nanoseconds per timestamp tick.
+    pub timestamp_period_ns: f32,
+    pub timestamps: bool,
+    pub max_texel_buffer_elements: u32,
+    pub max_storage_buffer_range: u32,
+    pub max_image_dimension_2d: u32,
+    pub wide_lines: bool,
+    pub line_width_range: [f32; 2],
+    pub fill_mode_non_solid: bool,
+    pub storage_image_write_without_format: bool,
+}
+
+/// Counts of validation messages seen so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ValidationReport {
+    pub errors: u32,
+    pub warnings: u32,
+}
+
+impl ValidationReport {
+    pub fn total(&self) -> u32 {
+        self.errors + self.warnings
+    }
+}
+
+#[derive(Default)]
+struct Counter {
+    errors: AtomicU32,
+    warnings: AtomicU32,
+}
+
+unsafe extern "system" fn debug_callback(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _ty: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user: *mut c_void,
+) -> vk::Bool32 {
+    // SAFETY: `user` is the `Counter` boxed in the Context, which outlives the
+    // messenger; `data` is valid for the duration of the call.
+    let counter = unsafe { &*(user as *const Counter) };
+    let message = unsafe {
+        let d = &*data;
+        if d.p_message.is_null() {
+            "(no message)".into()
+        } else {
+            CStr::from_ptr(d.p_message).to_string_lossy()
+        }
+    };
+    let label = if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
+        counter.errors.fetch_add(1, Ordering::Relaxed);
+        "error"
+    } else if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::WARNING) {
+        counter.warnings.fetch_add(1, Ordering::Relaxed);
+        "warning"
+    } else {
+        return vk::FALSE;
+    };
+    eprintln!("[vulkan {label}] {message}");
+    vk::FALSE
+}
+
+/// Instance, device, queue and allocator: the root owner of all Vulkan state.
+pub struct Context {
+    _entry: ash::Entry,
+    pub(crate) instance: ash::Instance,
+    messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    pub(crate) debug_device: Option<ash::ext::debug_utils::Device>,
+    counter: Box<Counter>,
+    pub(crate) physical: vk::PhysicalDevice,
+    pub(crate) device: ash::Device,
+    pub(crate) queue: vk::Queue,
+    pub(crate) queue_family: u32,
+    pub(crate) allocator: Mutex<Option<Allocator>>,
+    pub(crate) command_pool: vk::CommandPool,
+    pub(crate) nearest_sampler: vk::Sampler,
+    info: DeviceInfo,
+    validating: bool,
+}
+
+/// A device as listed by `npr-ar devices`.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ListedDevice {
+    pub info: DeviceInfo,
+    pub usable: bool,
+    pub why_not: Option<String>,
+}
+
+fn type_name(t: vk::PhysicalDeviceType) -> &'static str {
+    match t {
+        vk::PhysicalDeviceType::DISCRETE_GPU => "discrete GPU",
+        vk::PhysicalDeviceType::INTEGRATED_GPU => "integrated GPU",
+        vk::PhysicalDeviceType::VIRTUAL_GPU => "virtual GPU",
+        vk::PhysicalDeviceType::CPU => "CPU",
+        _ => "other",
+    }
+}
+
+fn type_rank(t: vk::PhysicalDeviceType) -> u32 {
+    match t {
+        vk::PhysicalDeviceType::DISCRETE_GPU => 0,
+        vk::PhysicalDeviceType::INTEGRATED_GPU => 1,
+        vk::PhysicalDeviceType::VIRTUAL_GPU => 2,
+        vk::PhysicalDeviceType::CPU => 3,
+        _ => 4,
+    }
+}
+
+struct Candidate {
+    physical: vk::PhysicalDevice,
+    info: DeviceInfo,
+    queue_family: Option<u32>,
+    why_not: Option<String>,
+    maintenance4: bool,
+    rank: u32,
+}
+
+fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice) -> Candidate {
+    // SAFETY: `physical` comes from this instance's enumeration.
+    let (props, features, families) = unsafe {
+        (
+            instance.get_physical_device_properties(physical),
+            instance.get_physical_device_features(physical),
+            instance.get_physical_device_queue_family_properties(physical),
+        )
+    };
+    let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
+    let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
+    // SAFETY: as above; the chain lives on the stack for the call.
+    unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+    let name = props
+        .device_name_as_c_str()
+        .map(|c| c.to_string_lossy().into_owned())
+        .unwrap_or_else(|_| "?".into());
+    let v = props.api_version;
+    let queue_family = families.iter().enumerate().find_map(|(i, f)| {
+        f.queue_flags
+            .contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE)
+            .then_some(i as u32)
+    });
+    let timestamps = queue_family
+        .map(|q| families[q as usize].timestamp_valid_bits > 0)
+        .unwrap_or(false);
+    let mut why = Vec::new();
+    if vk::api_version_minor(v) < 3 && vk::api_version_major(v) == 1 {
+        why.push("needs Vulkan 1.3");
+    }
+    if queue_family.is_none() {
+        why.push("no graphics+compute queue");
+    }
+    if f13.synchronization2 == 0 || f13.dynamic_rendering == 0 {
+        why.push("needs synchronization2 and dynamicRendering");
+    }
+    if features.shader_storage_image_write_without_format == 0 {
+        why.push("needs shaderStorageImageWriteWithoutFormat");
+    }
+    let info = DeviceInfo {
+        index,
+        name,
+        device_type: type_name(props.device_type).into(),
+        api_version: format!(
+            "{}.{}.{}",
+            vk::api_version_major(v),
+            vk::api_version_minor(v),
+            vk::api_version_patch(v)
+        ),
+        driver: format!("{:#x}", props.driver_version),
+        is_cpu: props.device_type == vk::PhysicalDeviceType::CPU,
+        timestamp_period_ns: props.limits.timestamp_period,
+        timestamps,
+        max_texel_buffer_elements: props.limits.max_texel_buffer_elements,
+        max_storage_buffer_range: props.limits.max_storage_buffer_range,
+        max_image_dimension_2d: props.limits.max_image_dimension2_d,
+        wide_lines: features.wide_lines != 0,
+        line_width_range: props.limits.line_width_range,
+        fill_mode_non_solid: features.fill_mode_non_solid != 0,
+        storage_image_write_without_format: features.shader_storage_image_write_without_format
+            != 0,
+    };
+    Candidate {
+        physical,
+        info,
+        queue_family,
+        why_not: (!why.is_empty()).then(|| why.join(", ")),
+        maintenance4: f13.maintenance4 != 0,
+        rank: type_rank(props.device_type),
+    }
+}
+
+fn load_entry() -> Result<ash::Entry> {
+    // SAFETY: loading the system Vulkan loader; it stays loaded while Entry lives.
+    unsafe { ash::Entry::load() }.map_err(|e| GpuError::Loader(e.to_string()))
+}
+
+fn has_layer(entry: &ash::Entry, name: &CStr) -> bool {
+    // SAFETY: plain query.
+    unsafe { entry.enumerate_instance_layer_properties() }
+        .map(|layers| layers.iter().any(|l| l.layer_name_as_c_str() == Ok(name)))
+        .unwrap_or(false)
+}
+
+fn has_instance_extension(entry: &ash::Entry, name: &CStr) -> bool {
+    // SAFETY: plain query.
+    unsafe { entry.enumerate_instance_extension_properties(None) }
+        .map(|exts| exts.iter().any(|e| e.extension_name_as_c_str() == Ok(name)))
+        .unwrap_or(false)
+}
+
+const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
+
+/// Lists every Vulkan device with whether we can use it (no validation).
+pub fn list_devices() -> Result<Vec<ListedDevice>> {
+    let entry = load_entry()?;
+    let app = vk::ApplicationInfo::default().api_version(vk::API_VERSION_1_3);
+    let ci = vk::InstanceCreateInfo::default().application_info(&app);
+    // SAFETY: valid create info; the instance is destroyed below.
+    let instance = check("vkCreateInstance", unsafe { entry.create_instance(&ci, None) })?;
+    // SAFETY: instance is valid.
+    let physicals = unsafe { instance.enumerate_physical_devices() };
+    let out = physicals.map(|p| {
+        p.into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let c = describe(&instance, i, p);
+                ListedDevice {
+                    info: c.info,
+                    usable: c.why_not.is_none(),
+                    why_not: c.why_not,
+                }
+            })
+            .collect()
+    });
+    // SAFETY: nothing was created from the instance.
+    unsafe { instance.destroy_instance(None) };
+    check("vkEnumeratePhysicalDevices", out)
+}
+
+impl Context {
+    pub fn new(options: &ContextOptions) -> Result<Context> {
+        let entry = load_entry()?;
+        // Tests set NPR_VALIDATE=1 so that any context they create validates.
+        let validate = options.validate || std::env::var_os("NPR_VALIDATE").is_some_and(|v| v == "1");
+        if validate && !has_layer(&entry, VALIDATION_LAYER) {
+            return Err(GpuError::NoValidationLayer);
+        }
+        let debug_utils = has_instance_extension(&entry, ash::ext::debug_utils::NAME);
+        let counter = Box::<Counter>::default();
+
+        let app_name = CString::new("npr-ar").unwrap();
+        let app = vk::ApplicationInfo::default()
+            .application_name(&app_name)
+            .api_version(vk::API_VERSION_1_3);
+        let layers = if validate { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
+        let mut extensions = Vec::new();
+        if debug_utils {
+            extensions.push(ash::ext::debug_utils::NAME.as_ptr());
+        }
+        if validate {
+            extensions.push(ash::ext::validation_features::NAME.as_ptr());
+        }
+        let enabled = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+        let mut features = vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled);
+        let mut messenger_ci = vk::DebugUtilsMessengerCreateInfoEXT::default()
+            .message_severity(
+                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+            )
+            .message_type(
+                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+            )
+            .pfn_user_callback(Some(debug_callback))
+            .user_data(&*counter as *const Counter as *mut c_void);
+        let mut ci = vk::InstanceCreateInfo::default()
+            .application_info(&app)
+            .enabled_layer_names(&layers)
+            .enabled_extension_names(&extensions);
+        if validate {
+            // Chained so that instance creation and destruction are validated too.
+            ci = ci.push_next(&mut features).push_next(&mut messenger_ci);
+        }
+        // SAFETY: all pointers in `ci` live until the call returns.
+        let instance = check("vkCreateInstance", unsafe { entry.create_instance(&ci, None) })?;
+        let mut ctx_parts = Partial {
+            instance: Some(instance),
+            messenger: None,
+        };
+        let instance = ctx_parts.instance.as_ref().unwrap();
+        if validate && debug_utils {
+            let loader = ash::ext::debug_utils::Instance::new(&entry, instance);
+            // SAFETY: the callback's user data (counter) outlives the messenger.
+            let m = check("vkCreateDebugUtilsMessengerEXT", unsafe {
+                loader.create_debug_utils_messenger(&messenger_ci, None)
+            })?;
+            ctx_parts.messenger = Some((loader, m));
+        }
+
+        // SAFETY: instance is valid.
+        let physicals = check("vkEnumeratePhysicalDevices", unsafe {
+            instance.enumerate_physical_devices()
+        })?;
+        let candidates: Vec<Candidate> = physicals
+            .iter()
+            .enumerate()
+            .map(|(i, p)| describe(instance, i, *p))
+            .collect();
+        let chosen = choose(&candidates, options.device.as_deref())?;
+        let queue_family = chosen.queue_family.unwrap();
+        let info = chosen.info.clone();
+
+        let priorities = [1.0f32];
+        let queues = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(queue_family)
+            .queue_priorities(&priorities)];
+        let base = vk::PhysicalDeviceFeatures::default()
+            .shader_storage_image_write_without_format(true)
+            .fill_mode_non_solid(info.fill_mode_non_solid)
+            .wide_lines(info.wide_lines);
+        let mut f13 = vk::PhysicalDeviceVulkan13Features::default()
+            .synchronization2(true)
+            .dynamic_rendering(true)
+            .maintenance4(chosen.maintenance4);
+        let mut f2 = vk::PhysicalDeviceFeatures2::default().features(base).push_next(&mut f13);
+        let dci = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queues)
+            .push_next(&mut f2);
+        // SAFETY: the physical device belongs to this instance; features were queried.
+        let device = check("vkCreateDevice", unsafe {
+            instance.create_device(chosen.physical, &dci, None)
+        })?;
+        // SAFETY: family and index exist (one queue requested).
+        let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        let debug_device = debug_utils.then(|| ash::ext::debug_utils::Device::new(instance, &device));
+
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: device.clone(),
+            physical_device: chosen.physical,
+            debug_settings: Default::default(),
+            buffer_device_address: false,
+            allocation_sizes: Default::default(),
+        })
+        .map_err(|source| GpuError::Allocation { name: "allocator".into(), source })?;
+
+        let pool_ci = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(queue_family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: valid device.
+        let command_pool = check("vkCreateCommandPool", unsafe {
+            device.create_command_pool(&pool_ci, None)
+        })?;
+        let sampler_ci = vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::NEAREST)
+            .min_filter(vk::Filter::NEAREST)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .unnormalized_coordinates(false);
+        // SAFETY: valid device.
+        let nearest_sampler = check("vkCreateSampler", unsafe {
+            device.create_sampler(&sampler_ci, None)
+        })?;
+
+        let ctx = Context {
+            _entry: entry,
+            instance: ctx_parts.instance.take().unwrap(),
+            messenger: ctx_parts.messenger.take(),
+            debug_device,
+            counter,
+            physical: chosen.physical,
+            device,
+            queue,
+            queue_family,
+            allocator: Mutex::new(Some(allocator)),
+            command_pool,
+            nearest_sampler,
+            info,
+            validating: validate,
+        };
+        ctx.name(ctx.queue, "main queue");
+        ctx.name(ctx.command_pool, "main command pool");
+        ctx.name(ctx.nearest_sampler, "nearest clamp sampler");
+        Ok(ctx)
+    }
+
+    pub fn info(&self) -> &DeviceInfo {
+        &self.info
+    }
+
+    /// The one queue family used (graphics + compute + transfer).
+    pub fn queue_family(&self) -> u32 {
+        self.queue_family
+    }
+
+    pub fn validating(&self) -> bool {
+        self.validating
+    }
+
+    /// Validation messages seen so far (zero when validation is off).
+    pub fn validation_report(&self) -> ValidationReport {
+        ValidationReport {
+            errors: self.counter.errors.load(Ordering::Relaxed),
+            warnings: self.counter.warnings.load(Ordering::Relaxed),
+        }
+    }
+
+    /// Gives a Vulkan object a debug name (shown by validation and tools).
+    pub fn name<H: vk::Handle>(&self, handle: H, name: &str) {
+        let Some(d) = &self.debug_device else { return };
+        let Ok(cname) = CString::new(name) else { return };
+        let info = vk::DebugUtilsObjectNameInfoEXT::default()
+            .object_handle(handle)
+            .object_name(&cname);
+        // SAFETY: the handle belongs to this device; naming failure is harmless.
+        let _ = unsafe { d.set_debug_utils_object_name(&info) };
+    }
+
+    /// Waits until the device is idle (before destroying in-flight objects).
+    pub fn wait_idle(&self) -> Result<()> {
+        // SAFETY: valid device.
+        check("vkDeviceWaitIdle", unsafe { self.device.device_wait_idle() })
+    }
+
+    /// Live GPU allocations (a leak once every owner has destroyed its objects).
+    pub fn live_allocations(&self) -> usize {
+        let guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
+        guard.as_ref().map_or(0, |a| a.generate_report().allocations.len())
+    }
+
+    /// Tears everything down and returns the final validation report and the
+    /// number of leaked allocations; dropping does the same silently.
+    pub fn finish(mut self) -> (ValidationReport, usize) {
+        let leaks = self.teardown();
+        (self.validation_report(), leaks)
+    }
+
+    fn teardown(&mut self) -> usize {
+        if self.command_pool == vk::CommandPool::null() {
+            return 0;
+        }
+        // SAFETY: we own every object destroyed here; waiting idle first means
+        // the GPU no longer uses them.
+        unsafe {
+            let _ = self.device.device_wait_idle();
+            let leaks = self.live_allocations();
+            if let Some(a) = self.allocator.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+                for leak in a.generate_report().allocations {
+                    eprintln!("npr-ar: leaked GPU allocation '{}' ({} bytes)", leak.name, leak.size);
+                }
+            }
+            // The allocator frees its memory blocks; it must go before the device.
+            self.allocator.lock().unwrap_or_else(|e| e.into_inner()).take();
+            self.device.destroy_sampler(self.nearest_sampler, None);
+            self.device.destroy_command_pool(self.command_pool, None);
+            self.command_pool = vk::CommandPool::null();
+            self.device.destroy_device(None);
+            if let Some((loader, m)) = self.messenger.take() {
+                loader.destroy_debug_utils_messenger(m, None);
+            }
+            self.instance.destroy_instance(None);
+            leaks
+        }
+    }
+}
+
+impl Drop for Context {
+    fn drop(&mut self) {
+        self.teardown();
+    }
+}
+
+/// Owns the instance while the rest of the context is being built, so an
+/// early error destroys it.
+struct Partial {
+    instance: Option<ash::Instance>,
+    messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+}
+
+impl Drop for Partial {
+    fn drop(&mut self) {
+        // SAFETY: only reached on an error path, before a device exists.
+        unsafe {
+            if let Some((loader, m)) = self.messenger.take() {
+                loader.destroy_debug_utils_messenger(m, None);
+            }
+            if let Some(i) = self.instance.take() {
+                i.destroy_instance(None);
+            }
+        }
+    }
+}
+
+fn choose<'a>(candidates: &'a [Candidate], wanted: Option<&str>) -> Result<&'a Candidate> {
+    if candidates.is_empty() {
+        return Err(GpuError::NoDevice(
+            "the Vulkan loader found no device; install mesa-vulkan-drivers for lavapipe".into(),
+        ));
+    }
+    let pick = match wanted {
+        Some(w) => {
+            let found = match w.parse::<usize>() {
+                Ok(i) => candidates.get(i),
+                Err(_) => {
+                    let lw = w.to_lowercase();
+                    candidates.iter().find(|c| c.info.name.to_lowercase().contains(&lw))
+                }
+            };
+            let names: Vec<String> = candidates
+                .iter()
+                .map(|c| format!("{}: {}", c.info.index, c.info.name))
+                .collect();
+            found.ok_or_else(|| {
+                GpuError::NoDevice(format!("no device matches '{w}' (have {})", names.join("; ")))
+            })?
+        }
+        None => candidates
+            .iter()
+            .filter(|c| c.why_not.is_none())
+            .min_by_key(|c| (c.rank, c.info.index))
+            .ok_or_else(|| {
+                let why: Vec<String> = candidates
+                    .iter()
+                    .map(|c| format!("{}: {}", c.info.name, c.why_not.as_deref().unwrap_or("")))
+                    .collect();
+                GpuError::NoDevice(why.join("; "))
+            })?,
+    };
+    if let Some(why) = &pick.why_not {
+        return Err(GpuError::NoDevice(format!("{}: {why}", pick.info.name)));
+    }
+    Ok(pick)
+}
+

@@ -1,0 +1,58 @@
+//! The Vulkan layer: the only module with `unsafe`.
+//!
+//! Design notes
+//! - One [`Context`] owns the instance, device, queue, allocator and the
+//!   validation messenger. Every other object ([`Buffer`], [`Image`],
+//!   [`Pipeline`], ...) is a plain struct owned by exactly one caller and
+//!   destroyed by a `Context::destroy_*` call that consumes it, in reverse
+//!   order of creation. Nothing frees GPU memory in `Drop`: the owner knows
+//!   when the GPU is done with it (after its fence or `wait_idle`).
+//! - At the end, `Context` checks gpu-allocator's report: a live allocation
+//!   is a leak and is reported as an error.
+//! - With validation on, `VK_LAYER_KHRONOS_validation` runs with
+//!   synchronization validation; every warning or error is counted and
+//!   printed, and callers (tests, the CLI) fail on any.
+//! - Barriers are spelled with [`Access`] kinds, one table mapping each to
+//!   (stage, access, layout).
+//! - Everything gets a debug name.
+
+mod commands;
+mod context;
+mod pipeline;
+mod resources;
+
+pub use ash::vk;
+pub use commands::{Access, Barrier, CommandStream, Recorder, TimestampPool};
+pub use context::{list_devices, Context, ContextOptions, DeviceInfo, ListedDevice, ValidationReport};
+pub use gpu_allocator::MemoryLocation;
+pub use pipeline::{Binding, DescriptorPool, Pipeline, PipelineLayout};
+pub use resources::{Buffer, BufferView, Image};
+
+/// Errors of the Vulkan layer.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("cannot load the Vulkan library ({0}); install libvulkan1 and a driver (mesa-vulkan-drivers)")]
+    Loader(String),
+    #[error("{call} failed: {result}")]
+    Vulkan { call: &'static str, result: vk::Result },
+    #[error("no usable Vulkan device: {0}")]
+    NoDevice(String),
+    #[error("the validation layer VK_LAYER_KHRONOS_validation is not installed (apt-get install vulkan-validationlayers)")]
+    NoValidationLayer,
+    #[error("GPU memory allocation failed for {name}: {source}")]
+    Allocation {
+        name: String,
+        source: gpu_allocator::AllocationError,
+    },
+    #[error("missing SPIR-V module {0}")]
+    MissingShader(String),
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+pub type Result<T> = std::result::Result<T, GpuError>;
+
+/// Maps a `VkResult` to our error, naming the call.
+pub(crate) fn check<T>(call: &'static str, r: ash::prelude::VkResult<T>) -> Result<T> {
+    r.map_err(|result| GpuError::Vulkan { call, result })
+}

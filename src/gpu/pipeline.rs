@@ -1,0 +1,299 @@
+use super::{check, Buffer, BufferView, Context, GpuError, Image, Result};
+use ash::vk;
+
+/// A descriptor set layout plus the pipeline layout built on it (one set,
+/// one push-constant range): every filter of a path shares one.
+pub struct PipelineLayout {
+    pub(crate) set_layout: vk::DescriptorSetLayout,
+    pub(crate) raw: vk::PipelineLayout,
+    pub(crate) push_stages: vk::ShaderStageFlags,
+}
+
+pub struct Pipeline {
+    pub(crate) raw: vk::Pipeline,
+    pub(crate) bind_point: vk::PipelineBindPoint,
+    pub(crate) layout: vk::PipelineLayout,
+}
+
+pub struct DescriptorPool {
+    pub(crate) raw: vk::DescriptorPool,
+}
+
+/// One descriptor written into a set.
+pub enum Binding<'a> {
+    /// Combined image sampler (nearest, clamp) in the given layout.
+    Sampled(&'a Image, vk::ImageLayout),
+    StorageImage(&'a Image),
+    TexelBuffer(&'a BufferView),
+    StorageBuffer(&'a Buffer),
+}
+
+impl Context {
+    fn shader_module(&self, name: &str, spirv: &[u8]) -> Result<vk::ShaderModule> {
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
+            .map_err(|_| GpuError::MissingShader(format!("{name} (not SPIR-V)")))?;
+        let ci = vk::ShaderModuleCreateInfo::default().code(&words);
+        // SAFETY: words is SPIR-V produced by build.rs.
+        let m = check("vkCreateShaderModule", unsafe {
+            self.device.create_shader_module(&ci, None)
+        })?;
+        self.name(m, name);
+        Ok(m)
+    }
+
+    pub fn create_pipeline_layout(
+        &self,
+        name: &str,
+        bindings: &[vk::DescriptorType],
+        stages: vk::ShaderStageFlags,
+        push_constant_bytes: u32,
+    ) -> Result<PipelineLayout> {
+        let b: Vec<_> = bindings
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(i as u32)
+                    .descriptor_type(*t)
+                    .descriptor_count(1)
+                    .stage_flags(stages)
+            })
+            .collect();
+        let ci = vk::DescriptorSetLayoutCreateInfo::default().bindings(&b);
+        // SAFETY: valid create info.
+        let set_layout = check("vkCreateDescriptorSetLayout", unsafe {
+            self.device.create_descriptor_set_layout(&ci, None)
+        })?;
+        self.name(set_layout, &format!("{name} set layout"));
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(stages)
+            .size(push_constant_bytes)];
+        let layouts = [set_layout];
+        let pci = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&layouts)
+            .push_constant_ranges(&ranges);
+        // SAFETY: valid create info.
+        let raw = match unsafe { self.device.create_pipeline_layout(&pci, None) } {
+            Ok(l) => l,
+            Err(e) => {
+                // SAFETY: unused.
+                unsafe { self.device.destroy_descriptor_set_layout(set_layout, None) };
+                return check("vkCreatePipelineLayout", Err(e));
+            }
+        };
+        self.name(raw, name);
+        Ok(PipelineLayout { set_layout, raw, push_stages: stages })
+    }
+
+    pub fn destroy_pipeline_layout(&self, layout: PipelineLayout) {
+        // SAFETY: no pipeline using it is still executing (owner's guarantee).
+        unsafe {
+            self.device.destroy_pipeline_layout(layout.raw, None);
+            self.device.destroy_descriptor_set_layout(layout.set_layout, None);
+        }
+    }
+
+    pub fn create_compute_pipeline(
+        &self,
+        name: &str,
+        layout: &PipelineLayout,
+        spirv: &[u8],
+    ) -> Result<Pipeline> {
+        let module = self.shader_module(name, spirv)?;
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main");
+        let ci = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout.raw)];
+        // SAFETY: module and layout are live.
+        let r = unsafe {
+            self.device
+                .create_compute_pipelines(vk::PipelineCache::null(), &ci, None)
+        };
+        // SAFETY: the module is not needed once the pipeline exists.
+        unsafe { self.device.destroy_shader_module(module, None) };
+        let raw = check("vkCreateComputePipelines", r.map_err(|(_, e)| e))?[0];
+        self.name(raw, name);
+        Ok(Pipeline { raw, bind_point: vk::PipelineBindPoint::COMPUTE, layout: layout.raw })
+    }
+
+    /// A full-screen-triangle pipeline (no vertex input) drawing into one
+    /// colour attachment of `format` with dynamic rendering; viewport and
+    /// scissor are dynamic.
+    pub fn create_fullscreen_pipeline(
+        &self,
+        name: &str,
+        layout: &PipelineLayout,
+        vertex_spirv: &[u8],
+        fragment_spirv: &[u8],
+        format: vk::Format,
+    ) -> Result<Pipeline> {
+        let vs = self.shader_module(&format!("{name} vs"), vertex_spirv)?;
+        let fs = match self.shader_module(&format!("{name} fs"), fragment_spirv) {
+            Ok(m) => m,
+            Err(e) => {
+                // SAFETY: unused.
+                unsafe { self.device.destroy_shader_module(vs, None) };
+                return Err(e);
+            }
+        };
+        let stages = [
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::VERTEX)
+                .module(vs)
+                .name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(fs)
+                .name(c"main"),
+        ];
+        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
+        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let viewport = vk::PipelineViewportStateCreateInfo::default()
+            .viewport_count(1)
+            .scissor_count(1);
+        let raster = vk::PipelineRasterizationStateCreateInfo::default()
+            .polygon_mode(vk::PolygonMode::FILL)
+            .cull_mode(vk::CullModeFlags::NONE)
+            .line_width(1.0);
+        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
+            .color_write_mask(vk::ColorComponentFlags::RGBA)];
+        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
+        let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
+        let formats = [format];
+        let mut rendering = vk::PipelineRenderingCreateInfo::default().color_attachment_formats(&formats);
+        let ci = [vk::GraphicsPipelineCreateInfo::default()
+            .stages(&stages)
+            .vertex_input_state(&vertex_input)
+            .input_assembly_state(&assembly)
+            .viewport_state(&viewport)
+            .rasterization_state(&raster)
+            .multisample_state(&multisample)
+            .color_blend_state(&blend)
+            .dynamic_state(&dynamic)
+            .layout(layout.raw)
+            .push_next(&mut rendering)];
+        // SAFETY: every referenced state lives until the call returns.
+        let r = unsafe {
+            self.device
+                .create_graphics_pipelines(vk::PipelineCache::null(), &ci, None)
+        };
+        // SAFETY: modules are no longer needed.
+        unsafe {
+            self.device.destroy_shader_module(vs, None);
+            self.device.destroy_shader_module(fs, None);
+        }
+        let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
+        self.name(raw, name);
+        Ok(Pipeline { raw, bind_point: vk::PipelineBindPoint::GRAPHICS, layout: layout.raw })
+    }
+
+    pub fn destroy_pipeline(&self, pipeline: Pipeline) {
+        // SAFETY: owner's guarantee that it no longer executes.
+        unsafe { self.device.destroy_pipeline(pipeline.raw, None) };
+    }
+
+    pub fn create_descriptor_pool(
+        &self,
+        name: &str,
+        max_sets: u32,
+        sizes: &[(vk::DescriptorType, u32)],
+    ) -> Result<DescriptorPool> {
+        let s: Vec<_> = sizes
+            .iter()
+            .map(|(ty, n)| vk::DescriptorPoolSize { ty: *ty, descriptor_count: *n })
+            .collect();
+        let ci = vk::DescriptorPoolCreateInfo::default().max_sets(max_sets).pool_sizes(&s);
+        // SAFETY: valid create info.
+        let raw = check("vkCreateDescriptorPool", unsafe {
+            self.device.create_descriptor_pool(&ci, None)
+        })?;
+        self.name(raw, name);
+        Ok(DescriptorPool { raw })
+    }
+
+    /// Destroys the pool and with it every set allocated from it.
+    pub fn destroy_descriptor_pool(&self, pool: DescriptorPool) {
+        // SAFETY: owner's guarantee that no set is in use.
+        unsafe { self.device.destroy_descriptor_pool(pool.raw, None) };
+    }
+
+    /// Allocates one set of `layout` from `pool` and writes `bindings` into
+    /// binding 0, 1, ... in order.
+    pub fn create_descriptor_set(
+        &self,
+        name: &str,
+        pool: &DescriptorPool,
+        layout: &PipelineLayout,
+        bindings: &[Binding<'_>],
+    ) -> Result<vk::DescriptorSet> {
+        let layouts = [layout.set_layout];
+        let ai = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool.raw)
+            .set_layouts(&layouts);
+        // SAFETY: pool and layout are live.
+        let set = check("vkAllocateDescriptorSets", unsafe {
+            self.device.allocate_descriptor_sets(&ai)
+        })?[0];
+        self.name(set, name);
+        // Build the info arrays first so the writes can point into them.
+        let images: Vec<[vk::DescriptorImageInfo; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::Sampled(img, layout) => [vk::DescriptorImageInfo::default()
+                    .sampler(self.nearest_sampler)
+                    .image_view(img.view)
+                    .image_layout(*layout)],
+                Binding::StorageImage(img) => [vk::DescriptorImageInfo::default()
+                    .image_view(img.view)
+                    .image_layout(vk::ImageLayout::GENERAL)],
+                _ => [vk::DescriptorImageInfo::default()],
+            })
+            .collect();
+        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::StorageBuffer(buf) => [vk::DescriptorBufferInfo::default()
+                    .buffer(buf.raw)
+                    .offset(0)
+                    .range(vk::WHOLE_SIZE)],
+                _ => [vk::DescriptorBufferInfo::default()],
+            })
+            .collect();
+        let views: Vec<[vk::BufferView; 1]> = bindings
+            .iter()
+            .map(|b| match b {
+                Binding::TexelBuffer(v) => [v.raw],
+                _ => [vk::BufferView::null()],
+            })
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet> = bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let w = vk::WriteDescriptorSet::default().dst_set(set).dst_binding(i as u32);
+                match b {
+                    Binding::Sampled(..) => w
+                        .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                        .image_info(&images[i]),
+                    Binding::StorageImage(_) => w
+                        .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+                        .image_info(&images[i]),
+                    Binding::TexelBuffer(_) => w
+                        .descriptor_type(vk::DescriptorType::UNIFORM_TEXEL_BUFFER)
+                        .texel_buffer_view(&views[i]),
+                    Binding::StorageBuffer(_) => w
+                        .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                        .buffer_info(&buffers[i]),
+                }
+            })
+            .collect();
+        // SAFETY: all infos live until the call returns; the set is not in use.
+        unsafe { self.device.update_descriptor_sets(&writes, &[]) };
+        Ok(set)
+    }
+}

@@ -1,0 +1,231 @@
+use super::{check, Context, GpuError, Result};
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+
+/// A buffer and its memory. Destroy with [`Context::destroy_buffer`].
+pub struct Buffer {
+    pub(crate) raw: vk::Buffer,
+    allocation: Allocation,
+    size: u64,
+}
+
+impl Buffer {
+    pub fn size(&self) -> u64 {
+        self.size
+    }
+    /// The mapped bytes of a host-visible buffer (gpu-allocator only hands out
+    /// host-coherent memory for host locations, so no flush is needed).
+    pub fn mapped(&self) -> Option<&[u8]> {
+        self.allocation.mapped_slice().map(|s| &s[..self.size as usize])
+    }
+    pub fn mapped_mut(&mut self) -> Option<&mut [u8]> {
+        let size = self.size as usize;
+        self.allocation.mapped_slice_mut().map(|s| &mut s[..size])
+    }
+}
+
+/// A typed view of a buffer, for uniform texel buffers.
+pub struct BufferView {
+    pub(crate) raw: vk::BufferView,
+}
+
+/// A 2D colour image with one view. Destroy with [`Context::destroy_image`].
+pub struct Image {
+    pub(crate) raw: vk::Image,
+    pub(crate) view: vk::ImageView,
+    allocation: Allocation,
+    pub width: u32,
+    pub height: u32,
+    pub format: vk::Format,
+}
+
+pub(crate) const COLOR_RANGE: vk::ImageSubresourceRange = vk::ImageSubresourceRange {
+    aspect_mask: vk::ImageAspectFlags::COLOR,
+    base_mip_level: 0,
+    level_count: 1,
+    base_array_layer: 0,
+    layer_count: 1,
+};
+
+impl Context {
+    fn allocate(
+        &self,
+        name: &str,
+        requirements: vk::MemoryRequirements,
+        location: MemoryLocation,
+        linear: bool,
+    ) -> Result<Allocation> {
+        let mut guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
+        let allocator = guard.as_mut().expect("allocator used after teardown");
+        allocator
+            .allocate(&AllocationCreateDesc {
+                name,
+                requirements,
+                location,
+                linear,
+                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+            })
+            .map_err(|source| GpuError::Allocation { name: name.into(), source })
+    }
+
+    fn free(&self, allocation: Allocation) {
+        let mut guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(a) = guard.as_mut() {
+            // A free only fails for an allocation of another allocator.
+            let _ = a.free(allocation);
+        }
+    }
+
+    pub fn create_buffer(
+        &self,
+        name: &str,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        location: MemoryLocation,
+    ) -> Result<Buffer> {
+        let ci = vk::BufferCreateInfo::default()
+            .size(size.max(4))
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: valid create info; on a later error the buffer is destroyed.
+        let raw = check("vkCreateBuffer", unsafe { self.device.create_buffer(&ci, None) })?;
+        // SAFETY: raw is a live buffer of this device.
+        let requirements = unsafe { self.device.get_buffer_memory_requirements(raw) };
+        let allocation = match self.allocate(name, requirements, location, true) {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: not bound or used yet.
+                unsafe { self.device.destroy_buffer(raw, None) };
+                return Err(e);
+            }
+        };
+        // SAFETY: the allocation satisfies the requirements and is not bound elsewhere.
+        let bound = unsafe {
+            self.device
+                .bind_buffer_memory(raw, allocation.memory(), allocation.offset())
+        };
+        if let Err(e) = check("vkBindBufferMemory", bound) {
+            self.free(allocation);
+            // SAFETY: never used.
+            unsafe { self.device.destroy_buffer(raw, None) };
+            return Err(e);
+        }
+        self.name(raw, name);
+        Ok(Buffer { raw, allocation, size })
+    }
+
+    pub fn destroy_buffer(&self, buffer: Buffer) {
+        // SAFETY: the owner guarantees the GPU is done with it.
+        unsafe { self.device.destroy_buffer(buffer.raw, None) };
+        self.free(buffer.allocation);
+    }
+
+    pub fn create_texel_view(
+        &self,
+        name: &str,
+        buffer: &Buffer,
+        format: vk::Format,
+    ) -> Result<BufferView> {
+        let ci = vk::BufferViewCreateInfo::default()
+            .buffer(buffer.raw)
+            .format(format)
+            .offset(0)
+            .range(vk::WHOLE_SIZE);
+        // SAFETY: the buffer was created with a texel-buffer usage by the caller.
+        let raw = check("vkCreateBufferView", unsafe {
+            self.device.create_buffer_view(&ci, None)
+        })?;
+        self.name(raw, name);
+        Ok(BufferView { raw })
+    }
+
+    pub fn destroy_texel_view(&self, view: BufferView) {
+        // SAFETY: the owner guarantees the GPU is done with it.
+        unsafe { self.device.destroy_buffer_view(view.raw, None) };
+    }
+
+    pub fn create_image(
+        &self,
+        name: &str,
+        width: u32,
+        height: u32,
+        format: vk::Format,
+        usage: vk::ImageUsageFlags,
+    ) -> Result<Image> {
+        let max = self.info().max_image_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(GpuError::Unsupported(format!(
+                "image size {width}x{height} is outside this device's 1..{max}"
+            )));
+        }
+        let ci = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(format)
+            .extent(vk::Extent3D { width, height, depth: 1 })
+            .mip_levels(1)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        // SAFETY: valid create info.
+        let raw = check("vkCreateImage", unsafe { self.device.create_image(&ci, None) })?;
+        // SAFETY: live image.
+        let requirements = unsafe { self.device.get_image_memory_requirements(raw) };
+        let allocation = match self.allocate(name, requirements, MemoryLocation::GpuOnly, false) {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: never used.
+                unsafe { self.device.destroy_image(raw, None) };
+                return Err(e);
+            }
+        };
+        // SAFETY: fresh allocation satisfying the requirements.
+        let bound = unsafe {
+            self.device
+                .bind_image_memory(raw, allocation.memory(), allocation.offset())
+        };
+        let view = check("vkBindImageMemory", bound).and_then(|_| {
+            let vci = vk::ImageViewCreateInfo::default()
+                .image(raw)
+                .view_type(vk::ImageViewType::TYPE_2D)
+                .format(format)
+                .subresource_range(COLOR_RANGE);
+            // SAFETY: image is bound.
+            check("vkCreateImageView", unsafe { self.device.create_image_view(&vci, None) })
+        });
+        let view = match view {
+            Ok(v) => v,
+            Err(e) => {
+                self.free(allocation);
+                // SAFETY: never used.
+                unsafe { self.device.destroy_image(raw, None) };
+                return Err(e);
+            }
+        };
+        self.name(raw, name);
+        self.name(view, &format!("{name} view"));
+        Ok(Image { raw, view, allocation, width, height, format })
+    }
+
+    pub fn destroy_image(&self, image: Image) {
+        // SAFETY: the owner guarantees the GPU is done with it.
+        unsafe {
+            self.device.destroy_image_view(image.view, None);
+            self.device.destroy_image(image.raw, None);
+        }
+        self.free(image.allocation);
+    }
+
+    /// Whether `format` supports every feature in `features` with optimal tiling.
+    pub fn format_supports(&self, format: vk::Format, features: vk::FormatFeatureFlags) -> bool {
+        // SAFETY: plain query.
+        let p = unsafe {
+            self.instance
+                .get_physical_device_format_properties(self.physical, format)
+        };
+        p.optimal_tiling_features.contains(features)
+    }
+}

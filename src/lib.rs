@@ -1,0 +1,10 @@
+//! npr-ar: non-photorealistic rendering of video (and, later, AR scenes) on
+//! Vulkan, after the 2007 thesis "Augmented Reality und Non-Photorealistic
+//! Rendering". See README.md.
+
+pub mod gpu;
+pub mod shaders;
+pub mod filters;
+pub mod frame;
+pub mod style;
+pub mod demo;

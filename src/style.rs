@@ -1,0 +1,328 @@
+//! Style files (TOML): which filters run before and after the objects, with
+//! what parameters. Every error names the file, the line and the key.
+#![forbid(unsafe_code)]
+
+use crate::filters::registry::{self, ColorDefault, FilterSpec, ParamKind, MAX_SLOTS};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+use toml::Spanned;
+
+/// Built-in styles, shipped in `assets/styles/`.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("toon", include_str!("../assets/styles/toon.toml")),
+    ("gooch", include_str!("../assets/styles/gooch.toml")),
+    ("ink", include_str!("../assets/styles/ink.toml")),
+    ("paper", include_str!("../assets/styles/paper.toml")),
+    ("oil", include_str!("../assets/styles/oil.toml")),
+    ("thesis", include_str!("../assets/styles/thesis.toml")),
+];
+
+/// Default style for `stylize` when none is given.
+pub const DEFAULT_STYLE: &str = "thesis";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum Precision {
+    /// 8-bit UNORM intermediates, as the thesis' framebuffer copies.
+    Rgba8,
+    /// Half-float intermediates: no rounding between passes.
+    Rgba16f,
+}
+
+/// One filter step: a filter iterated `iterations` times with resolved
+/// parameters.
+#[derive(Clone, Debug)]
+pub struct Step {
+    pub filter: &'static FilterSpec,
+    pub iterations: u32,
+    /// Parameter values in the slots the shader reads as `P(i)`.
+    pub params: [f32; MAX_SLOTS],
+}
+
+#[derive(Clone, Debug)]
+pub struct Style {
+    pub name: String,
+    pub description: String,
+    pub precision: Precision,
+    pub color1: [f32; 3],
+    pub color2: [f32; 3],
+    pub pre: Vec<Step>,
+    pub post: Vec<Step>,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{origin}:{line}:{column}: {message}")]
+pub struct StyleError {
+    pub origin: String,
+    pub line: usize,
+    pub column: usize,
+    pub message: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StyleFile {
+    name: Option<String>,
+    description: Option<String>,
+    precision: Option<Spanned<String>>,
+    palette: Option<PaletteFile>,
+    pre: Option<Vec<Spanned<BTreeMap<String, Spanned<toml::Value>>>>>,
+    post: Option<Vec<Spanned<BTreeMap<String, Spanned<toml::Value>>>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PaletteFile {
+    color1: Option<Spanned<[f32; 3]>>,
+    color2: Option<Spanned<[f32; 3]>>,
+}
+
+/// Thesis' first toon colour pair.
+const COLOR1: [f32; 3] = [0.9, 0.6, 0.2];
+const COLOR2: [f32; 3] = [0.5, 0.3, 0.1];
+
+struct Ctx<'a> {
+    origin: &'a str,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, offset: usize, message: impl Into<String>) -> StyleError {
+        let before = &self.text[..offset.min(self.text.len())];
+        let line = before.matches('\n').count() + 1;
+        let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+        StyleError { origin: self.origin.into(), line, column, message: message.into() }
+    }
+
+    /// The offset of `key` inside the table spanning `table_span`, for errors
+    /// about a key (the value span starts after `key = `).
+    fn key_offset(&self, value_start: usize, key: &str) -> usize {
+        let before = &self.text[..value_start.min(self.text.len())];
+        before.rfind(key).unwrap_or(value_start)
+    }
+}
+
+impl Style {
+    /// Parses a style from TOML text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Style, StyleError> {
+        let cx = Ctx { origin, text };
+        let file: StyleFile = toml::from_str(text).map_err(|e| {
+            let offset = e.span().map_or(0, |s| s.start);
+            let message = e.message().trim().replace('\n', " ");
+            cx.err(offset, message)
+        })?;
+        let precision = match &file.precision {
+            None => Precision::Rgba8,
+            Some(p) => match p.get_ref().as_str() {
+                "rgba8" => Precision::Rgba8,
+                "rgba16f" => Precision::Rgba16f,
+                other => {
+                    return Err(cx.err(
+                        p.span().start,
+                        format!("precision: unknown value \"{other}\" (expected \"rgba8\" or \"rgba16f\")"),
+                    ))
+                }
+            },
+        };
+        let mut color1 = COLOR1;
+        let mut color2 = COLOR2;
+        if let Some(p) = &file.palette {
+            for (key, slot, target) in [("color1", &p.color1, &mut color1), ("color2", &p.color2, &mut color2)] {
+                if let Some(c) = slot {
+                    check_color(&cx, c.span().start, &format!("palette.{key}"), c.get_ref())?;
+                    *target = *c.get_ref();
+                }
+            }
+        }
+        let mut style = Style {
+            name: file.name.unwrap_or_else(|| {
+                Path::new(origin)
+                    .file_stem()
+                    .map_or("style".into(), |s| s.to_string_lossy().into_owned())
+            }),
+            description: file.description.unwrap_or_default(),
+            precision,
+            color1,
+            color2,
+            pre: Vec::new(),
+            post: Vec::new(),
+        };
+        for (stage, steps) in [("pre", &file.pre), ("post", &file.post)] {
+            let mut out = Vec::new();
+            for (i, table) in steps.iter().flatten().enumerate() {
+                out.push(parse_step(&cx, &style, stage, i, table)?);
+            }
+            if stage == "pre" {
+                style.pre = out;
+            } else {
+                style.post = out;
+            }
+        }
+        Ok(style)
+    }
+
+    /// A built-in style by name, or a style file by path.
+    pub fn load(name_or_path: &str) -> Result<Style, StyleError> {
+        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            return Style::parse(text, &format!("assets/styles/{name_or_path}.toml"));
+        }
+        let path = Path::new(name_or_path);
+        if path.exists() || name_or_path.contains('/') || name_or_path.ends_with(".toml") {
+            let text = std::fs::read_to_string(path).map_err(|e| StyleError {
+                origin: name_or_path.into(),
+                line: 0,
+                column: 0,
+                message: format!("cannot read style file: {e}"),
+            })?;
+            return Style::parse(&text, name_or_path);
+        }
+        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+        Err(StyleError {
+            origin: name_or_path.into(),
+            line: 0,
+            column: 0,
+            message: format!(
+                "unknown style (built-in styles: {}; or give a path to a .toml file)",
+                names.join(", ")
+            ),
+        })
+    }
+
+    /// Total filter passes (pre + post, iterations expanded).
+    pub fn pass_count(&self) -> u32 {
+        self.pre.iter().chain(&self.post).map(|s| s.iterations).sum()
+    }
+}
+
+fn check_color(cx: &Ctx<'_>, offset: usize, key: &str, c: &[f32; 3]) -> Result<(), StyleError> {
+    if c.iter().any(|v| !(0.0..=1.0).contains(v)) {
+        return Err(cx.err(offset, format!("{key}: colour components must be in [0, 1], got {c:?}")));
+    }
+    Ok(())
+}
+
+fn parse_step(
+    cx: &Ctx<'_>,
+    style: &Style,
+    stage: &str,
+    index: usize,
+    table: &Spanned<BTreeMap<String, Spanned<toml::Value>>>,
+) -> Result<Step, StyleError> {
+    let entries = table.get_ref();
+    let at = |key: &str, v: &Spanned<toml::Value>| cx.err(cx.key_offset(v.span().start, key), "");
+    let located = |key: &str, v: &Spanned<toml::Value>, msg: String| {
+        let mut e = at(key, v);
+        e.message = format!("{stage}[{index}].{key}: {msg}");
+        e
+    };
+    let Some(filter_value) = entries.get("filter") else {
+        let mut e = cx.err(table.span().start, "");
+        e.message = format!(
+            "{stage}[{index}]: missing key `filter` (one of {})",
+            registry::names().join(", ")
+        );
+        return Err(e);
+    };
+    let Some(name) = filter_value.get_ref().as_str() else {
+        return Err(located("filter", filter_value, "expected a string".into()));
+    };
+    let Some(filter) = registry::find(name) else {
+        return Err(located(
+            "filter",
+            filter_value,
+            format!("unknown filter \"{name}\" (expected one of {})", registry::names().join(", ")),
+        ));
+    };
+
+    let mut params = [0.0f32; MAX_SLOTS];
+    let mut slot = 0;
+    for p in filter.params {
+        let n = registry::slots(&p.kind);
+        let values: Vec<f32> = match (&p.kind, entries.get(p.key)) {
+            (ParamKind::Float { default, .. }, None) => vec![*default],
+            (ParamKind::Float { min, max, .. }, Some(v)) => {
+                let x = match v.get_ref() {
+                    toml::Value::Float(f) => *f as f32,
+                    toml::Value::Integer(i) => *i as f32,
+                    _ => return Err(located(p.key, v, "expected a number".into())),
+                };
+                if !(x >= *min && x <= *max) {
+                    return Err(located(p.key, v, format!("{x} is outside [{min}, {max}]")));
+                }
+                vec![x]
+            }
+            (ParamKind::Color(d), None) => match d {
+                ColorDefault::Fixed(c) => c.to_vec(),
+                ColorDefault::Palette("color2") => style.color2.to_vec(),
+                ColorDefault::Palette(_) => style.color1.to_vec(),
+            },
+            (ParamKind::Color(_), Some(v)) => {
+                let arr = v.get_ref().as_array().filter(|a| a.len() == 3);
+                let Some(arr) = arr else {
+                    return Err(located(p.key, v, "expected an array of 3 numbers".into()));
+                };
+                let mut c = [0.0f32; 3];
+                for (k, x) in arr.iter().enumerate() {
+                    c[k] = match x {
+                        toml::Value::Float(f) => *f as f32,
+                        toml::Value::Integer(i) => *i as f32,
+                        _ => return Err(located(p.key, v, "expected an array of 3 numbers".into())),
+                    };
+                }
+                check_color(cx, cx.key_offset(v.span().start, p.key), &format!("{stage}[{index}].{}", p.key), &c)?;
+                c.to_vec()
+            }
+            (ParamKind::Choice { default, .. }, None) => vec![*default as f32],
+            (ParamKind::Choice { options, .. }, Some(v)) => {
+                let s = v.get_ref().as_str();
+                match s.and_then(|s| options.iter().position(|o| *o == s)) {
+                    Some(i) => vec![i as f32],
+                    None => {
+                        return Err(located(
+                            p.key,
+                            v,
+                            format!(
+                                "unknown value {} (expected one of {})",
+                                v.get_ref(),
+                                options.iter().map(|o| format!("\"{o}\"")).collect::<Vec<_>>().join(", ")
+                            ),
+                        ))
+                    }
+                }
+            }
+        };
+        params[slot..slot + n].copy_from_slice(&values);
+        slot += n;
+    }
+
+    let iterations = match entries.get("iterations") {
+        None => 1,
+        Some(v) => match v.get_ref() {
+            toml::Value::Integer(i) if (0..=1000).contains(i) => *i as u32,
+            toml::Value::Integer(i) => {
+                return Err(located(
+                    "iterations",
+                    v,
+                    format!("{i} is not an iteration count (expected 0 to 1000)"),
+                ))
+            }
+            _ => return Err(located("iterations", v, "expected an integer".into())),
+        },
+    };
+
+    for (key, v) in entries {
+        let known = key == "filter" || key == "iterations" || filter.params.iter().any(|p| p.key == key);
+        if !known {
+            let expected: Vec<&str> = ["filter", "iterations"]
+                .into_iter()
+                .chain(filter.params.iter().map(|p| p.key))
+                .collect();
+            return Err(located(
+                key,
+                v,
+                format!("unknown key for filter \"{name}\" (expected one of {})", expected.join(", ")),
+            ));
+        }
+    }
+    Ok(Step { filter, iterations, params })
+}

@@ -1,0 +1,91 @@
+//! GPU filters against the CPU reference, every execution path, under
+//! validation with synchronization validation.
+mod common;
+
+use common::{diff, dump_failure, finish, reference, validating_context};
+use npr_ar::demo;
+use npr_ar::filters::{FilterChain, PathChoice};
+use npr_ar::frame::Frame;
+use npr_ar::style::{Precision, Style};
+
+const PATHS: [PathChoice; 3] = [PathChoice::ComputeBuffer, PathChoice::ComputeImage, PathChoice::Fragment];
+
+fn steps(toml: &str) -> Vec<npr_ar::style::Step> {
+    Style::parse(toml, "test.toml").unwrap().pre
+}
+
+fn gpu_run(ctx: &npr_ar::gpu::Context, steps: &[npr_ar::style::Step], path: PathChoice, input: &Frame) -> Frame {
+    let mut chain = FilterChain::from_steps(ctx, steps, Precision::Rgba8, path).unwrap();
+    let mut out = Frame::new(1, 1);
+    chain.run(ctx, input, &mut out).unwrap();
+    chain.destroy(ctx);
+    out
+}
+
+/// Compares every path with the reference; `max_diff` per channel, and at
+/// most `max_fraction` of pixels may differ at all.
+fn check(name: &str, toml: &str, input: &Frame, max_diff: u8, max_fraction: f64) {
+    let ctx = validating_context();
+    let s = steps(toml);
+    let expected = reference::run(input, &s);
+    for path in PATHS {
+        let actual = gpu_run(&ctx, &s, path, input);
+        let d = diff(&actual, &expected);
+        let fraction = d.differing_pixels as f64 / d.pixels as f64;
+        if d.max > max_diff || fraction > max_fraction {
+            dump_failure(&format!("{name}-{path:?}"), &actual, &expected);
+            panic!("{name} on {path:?}: {d:?} (allowed max {max_diff}, fraction {max_fraction})");
+        }
+        eprintln!("{name} {path:?}: max diff {} on {} of {} pixels", d.max, d.differing_pixels, d.pixels);
+    }
+    finish(ctx);
+}
+
+fn scene() -> Frame {
+    demo::scene(640, 480, 3.0, 11)
+}
+
+#[test]
+fn mean_single_pass_within_one_lsb() {
+    check("mean", "[[pre]]\nfilter = \"mean\"\n", &scene(), 1, 1.0);
+}
+
+#[test]
+fn snn_single_pass_within_one_lsb() {
+    check("snn", "[[pre]]\nfilter = \"snn\"\n", &scene(), 1, 1.0);
+}
+
+#[test]
+fn sobel_masks_agree_for_every_background() {
+    for bg in ["image", "white", "paper"] {
+        let toml = format!("[[pre]]\nfilter = \"sobel\"\nthreshold = 0.3\nbackground = \"{bg}\"\n");
+        check(&format!("sobel-{bg}"), &toml, &scene(), 255, 0.001);
+    }
+}
+
+#[test]
+fn thicken_after_sobel_matches() {
+    let toml = "[[pre]]\nfilter = \"sobel\"\nbackground = \"white\"\n[[pre]]\nfilter = \"thicken\"\niterations = 2\n";
+    check("thicken", toml, &scene(), 255, 0.001);
+}
+
+#[test]
+fn toon_and_gooch_colouring_match() {
+    check("toon", "[[pre]]\nfilter = \"toon\"\ncolor1 = [0.9, 0.6, 0.2]\ncolor2 = [0.5, 0.3, 0.1]\n", &scene(), 1, 1.0);
+    check("gooch", "[[pre]]\nfilter = \"gooch\"\n", &scene(), 1, 1.0);
+}
+
+#[test]
+fn iterated_mean_stays_within_one_lsb() {
+    // Each pass rounds to 8 bits on both sides; a 1-LSB tie difference can
+    // be carried but not amplified by averaging.
+    check("mean-x10", "[[pre]]\nfilter = \"mean\"\niterations = 10\n", &scene(), 1, 0.01);
+}
+
+#[test]
+fn iterated_snn_matches() {
+    // With ties decided by half an 8-bit step the picks are exact, so only
+    // the mean of the picks' rounding can differ (1 LSB), and a 1-LSB change
+    // can change a later pick: allow 2 LSB on at most 0.5% of pixels.
+    check("snn-x10", "[[pre]]\nfilter = \"snn\"\niterations = 10\n", &scene(), 2, 0.005);
+}
