@@ -8,3 +8,6 @@ pub mod filters;
 pub mod frame;
 pub mod style;
 pub mod demo;
+pub mod io;
+pub mod app;
+pub mod bench;

@@ -1,1 +1,185 @@
-fn main(){}
+//! The `npr-ar` command line.
+#![forbid(unsafe_code)]
+
+use anyhow::Result;
+use clap::{Parser, Subcommand, ValueEnum};
+use npr_ar::app::{self, StylizeOptions};
+use npr_ar::bench::{self, BenchOptions, PathSel};
+use npr_ar::filters::PathChoice;
+use npr_ar::gpu::ContextOptions;
+use npr_ar::style::{self, Precision, Style};
+
+#[derive(Parser)]
+#[command(name = "npr-ar", version, about = "Non-photorealistic rendering of video on Vulkan: the 2007 thesis' filters as GPU passes")]
+struct Cli {
+    /// Run with VK_LAYER_KHRONOS_validation and synchronization validation;
+    /// print the message count at exit and fail on any error or warning.
+    #[arg(long, global = true)]
+    validate: bool,
+    /// Vulkan device by index or name substring (see `npr-ar devices`).
+    #[arg(long, global = true)]
+    device: Option<String>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PathArg {
+    /// Per device: compute-buffer on CPU devices (lavapipe), compute-image on GPUs.
+    Auto,
+    ComputeImage,
+    ComputeBuffer,
+    Fragment,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PrecisionArg {
+    Rgba8,
+    Rgba16f,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Stylize an image, an image sequence, a Y4M video or the built-in demo.
+    Stylize {
+        /// demo | IMAGE.png/.jpg | DIR | PATTERN (frames/%04d.png) | VIDEO.y4m | - (Y4M on stdin)
+        input: String,
+        /// OUT.png | DIR | PATTERN (out/%04d.png) | OUT.y4m | - (Y4M on stdout)
+        #[arg(short, long)]
+        output: String,
+        /// Built-in style name (see `npr-ar styles`) or a style file.
+        #[arg(long, default_value = style::DEFAULT_STYLE)]
+        style: String,
+        /// Overwrite existing output files.
+        #[arg(long)]
+        force: bool,
+        /// Execution path of the filters.
+        #[arg(long, value_enum, default_value = "auto")]
+        path: PathArg,
+        /// Override the style's intermediate precision.
+        #[arg(long, value_enum)]
+        precision: Option<PrecisionArg>,
+        /// No progress bar or summary line.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// List the built-in styles.
+    Styles,
+    /// List Vulkan devices and the features npr-ar uses.
+    Devices,
+    /// Measure filter passes with GPU timestamps (the thesis' frame-rate table).
+    Bench {
+        /// Frame sizes, WxH.
+        #[arg(long, value_delimiter = ',', default_value = "320x240,640x480")]
+        sizes: Vec<String>,
+        /// Filters to measure; `none` measures upload and readback only.
+        #[arg(long, value_delimiter = ',', default_value = "none,mean,snn")]
+        filters: Vec<String>,
+        #[arg(long, value_delimiter = ',', default_value = "10,20,30,40")]
+        iterations: Vec<u32>,
+        /// compute (the per-device default), compute-image, compute-buffer, fragment, both (compute and fragment) or all.
+        #[arg(long, default_value = "both")]
+        path: String,
+        /// Measured frames per configuration (after 3 warm-up frames).
+        #[arg(long, default_value_t = 20)]
+        frames: u32,
+        /// Also write the results as JSON.
+        #[arg(long)]
+        json: Option<String>,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("npr-ar: error: {}", chain(&e));
+        std::process::exit(1);
+    }
+}
+
+/// One line: the error and its causes.
+fn chain(e: &anyhow::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for c in e.chain() {
+        let s = c.to_string();
+        if !parts.iter().any(|p| p.contains(&s)) {
+            parts.push(s);
+        }
+    }
+    parts.join(": ")
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let gpu = ContextOptions { validate: cli.validate, device: cli.device.clone() };
+    match cli.command {
+        Command::Stylize { input, output, style, force, path, precision, quiet } => {
+            let o = StylizeOptions {
+                input,
+                output,
+                style,
+                force,
+                quiet,
+                path: match path {
+                    PathArg::Auto => PathChoice::Auto,
+                    PathArg::ComputeImage => PathChoice::ComputeImage,
+                    PathArg::ComputeBuffer => PathChoice::ComputeBuffer,
+                    PathArg::Fragment => PathChoice::Fragment,
+                },
+                precision: precision.map(|p| match p {
+                    PrecisionArg::Rgba8 => Precision::Rgba8,
+                    PrecisionArg::Rgba16f => Precision::Rgba16f,
+                }),
+            };
+            let s = app::stylize(&gpu, &o)?;
+            if !o.quiet {
+                eprintln!("npr-ar: stylized {} frame(s) with style '{}' -> {}", s.frames, o.style, s.destination);
+            }
+            Ok(())
+        }
+        Command::Styles => {
+            for (name, _) in style::BUILTIN {
+                let s = Style::load(name)?;
+                let steps = |v: &[style::Step]| {
+                    v.iter().map(|s| format!("{}x{}", s.filter.name, s.iterations)).collect::<Vec<_>>().join(" ")
+                };
+                println!("{name:8} {}", s.description);
+                println!("{:8} pre: {} | post: {}", "", steps(&s.pre), if s.post.is_empty() { "-".into() } else { steps(&s.post) });
+            }
+            Ok(())
+        }
+        Command::Devices => {
+            let devices = npr_ar::gpu::list_devices()?;
+            if devices.is_empty() {
+                println!("no Vulkan devices (install mesa-vulkan-drivers for lavapipe)");
+            }
+            for d in devices {
+                let i = &d.info;
+                println!("{}: {} ({}, Vulkan {}){}", i.index, i.name, i.device_type, i.api_version,
+                    d.why_not.map(|w| format!(" - not usable: {w}")).unwrap_or_default());
+                println!(
+                    "   timestamps: {} ({} ns/tick), wideLines: {} (range {:?}), fillModeNonSolid: {}, storage write w/o format: {}, max texel buffer: {}, max image: {}",
+                    i.timestamps, i.timestamp_period_ns, i.wide_lines, i.line_width_range, i.fill_mode_non_solid,
+                    i.storage_image_write_without_format, i.max_texel_buffer_elements, i.max_image_dimension_2d
+                );
+            }
+            Ok(())
+        }
+        Command::Bench { sizes, filters, iterations, path, frames, json } => {
+            let paths = match path.as_str() {
+                "compute" => vec![PathSel::Compute],
+                "compute-image" => vec![PathSel::Choice(PathChoice::ComputeImage)],
+                "compute-buffer" => vec![PathSel::Choice(PathChoice::ComputeBuffer)],
+                "fragment" => vec![PathSel::Choice(PathChoice::Fragment)],
+                "both" => vec![PathSel::Compute, PathSel::Choice(PathChoice::Fragment)],
+                "all" => vec![
+                    PathSel::Choice(PathChoice::ComputeBuffer),
+                    PathSel::Choice(PathChoice::ComputeImage),
+                    PathSel::Choice(PathChoice::Fragment),
+                ],
+                other => anyhow::bail!("--path {other}: expected compute, compute-image, compute-buffer, fragment, both or all"),
+            };
+            let o = BenchOptions { sizes, filters, iterations, paths, frames, json };
+            bench::run(&gpu, &o)
+        }
+    }
+}

@@ -285,7 +285,10 @@ impl Context {
         }
         let enabled = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
         let mut features = vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled);
-        let mut messenger_ci = vk::DebugUtilsMessengerCreateInfoEXT::default()
+        // A builder, because the instance chain takes one copy (its pNext is
+        // rewritten) and the persistent messenger needs a clean one.
+        let messenger_info = || {
+            vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
                 vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
                     | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
@@ -296,7 +299,9 @@ impl Context {
                     | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
             )
             .pfn_user_callback(Some(debug_callback))
-            .user_data(&*counter as *const Counter as *mut c_void);
+            .user_data(&*counter as *const Counter as *mut c_void)
+        };
+        let mut messenger_ci = messenger_info();
         let mut ci = vk::InstanceCreateInfo::default()
             .application_info(&app)
             .enabled_layer_names(&layers)
@@ -316,7 +321,7 @@ impl Context {
             let loader = ash::ext::debug_utils::Instance::new(&entry, instance);
             // SAFETY: the callback's user data (counter) outlives the messenger.
             let m = check("vkCreateDebugUtilsMessengerEXT", unsafe {
-                loader.create_debug_utils_messenger(&messenger_ci, None)
+                loader.create_debug_utils_messenger(&messenger_info(), None)
             })?;
             ctx_parts.messenger = Some((loader, m));
         }

@@ -1,0 +1,219 @@
+//! `npr-ar bench`: GPU time per frame and per pass from timestamp queries,
+//! for each size x filter x iterations x path, next to the thesis' 2007
+//! frame rates.
+#![forbid(unsafe_code)]
+
+use crate::demo;
+use crate::filters::{ExecPath, FilterChain, PathChoice};
+use crate::frame::Frame;
+use crate::gpu::{Context, ContextOptions};
+use crate::style::Style;
+use anyhow::{bail, Context as _, Result};
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug)]
+pub enum PathSel {
+    /// The compute path this device uses by default.
+    Compute,
+    Choice(PathChoice),
+}
+
+pub struct BenchOptions {
+    pub sizes: Vec<String>,
+    pub filters: Vec<String>,
+    pub iterations: Vec<u32>,
+    pub paths: Vec<PathSel>,
+    pub frames: u32,
+    pub json: Option<String>,
+}
+
+/// The thesis' measured frame rates (Radeon 9800 Pro, 2007): (filter,
+/// iterations, fps at 320x240, fps at 640x480). Capped by the webcam.
+pub const THESIS_FPS: &[(&str, u32, f64, f64)] = &[
+    ("none", 0, 28.3, 14.8),
+    ("mean", 10, 28.3, 14.6),
+    ("mean", 20, 28.3, 14.6),
+    ("mean", 30, 28.3, 12.8),
+    ("mean", 40, 28.3, 9.3),
+    ("snn", 10, 28.3, 14.6),
+    ("snn", 20, 28.3, 9.8),
+    ("snn", 30, 25.3, 6.6),
+    ("snn", 40, 19.0, 5.8),
+];
+
+fn thesis(filter: &str, iterations: u32, w: u32, h: u32) -> Option<f64> {
+    THESIS_FPS
+        .iter()
+        .find(|(f, i, _, _)| *f == filter && *i == iterations)
+        .and_then(|(_, _, small, large)| match (w, h) {
+            (320, 240) => Some(*small),
+            (640, 480) => Some(*large),
+            _ => None,
+        })
+}
+
+#[derive(serde::Serialize)]
+struct Row {
+    size: String,
+    filter: String,
+    iterations: u32,
+    path: &'static str,
+    gpu_ms_per_frame: f64,
+    gpu_ms_per_frame_p95: f64,
+    gpu_ms_per_pass: Option<f64>,
+    gpu_ms_filters: f64,
+    fps: f64,
+    cpu_ms_per_frame: f64,
+    thesis_fps: Option<f64>,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let i = ((v.len() - 1) as f64 * p).round() as usize;
+    v[i]
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s.split_once('x').with_context(|| format!("size {s}: expected WxH"))?;
+    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
+    crate::frame::check_size(w as u64, h as u64).map_err(anyhow::Error::msg)?;
+    Ok((w, h))
+}
+
+pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
+    let sizes: Vec<(u32, u32)> = o.sizes.iter().map(|s| parse_size(s)).collect::<Result<_>>()?;
+    for f in &o.filters {
+        if f != "none" && crate::filters::registry::find(f).is_none() {
+            bail!("unknown filter {f} (expected none or one of {})", crate::filters::registry::names().join(", "));
+        }
+    }
+    if o.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    let ctx = Context::new(gpu).context("starting Vulkan")?;
+    let result = measure(&ctx, o, &sizes);
+    let finished = crate::app::finish_context(ctx);
+    result?;
+    finished
+}
+
+fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+    let info = ctx.info().clone();
+    if !info.timestamps {
+        bail!("{} has no timestamp queries; bench needs them", info.name);
+    }
+    println!("device: {} ({}, Vulkan {})", info.name, info.device_type, info.api_version);
+    println!(
+        "{:>9} {:>7} {:>5} {:>14} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10}",
+        "size", "filter", "iter", "path", "gpu ms", "p95 ms", "ms/pass", "fps", "cpu ms", "2007 fps"
+    );
+    let mut rows = Vec::new();
+    for &(w, h) in sizes {
+        let input = demo::scene(w, h, 0.0, 1);
+        for filter in &o.filters {
+            let iteration_list: Vec<u32> = if filter == "none" { vec![0] } else { o.iterations.clone() };
+            for &iterations in &iteration_list {
+                let steps = if filter == "none" {
+                    Vec::new()
+                } else {
+                    Style::parse(&format!("[[pre]]\nfilter = \"{filter}\"\niterations = {iterations}\n"), "bench")?.pre
+                };
+                for sel in &o.paths {
+                    let choice = match sel {
+                        PathSel::Compute => PathChoice::Auto,
+                        PathSel::Choice(c) => *c,
+                    };
+                    let mut chain = FilterChain::from_steps(ctx, &steps, crate::style::Precision::Rgba8, choice)?;
+                    let r = time_chain(ctx, &mut chain, &input, o.frames);
+                    let path = chain.path();
+                    chain.destroy(ctx);
+                    let (mut total, mut filters, mut per_pass, mut cpu) = r?;
+                    let row = Row {
+                        size: format!("{w}x{h}"),
+                        filter: filter.clone(),
+                        iterations,
+                        path: path_name(path),
+                        gpu_ms_per_frame: percentile(&mut total.clone(), 0.5),
+                        gpu_ms_per_frame_p95: percentile(&mut total, 0.95),
+                        gpu_ms_per_pass: (iterations > 0).then(|| percentile(&mut per_pass, 0.5)),
+                        gpu_ms_filters: percentile(&mut filters, 0.5),
+                        fps: 0.0,
+                        cpu_ms_per_frame: percentile(&mut cpu, 0.5),
+                        thesis_fps: thesis(filter, iterations, w, h),
+                    };
+                    let row = Row { fps: 1000.0 / row.gpu_ms_per_frame, ..row };
+                    println!(
+                        "{:>9} {:>7} {:>5} {:>14} {:>10.3} {:>10.3} {:>10} {:>9.1} {:>9.3} {:>10}",
+                        row.size,
+                        row.filter,
+                        row.iterations,
+                        row.path,
+                        row.gpu_ms_per_frame,
+                        row.gpu_ms_per_frame_p95,
+                        row.gpu_ms_per_pass.map_or("-".into(), |v| format!("{v:.3}")),
+                        row.fps,
+                        row.cpu_ms_per_frame,
+                        row.thesis_fps.map_or("-".into(), |v| format!("{v:.1}")),
+                    );
+                    rows.push(row);
+                }
+            }
+        }
+    }
+    print_ratios(&rows);
+    if let Some(path) = &o.json {
+        let doc = serde_json::json!({ "device": info, "results": rows });
+        let text = serde_json::to_string_pretty(&doc)?;
+        std::fs::write(path, text).with_context(|| format!("writing {path}"))?;
+        println!("wrote {path}");
+    }
+    Ok(())
+}
+
+fn path_name(p: ExecPath) -> &'static str {
+    p.name()
+}
+
+type Samples = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+fn time_chain(ctx: &Context, chain: &mut FilterChain, input: &Frame, frames: u32) -> Result<Samples> {
+    let mut out = Frame::new(1, 1);
+    let (mut total, mut filters, mut per_pass, mut cpu) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for i in 0..frames + 3 {
+        let t0 = Instant::now();
+        chain.run(ctx, input, &mut out)?;
+        let wall = t0.elapsed().as_secs_f64() * 1e3;
+        let timing = chain.last_timing(ctx)?.context("no timestamps")?;
+        if i < 3 {
+            continue; // warm-up
+        }
+        let f: f64 = timing.pass_ms.iter().sum();
+        total.push(timing.total_ms);
+        filters.push(f);
+        if !timing.pass_ms.is_empty() {
+            per_pass.push(f / timing.pass_ms.len() as f64);
+        }
+        cpu.push(wall);
+    }
+    Ok((total, filters, per_pass, cpu))
+}
+
+/// Compute vs fragment, per pass, where both were measured.
+fn print_ratios(rows: &[Row]) {
+    let mut printed = false;
+    for r in rows.iter().filter(|r| r.path != "fragment" && r.gpu_ms_per_pass.is_some()) {
+        let frag = rows.iter().find(|f| {
+            f.path == "fragment" && f.size == r.size && f.filter == r.filter && f.iterations == r.iterations
+        });
+        if let (Some(f), Some(c)) = (frag.and_then(|f| f.gpu_ms_per_pass), r.gpu_ms_per_pass) {
+            if !printed {
+                println!("\nper-pass speed-up of compute over fragment (same run):");
+                printed = true;
+            }
+            println!("{:>9} {:>7} {:>5} {:>14}: {:.2}x", r.size, r.filter, r.iterations, r.path, f / c);
+        }
+    }
+}
