@@ -55,6 +55,7 @@ fn main() {
             // The generated root names the real files, so errors point at them.
             let src = format!(
                 "#version 450\n#extension GL_GOOGLE_include_directive : require\n\
+                 #extension GL_EXT_control_flow_attributes : require\n\
                  #include \"include/filter_api.glsl\"\n#include \"filters/{name}.glsl\"\n\
                  #include \"paths/{path}.glsl\"\n"
             );

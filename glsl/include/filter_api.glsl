@@ -29,7 +29,9 @@ vec3 P3(int i) { return vec3(P(i), P(i + 1), P(i + 2)); }
 // filters would amplify it. With rgba16f it is the plain float average.
 vec3 npr_average(vec3 sum, float n) {
     if (pc.exact8 != 0) {
-        return floor(round(sum * 255.0) / n + 0.5) / 255.0;
+        // floor(x + 0.5) rather than round(): sum * 255 is within 1e-3 of an
+        // integer, and floor is cheaper on CPU devices.
+        return floor(floor(sum * 255.0 + 0.5) * (1.0 / n) + 0.5) * (1.0 / 255.0);
     }
     return sum / n;
 }

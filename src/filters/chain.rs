@@ -81,7 +81,7 @@ pub struct FrameTiming {
     pub total_ms: f64,
 }
 
-const BUFFER_BLOCK: (u32, u32) = (8 * 8, 4 * 8); // pixels per workgroup, buffer path
+const BUFFER_BLOCK: (u32, u32) = (8 * 8, 8 * 4); // pixels per workgroup, buffer path
 const IMAGE_BLOCK: (u32, u32) = (16, 16);
 const PUSH_BYTES: u32 = 96;
 
@@ -363,7 +363,7 @@ impl FilterChain {
                     let view = ctx.create_texel_view(
                         &format!("ping-pong buffer {k} texels"),
                         made.buffers.last().unwrap(),
-                        vk::Format::R8G8B8A8_UNORM,
+                        vk::Format::R32_UINT,
                     )?;
                     made.views.push(view);
                 }
