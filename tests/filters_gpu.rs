@@ -89,3 +89,89 @@ fn iterated_snn_matches() {
     // can change a later pick: allow 2 LSB on at most 0.5% of pixels.
     check("snn-x10", "[[pre]]\nfilter = \"snn\"\niterations = 10\n", &scene(), 2, 0.005);
 }
+
+#[test]
+fn odd_tiny_and_large_sizes() {
+    let ctx = validating_context();
+    let s = steps("[[pre]]\nfilter = \"mean\"\n[[pre]]\nfilter = \"snn\"\n[[pre]]\nfilter = \"sobel\"\n");
+    for (w, h) in [(1, 1), (2, 1), (1, 3), (13, 7), (641, 479)] {
+        let input = demo::scene(w, h, 0.0, 5);
+        let expected = reference::run(&input, &s);
+        for path in PATHS {
+            let actual = gpu_run(&ctx, &s, path, &input);
+            let d = diff(&actual, &expected);
+            assert!(d.max <= 1 || d.differing_pixels * 1000 <= d.pixels, "{w}x{h} {path:?}: {d:?}");
+        }
+    }
+    // 3840x2160 through the default path; the reference runs one mean pass.
+    let big = demo::scene(3840, 2160, 0.0, 9);
+    let mean = steps("[[pre]]\nfilter = \"mean\"\n");
+    let actual = gpu_run(&ctx, &mean, PathChoice::Auto, &big);
+    let d = diff(&actual, &reference::run(&big, &mean));
+    assert_eq!(d.max, 0, "3840x2160: {d:?}");
+    finish(ctx);
+}
+
+#[test]
+fn a_chain_reused_across_frames_and_sizes() {
+    let ctx = validating_context();
+    let s = steps("[[pre]]\nfilter = \"snn\"\niterations = 3\n");
+    for path in PATHS {
+        let mut chain = FilterChain::from_steps(&ctx, &s, Precision::Rgba8, path).unwrap();
+        let mut out = Frame::new(1, 1);
+        for (i, (w, h)) in [(320, 240), (320, 240), (200, 150), (320, 240)].into_iter().enumerate() {
+            let input = demo::scene(w, h, i as f32, 2);
+            chain.run(&ctx, &input, &mut out).unwrap();
+            assert_eq!(diff(&out, &reference::run(&input, &s)).max, 0, "{path:?} frame {i}");
+            let timing = chain.last_timing(&ctx).unwrap().unwrap();
+            assert_eq!(timing.pass_ms.len(), 3);
+            assert!(timing.total_ms >= timing.pass_ms.iter().sum::<f64>());
+        }
+        chain.destroy(&ctx);
+    }
+    finish(ctx);
+}
+
+#[test]
+fn rgba16f_precision_tracks_the_float_reference() {
+    // Half-float intermediates skip the per-pass 8-bit rounding: compare
+    // with an f32 reference (rounded once at the end) within 1/255, and
+    // check the 8-bit result differs from it somewhere (so the option works).
+    let ctx = validating_context();
+    let s = steps("[[pre]]\nfilter = \"mean\"\niterations = 6\n");
+    let input = scene();
+    let float_ref = reference::run_float(&input, &s);
+    for path in [PathChoice::ComputeImage, PathChoice::Fragment] {
+        let mut chain = FilterChain::from_steps(&ctx, &s, Precision::Rgba16f, path).unwrap();
+        let mut out = Frame::new(1, 1);
+        chain.run(&ctx, &input, &mut out).unwrap();
+        chain.destroy(&ctx);
+        let d = diff(&out, &float_ref);
+        assert!(d.max <= 1, "{path:?}: {d:?}");
+    }
+    let eight = reference::run(&input, &s);
+    assert!(diff(&eight, &float_ref).differing_pixels > 0);
+    assert!(FilterChain::from_steps(&ctx, &s, Precision::Rgba16f, PathChoice::ComputeBuffer).is_err());
+    finish(ctx);
+}
+
+#[test]
+fn every_builtin_style_runs_under_validation() {
+    let ctx = validating_context();
+    let input = demo::scene(640, 480, 1.0, 3);
+    for (name, _) in npr_ar::style::BUILTIN {
+        let style = Style::load(name).unwrap();
+        let steps: Vec<_> = style.pre.iter().chain(&style.post).cloned().collect();
+        let expected = reference::run(&input, &steps);
+        let mut chain = FilterChain::new(&ctx, &style, PathChoice::Auto).unwrap();
+        let mut out = Frame::new(1, 1);
+        chain.run(&ctx, &input, &mut out).unwrap();
+        chain.destroy(&ctx);
+        let d = diff(&out, &expected);
+        // Edge masks may flip on threshold ties (a few pixels, then widened
+        // by thicken and post filters).
+        // Toon colours such as 0.9 * 255 = 229.5 may round either way (1 LSB).
+        assert!(d.max <= 1 || d.differing_pixels * 200 <= d.pixels, "style {name}: {d:?}");
+    }
+    finish(ctx);
+}

@@ -187,7 +187,14 @@ impl Context {
             self.device
                 .bind_image_memory(raw, allocation.memory(), allocation.offset())
         };
+        // A transfer-only image has no view (a view needs a shader or attachment usage).
+        let viewable = usage.intersects(
+            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::COLOR_ATTACHMENT,
+        );
         let view = check("vkBindImageMemory", bound).and_then(|_| {
+            if !viewable {
+                return Ok(vk::ImageView::null());
+            }
             let vci = vk::ImageViewCreateInfo::default()
                 .image(raw)
                 .view_type(vk::ImageViewType::TYPE_2D)
@@ -206,7 +213,9 @@ impl Context {
             }
         };
         self.name(raw, name);
-        self.name(view, &format!("{name} view"));
+        if viewable {
+            self.name(view, &format!("{name} view"));
+        }
         Ok(Image { raw, view, allocation, width, height, format })
     }
 

@@ -58,6 +58,9 @@ impl<R: BufRead> Y4mReader<R> {
         let line = read_line(&mut reader, 1024)
             .map_err(|e| IoError::Read(origin.into(), e))?
             .ok_or_else(|| bad("empty input, expected a YUV4MPEG2 header".into()))?;
+        if !line.starts_with(b"YUV4MPEG2") {
+            return Err(bad("not a Y4M stream (no YUV4MPEG2 signature)".into()));
+        }
         if !line.ends_with(b"\n") {
             return Err(bad("Y4M header is not terminated within 1024 bytes".into()));
         }

@@ -178,6 +178,40 @@ pub fn pass(frame: &Frame, step: &Step) -> Frame {
     store(w, h, &out)
 }
 
+/// One pass in f32 without rounding between passes (rgba16f reference);
+/// the 8-bit averaging is replaced by the plain mean.
+fn pass_float(px: &[Px], w: u32, h: u32, step: &Step) -> Vec<Px> {
+    let mut out = Vec::with_capacity(px.len());
+    for y in 0..h {
+        for x in 0..w {
+            let n = neighbourhood(px, w, h, x, y);
+            out.push(match step.filter.name {
+                "mean" => {
+                    let mut s = [0.0f32; 4];
+                    for p in &n {
+                        for k in 0..3 {
+                            s[k] += p[k];
+                        }
+                    }
+                    [s[0] / 9.0, s[1] / 9.0, s[2] / 9.0, n[4][3]]
+                }
+                other => panic!("no float reference for filter {other}"),
+            });
+        }
+    }
+    out
+}
+
+pub fn run_float(frame: &Frame, steps: &[Step]) -> Frame {
+    let mut px = load(frame);
+    for s in steps {
+        for _ in 0..s.iterations {
+            px = pass_float(&px, frame.width, frame.height, s);
+        }
+    }
+    store(frame.width, frame.height, &px)
+}
+
 /// Every step with its iterations, in order.
 pub fn run(frame: &Frame, steps: &[Step]) -> Frame {
     let mut f = frame.clone();

@@ -1,0 +1,133 @@
+//! Style files: built-ins parse, and every mistake names its key and line.
+use npr_ar::style::{Precision, Style, BUILTIN};
+
+fn err(text: &str) -> String {
+    Style::parse(text, "my.toml").unwrap_err().to_string()
+}
+
+#[test]
+fn builtins_parse_and_are_distinct() {
+    assert!(BUILTIN.len() >= 6);
+    for (name, _) in BUILTIN {
+        let s = Style::load(name).unwrap();
+        assert_eq!(s.name, *name);
+        assert!(!s.description.is_empty());
+        assert!(s.pass_count() > 0, "{name}");
+    }
+    let oil = Style::load("oil").unwrap();
+    assert_eq!(oil.pre[0].filter.name, "snn");
+    let thesis = Style::load("thesis").unwrap();
+    let names: Vec<_> = thesis.pre.iter().map(|s| s.filter.name).collect();
+    assert_eq!(names, ["mean", "snn", "sobel", "thicken", "toon"]);
+    assert_eq!(thesis.post[0].filter.name, "mean");
+}
+
+#[test]
+fn the_issue_example_parses() {
+    let s = Style::parse(
+        r#"name = "ink"
+description = "black Sobel edges on white paper"
+precision = "rgba16f"
+[palette]
+color1 = [0.9, 0.6, 0.2]
+color2 = [0.5, 0.3, 0.1]
+[[pre]]
+filter = "mean"
+iterations = 4
+[[pre]]
+filter = "sobel"
+threshold = 0.3
+background = "white"
+[[post]]
+filter = "mean"
+iterations = 1
+"#,
+        "ink.toml",
+    )
+    .unwrap();
+    assert_eq!(s.precision, Precision::Rgba16f);
+    assert_eq!(s.pre.len(), 2);
+    assert_eq!(s.pre[1].params[0], 0.3);
+    assert_eq!(s.pre[1].params[1], 1.0); // white
+    assert_eq!(s.post[0].iterations, 1);
+}
+
+#[test]
+fn palette_feeds_toon_defaults() {
+    let s = Style::parse("[palette]\ncolor1 = [0.1, 0.2, 0.3]\n[[pre]]\nfilter = \"toon\"\n", "t").unwrap();
+    assert_eq!(&s.pre[0].params[..3], &[0.1, 0.2, 0.3]);
+    assert_eq!(&s.pre[0].params[3..6], &[0.5, 0.3, 0.1]);
+}
+
+#[test]
+fn unknown_top_level_key_names_key_and_line() {
+    let e = err("name = \"x\"\n\ncolour = 3\n");
+    assert!(e.starts_with("my.toml:3:"), "{e}");
+    assert!(e.contains("colour"), "{e}");
+}
+
+#[test]
+fn unknown_filter_names_key_and_line() {
+    let e = err("[[pre]]\nfilter = \"blurr\"\n");
+    assert!(e.starts_with("my.toml:2:"), "{e}");
+    assert!(e.contains("pre[0].filter") && e.contains("blurr") && e.contains("snn"), "{e}");
+}
+
+#[test]
+fn unknown_background_names_key_and_line() {
+    let e = err("[[pre]]\nfilter = \"mean\"\n[[pre]]\nfilter = \"sobel\"\nbackground = \"grey\"\n");
+    assert!(e.starts_with("my.toml:5:"), "{e}");
+    assert!(e.contains("pre[1].background") && e.contains("paper"), "{e}");
+}
+
+#[test]
+fn key_of_another_filter_is_rejected() {
+    let e = err("[[post]]\nfilter = \"mean\"\nthreshold = 0.3\n");
+    assert!(e.starts_with("my.toml:3:"), "{e}");
+    assert!(e.contains("post[0].threshold"), "{e}");
+}
+
+#[test]
+fn wrong_types_name_key_and_line() {
+    let e = err("[[pre]]\nfilter = \"mean\"\niterations = \"four\"\n");
+    assert!(e.starts_with("my.toml:3:") && e.contains("iterations"), "{e}");
+    let e = err("[[pre]]\nfilter = \"sobel\"\nthreshold = \"high\"\n");
+    assert!(e.starts_with("my.toml:3:") && e.contains("threshold"), "{e}");
+    let e = err("precision = 8\n");
+    assert!(e.starts_with("my.toml:1:"), "{e}");
+    let e = err("[palette]\ncolor1 = [1, 2]\n");
+    assert!(e.starts_with("my.toml:2:"), "{e}");
+}
+
+#[test]
+fn negative_iterations_name_key_and_line() {
+    let e = err("[[pre]]\nfilter = \"snn\"\niterations = -2\n");
+    assert!(e.starts_with("my.toml:3:"), "{e}");
+    assert!(e.contains("iterations") && e.contains("-2"), "{e}");
+}
+
+#[test]
+fn out_of_range_values_are_rejected() {
+    let e = err("[[pre]]\nfilter = \"toon\"\ncolor1 = [1.5, 0, 0]\n");
+    assert!(e.starts_with("my.toml:3:") && e.contains("color1"), "{e}");
+    let e = err("precision = \"rgba32\"\n");
+    assert!(e.starts_with("my.toml:1:") && e.contains("rgba16f"), "{e}");
+}
+
+#[test]
+fn malformed_toml_names_line() {
+    let e = err("name = \"x\"\n[[pre]\nfilter = \"mean\"\n");
+    assert!(e.starts_with("my.toml:2:"), "{e}");
+}
+
+#[test]
+fn missing_filter_key_is_reported() {
+    let e = err("[[pre]]\niterations = 2\n");
+    assert!(e.contains("missing key `filter`"), "{e}");
+}
+
+#[test]
+fn unknown_style_name_lists_builtins() {
+    let e = Style::load("watercolour").unwrap_err().to_string();
+    assert!(e.contains("unknown style") && e.contains("oil"), "{e}");
+}
