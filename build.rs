@@ -46,7 +46,10 @@ fn main() {
     }
 
     let filters_dir = root.join("filters");
-    for file in sources.iter().filter(|f| f.parent() == Some(filters_dir.as_path())) {
+    for file in sources
+        .iter()
+        .filter(|f| f.parent() == Some(filters_dir.as_path()))
+    {
         if file.extension().is_none_or(|e| e != "glsl") {
             continue;
         }
@@ -69,7 +72,12 @@ fn main() {
 
     for file in &sources {
         let rel = file.strip_prefix(&root).unwrap();
-        let top = rel.components().next().unwrap().as_os_str().to_string_lossy();
+        let top = rel
+            .components()
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_string_lossy();
         if ["include", "filters", "paths"].contains(&top.as_ref()) {
             continue;
         }
@@ -101,7 +109,12 @@ fn main() {
          pub const SHADERS: &[(&str, &[u8])] = &[\n",
     );
     for (module, file) in &modules {
-        writeln!(table, "    ({module:?}, include_bytes!({:?})),", file.display().to_string()).unwrap();
+        writeln!(
+            table,
+            "    ({module:?}, include_bytes!({:?})),",
+            file.display().to_string()
+        )
+        .unwrap();
     }
     table.push_str("];\n");
     fs::write(out.join("shaders.rs"), table).unwrap();
@@ -146,7 +159,10 @@ fn compile(
     kind: shaderc::ShaderKind,
 ) -> Result<Vec<u32>, String> {
     let mut options = shaderc::CompileOptions::new().unwrap();
-    options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_3 as u32);
+    options.set_target_env(
+        shaderc::TargetEnv::Vulkan,
+        shaderc::EnvVersion::Vulkan1_3 as u32,
+    );
     options.set_optimization_level(shaderc::OptimizationLevel::Performance);
     options.set_warnings_as_errors();
     let root = root.to_path_buf();
@@ -163,7 +179,9 @@ fn compile(
                 });
             }
         }
-        Err(format!("cannot find include \"{requested}\" (from {requester})"))
+        Err(format!(
+            "cannot find include \"{requested}\" (from {requester})"
+        ))
     });
     compiler
         .compile_into_spirv(src, kind, name, "main", Some(&options))
@@ -177,7 +195,11 @@ fn compile(
                     let mut parts = l.splitn(3, ':');
                     let (file, line) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
                     let located = !file.starts_with('<') && line.trim().parse::<u32>().is_ok();
-                    if located { format!("glsl/{l}") } else { l.to_string() }
+                    if located {
+                        format!("glsl/{l}")
+                    } else {
+                        l.to_string()
+                    }
                 })
                 .collect::<Vec<_>>()
                 .join("\n")

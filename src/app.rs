@@ -39,7 +39,11 @@ pub fn finish_context(ctx: Context) -> Result<()> {
         bail!("{leaks} GPU allocations were leaked");
     }
     if report.total() > 0 {
-        bail!("validation reported {} errors and {} warnings", report.errors, report.warnings);
+        bail!(
+            "validation reported {} errors and {} warnings",
+            report.errors,
+            report.warnings
+        );
     }
     Ok(())
 }
@@ -58,7 +62,10 @@ pub fn stylize(gpu: &ContextOptions, o: &StylizeOptions) -> Result<RunSummary> {
     let frames = result?;
     finished?;
     let destination = sink.finish()?;
-    Ok(RunSummary { destination, frames })
+    Ok(RunSummary {
+        destination,
+        frames,
+    })
 }
 
 fn run_chain(
@@ -69,17 +76,20 @@ fn run_chain(
     sink: &mut dyn io::FrameSink,
 ) -> Result<usize> {
     let mut chain = FilterChain::new(ctx, style, o.path)?;
-    let bar = (!o.quiet && std::io::stderr().is_terminal() && source.len_hint() != Some(1)).then(|| {
-        let bar = match source.len_hint() {
-            Some(n) => indicatif::ProgressBar::new(n as u64),
-            None => indicatif::ProgressBar::new_spinner(),
-        };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames {per_sec} [{elapsed}] {wide_bar}")
+    let bar =
+        (!o.quiet && std::io::stderr().is_terminal() && source.len_hint() != Some(1)).then(|| {
+            let bar = match source.len_hint() {
+                Some(n) => indicatif::ProgressBar::new(n as u64),
+                None => indicatif::ProgressBar::new_spinner(),
+            };
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{spinner} {pos}/{len} frames {per_sec} [{elapsed}] {wide_bar}",
+                )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar
-    });
+            );
+            bar
+        });
     let mut out = Frame::new(1, 1);
     let mut frames = 0;
     let result = (|| -> Result<()> {

@@ -77,17 +77,26 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s.split_once('x').with_context(|| format!("size {s}: expected WxH"))?;
+    let (w, h) = s
+        .split_once('x')
+        .with_context(|| format!("size {s}: expected WxH"))?;
     let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
     crate::frame::check_size(w as u64, h as u64).map_err(anyhow::Error::msg)?;
     Ok((w, h))
 }
 
 pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
-    let sizes: Vec<(u32, u32)> = o.sizes.iter().map(|s| parse_size(s)).collect::<Result<_>>()?;
+    let sizes: Vec<(u32, u32)> = o
+        .sizes
+        .iter()
+        .map(|s| parse_size(s))
+        .collect::<Result<_>>()?;
     for f in &o.filters {
         if f != "none" && crate::filters::registry::find(f).is_none() {
-            bail!("unknown filter {f} (expected none or one of {})", crate::filters::registry::names().join(", "));
+            bail!(
+                "unknown filter {f} (expected none or one of {})",
+                crate::filters::registry::names().join(", ")
+            );
         }
     }
     if o.frames == 0 {
@@ -105,28 +114,53 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
     if !info.timestamps {
         bail!("{} has no timestamp queries; bench needs them", info.name);
     }
-    println!("device: {} ({}, Vulkan {})", info.name, info.device_type, info.api_version);
+    println!(
+        "device: {} ({}, Vulkan {})",
+        info.name, info.device_type, info.api_version
+    );
     println!(
         "{:>9} {:>7} {:>5} {:>14} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10}",
-        "size", "filter", "iter", "path", "gpu ms", "p95 ms", "ms/pass", "fps", "cpu ms", "2007 fps"
+        "size",
+        "filter",
+        "iter",
+        "path",
+        "gpu ms",
+        "p95 ms",
+        "ms/pass",
+        "fps",
+        "cpu ms",
+        "2007 fps"
     );
     let mut rows = Vec::new();
     for &(w, h) in sizes {
         let input = demo::scene(w, h, 0.0, 1);
         for filter in &o.filters {
-            let iteration_list: Vec<u32> = if filter == "none" { vec![0] } else { o.iterations.clone() };
+            let iteration_list: Vec<u32> = if filter == "none" {
+                vec![0]
+            } else {
+                o.iterations.clone()
+            };
             for &iterations in &iteration_list {
                 let steps = if filter == "none" {
                     Vec::new()
                 } else {
-                    Style::parse(&format!("[[pre]]\nfilter = \"{filter}\"\niterations = {iterations}\n"), "bench")?.pre
+                    Style::parse(
+                        &format!("[[pre]]\nfilter = \"{filter}\"\niterations = {iterations}\n"),
+                        "bench",
+                    )?
+                    .pre
                 };
                 for sel in &o.paths {
                     let choice = match sel {
                         PathSel::Compute => PathChoice::Auto,
                         PathSel::Choice(c) => *c,
                     };
-                    let mut chain = FilterChain::from_steps(ctx, &steps, crate::style::Precision::Rgba8, choice)?;
+                    let mut chain = FilterChain::from_steps(
+                        ctx,
+                        &steps,
+                        crate::style::Precision::Rgba8,
+                        choice,
+                    )?;
                     let r = time_chain(ctx, &mut chain, &input, o.frames);
                     let path = chain.path();
                     chain.destroy(ctx);
@@ -144,7 +178,10 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
                         cpu_ms_per_frame: percentile(&mut cpu, 0.5),
                         thesis_fps: thesis(filter, iterations, w, h),
                     };
-                    let row = Row { fps: 1000.0 / row.gpu_ms_per_frame, ..row };
+                    let row = Row {
+                        fps: 1000.0 / row.gpu_ms_per_frame,
+                        ..row
+                    };
                     println!(
                         "{:>9} {:>7} {:>5} {:>14} {:>10.3} {:>10.3} {:>10} {:>9.1} {:>9.3} {:>10}",
                         row.size,
@@ -153,7 +190,8 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
                         row.path,
                         row.gpu_ms_per_frame,
                         row.gpu_ms_per_frame_p95,
-                        row.gpu_ms_per_pass.map_or("-".into(), |v| format!("{v:.3}")),
+                        row.gpu_ms_per_pass
+                            .map_or("-".into(), |v| format!("{v:.3}")),
                         row.fps,
                         row.cpu_ms_per_frame,
                         row.thesis_fps.map_or("-".into(), |v| format!("{v:.1}")),
@@ -179,9 +217,15 @@ fn path_name(p: ExecPath) -> &'static str {
 
 type Samples = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
-fn time_chain(ctx: &Context, chain: &mut FilterChain, input: &Frame, frames: u32) -> Result<Samples> {
+fn time_chain(
+    ctx: &Context,
+    chain: &mut FilterChain,
+    input: &Frame,
+    frames: u32,
+) -> Result<Samples> {
     let mut out = Frame::new(1, 1);
-    let (mut total, mut filters, mut per_pass, mut cpu) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut total, mut filters, mut per_pass, mut cpu) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for i in 0..frames + 3 {
         let t0 = Instant::now();
         chain.run(ctx, input, &mut out)?;
@@ -204,16 +248,29 @@ fn time_chain(ctx: &Context, chain: &mut FilterChain, input: &Frame, frames: u32
 /// Compute vs fragment, per pass, where both were measured.
 fn print_ratios(rows: &[Row]) {
     let mut printed = false;
-    for r in rows.iter().filter(|r| r.path != "fragment" && r.gpu_ms_per_pass.is_some()) {
+    for r in rows
+        .iter()
+        .filter(|r| r.path != "fragment" && r.gpu_ms_per_pass.is_some())
+    {
         let frag = rows.iter().find(|f| {
-            f.path == "fragment" && f.size == r.size && f.filter == r.filter && f.iterations == r.iterations
+            f.path == "fragment"
+                && f.size == r.size
+                && f.filter == r.filter
+                && f.iterations == r.iterations
         });
         if let (Some(f), Some(c)) = (frag.and_then(|f| f.gpu_ms_per_pass), r.gpu_ms_per_pass) {
             if !printed {
                 println!("\nper-pass speed-up of compute over fragment (same run):");
                 printed = true;
             }
-            println!("{:>9} {:>7} {:>5} {:>14}: {:.2}x", r.size, r.filter, r.iterations, r.path, f / c);
+            println!(
+                "{:>9} {:>7} {:>5} {:>14}: {:.2}x",
+                r.size,
+                r.filter,
+                r.iterations,
+                r.path,
+                f / c
+            );
         }
     }
 }

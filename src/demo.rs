@@ -35,7 +35,9 @@ impl Rng {
 
 fn smooth_noise(x: f32, y: f32, seed: u32) -> f32 {
     let hash = |ix: i32, iy: i32| -> f32 {
-        let mut h = (ix as u32).wrapping_mul(374_761_393) ^ (iy as u32).wrapping_mul(668_265_263) ^ seed.wrapping_mul(2_654_435_761);
+        let mut h = (ix as u32).wrapping_mul(374_761_393)
+            ^ (iy as u32).wrapping_mul(668_265_263)
+            ^ seed.wrapping_mul(2_654_435_761);
         h = (h ^ (h >> 13)).wrapping_mul(1_274_126_177);
         (h ^ (h >> 16)) as f32 / u32::MAX as f32
     };
@@ -77,7 +79,11 @@ pub fn scene(width: u32, height: u32, t: f32, seed: u64) -> Frame {
         let cx = (0.2 + 0.3 * i as f32 + 0.05 * rng.unit()) * w;
         let r = (0.08 + 0.05 * rng.unit()) * s;
         let cy = horizon + (0.15 + 0.2 * rng.unit()) * h;
-        let c = [0.3 + 0.7 * rng.unit(), 0.2 + 0.6 * rng.unit(), 0.2 + 0.7 * rng.unit()];
+        let c = [
+            0.3 + 0.7 * rng.unit(),
+            0.2 + 0.6 * rng.unit(),
+            0.2 + 0.7 * rng.unit(),
+        ];
         spheres.push((cx, cy - r * 0.6, r, c));
     }
     let boxes: Vec<(f32, f32, f32, f32, [f32; 3])> = (0..2)
@@ -86,7 +92,17 @@ pub fn scene(width: u32, height: u32, t: f32, seed: u64) -> Frame {
             let bw = (0.15 + 0.1 * rng.unit()) * w;
             let bh = (0.12 + 0.1 * rng.unit()) * h;
             let y1 = horizon + (0.05 + 0.05 * rng.unit()) * h;
-            (x0, y1 - bh, x0 + bw, y1, [0.15 + 0.3 * rng.unit(), 0.3 + 0.4 * rng.unit(), 0.5 + 0.4 * rng.unit()])
+            (
+                x0,
+                y1 - bh,
+                x0 + bw,
+                y1,
+                [
+                    0.15 + 0.3 * rng.unit(),
+                    0.3 + 0.4 * rng.unit(),
+                    0.5 + 0.4 * rng.unit(),
+                ],
+            )
         })
         .collect();
     let light = [-0.5f32, -0.6, 0.62];
@@ -111,14 +127,21 @@ pub fn scene(width: u32, height: u32, t: f32, seed: u64) -> Frame {
                 }
                 if fx >= x0 && fx < x1 && fy >= y0 && fy < y1 {
                     let side = if fx > x1 - 0.25 * (x1 - x0) { 0.7 } else { 1.0 };
-                    let stripe = if ((fy - y0) / (y1 - y0) * 5.0) as i32 % 2 == 0 { 1.0 } else { 0.85 };
+                    let stripe = if ((fy - y0) / (y1 - y0) * 5.0) as i32 % 2 == 0 {
+                        1.0
+                    } else {
+                        0.85
+                    };
                     c = bc.map(|v| v * side * stripe);
                 }
             }
             for &(cx, cy, r, sc) in &spheres {
                 let (ux, uy) = ((fx - cx) / r, (fy - cy) / r);
                 // Contact shadow on the table.
-                let (sx, sy) = ((fx - cx - 0.3 * r) / (1.2 * r), (fy - cy - 0.8 * r) / (0.35 * r));
+                let (sx, sy) = (
+                    (fx - cx - 0.3 * r) / (1.2 * r),
+                    (fy - cy - 0.8 * r) / (0.35 * r),
+                );
                 if sx * sx + sy * sy < 1.0 && fy > horizon {
                     c = c.map(|v| v * (0.55 + 0.45 * (sx * sx + sy * sy)));
                 }
@@ -126,7 +149,9 @@ pub fn scene(width: u32, height: u32, t: f32, seed: u64) -> Frame {
                 if d2 < 1.0 {
                     let nz = (1.0 - d2).sqrt();
                     let lambert = (ux * light[0] + uy * light[1] + nz * light[2]).max(0.0);
-                    let spec = (ux * light[0] + uy * light[1] + nz * light[2]).max(0.0).powi(24);
+                    let spec = (ux * light[0] + uy * light[1] + nz * light[2])
+                        .max(0.0)
+                        .powi(24);
                     c = [0, 1, 2].map(|k| sc[k] * (0.15 + 0.85 * lambert) + 0.6 * spec);
                 }
             }

@@ -14,12 +14,21 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(width: u32, height: u32) -> Frame {
-        Frame { width, height, rgba: vec![0; width as usize * height as usize * 4] }
+        Frame {
+            width,
+            height,
+            rgba: vec![0; width as usize * height as usize * 4],
+        }
     }
 
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 4] {
         let i = (y as usize * self.width as usize + x as usize) * 4;
-        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+        [
+            self.rgba[i],
+            self.rgba[i + 1],
+            self.rgba[i + 2],
+            self.rgba[i + 3],
+        ]
     }
 
     pub fn set_pixel(&mut self, x: u32, y: u32, v: [u8; 4]) {

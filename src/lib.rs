@@ -2,12 +2,12 @@
 //! Vulkan, after the 2007 thesis "Augmented Reality und Non-Photorealistic
 //! Rendering". See README.md.
 
-pub mod gpu;
-pub mod shaders;
-pub mod filters;
-pub mod frame;
-pub mod style;
-pub mod demo;
-pub mod io;
 pub mod app;
 pub mod bench;
+pub mod demo;
+pub mod filters;
+pub mod frame;
+pub mod gpu;
+pub mod io;
+pub mod shaders;
+pub mod style;

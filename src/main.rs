@@ -10,7 +10,11 @@ use npr_ar::gpu::ContextOptions;
 use npr_ar::style::{self, Precision, Style};
 
 #[derive(Parser)]
-#[command(name = "npr-ar", version, about = "Non-photorealistic rendering of video on Vulkan: the 2007 thesis' filters as GPU passes")]
+#[command(
+    name = "npr-ar",
+    version,
+    about = "Non-photorealistic rendering of video on Vulkan: the 2007 thesis' filters as GPU passes"
+)]
 struct Cli {
     /// Run with VK_LAYER_KHRONOS_validation and synchronization validation;
     /// print the message count at exit and fail on any error or warning.
@@ -110,9 +114,20 @@ fn chain(e: &anyhow::Error) -> String {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let gpu = ContextOptions { validate: cli.validate, device: cli.device.clone() };
+    let gpu = ContextOptions {
+        validate: cli.validate,
+        device: cli.device.clone(),
+    };
     match cli.command {
-        Command::Stylize { input, output, style, force, path, precision, quiet } => {
+        Command::Stylize {
+            input,
+            output,
+            style,
+            force,
+            path,
+            precision,
+            quiet,
+        } => {
             let o = StylizeOptions {
                 input,
                 output,
@@ -132,7 +147,10 @@ fn run(cli: Cli) -> Result<()> {
             };
             let s = app::stylize(&gpu, &o)?;
             if !o.quiet {
-                eprintln!("npr-ar: stylized {} frame(s) with style '{}' -> {}", s.frames, o.style, s.destination);
+                eprintln!(
+                    "npr-ar: stylized {} frame(s) with style '{}' -> {}",
+                    s.frames, o.style, s.destination
+                );
             }
             Ok(())
         }
@@ -140,10 +158,22 @@ fn run(cli: Cli) -> Result<()> {
             for (name, _) in style::BUILTIN {
                 let s = Style::load(name)?;
                 let steps = |v: &[style::Step]| {
-                    v.iter().map(|s| format!("{}x{}", s.filter.name, s.iterations)).collect::<Vec<_>>().join(" ")
+                    v.iter()
+                        .map(|s| format!("{}x{}", s.filter.name, s.iterations))
+                        .collect::<Vec<_>>()
+                        .join(" ")
                 };
                 println!("{name:8} {}", s.description);
-                println!("{:8} pre: {} | post: {}", "", steps(&s.pre), if s.post.is_empty() { "-".into() } else { steps(&s.post) });
+                println!(
+                    "{:8} pre: {} | post: {}",
+                    "",
+                    steps(&s.pre),
+                    if s.post.is_empty() {
+                        "-".into()
+                    } else {
+                        steps(&s.post)
+                    }
+                );
             }
             Ok(())
         }
@@ -154,8 +184,16 @@ fn run(cli: Cli) -> Result<()> {
             }
             for d in devices {
                 let i = &d.info;
-                println!("{}: {} ({}, Vulkan {}){}", i.index, i.name, i.device_type, i.api_version,
-                    d.why_not.map(|w| format!(" - not usable: {w}")).unwrap_or_default());
+                println!(
+                    "{}: {} ({}, Vulkan {}){}",
+                    i.index,
+                    i.name,
+                    i.device_type,
+                    i.api_version,
+                    d.why_not
+                        .map(|w| format!(" - not usable: {w}"))
+                        .unwrap_or_default()
+                );
                 println!(
                     "   timestamps: {} ({} ns/tick), wideLines: {} (range {:?}), fillModeNonSolid: {}, storage write w/o format: {}, max texel buffer: {}, max image: {}",
                     i.timestamps, i.timestamp_period_ns, i.wide_lines, i.line_width_range, i.fill_mode_non_solid,
@@ -164,7 +202,14 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { sizes, filters, iterations, path, frames, json } => {
+        Command::Bench {
+            sizes,
+            filters,
+            iterations,
+            path,
+            frames,
+            json,
+        } => {
             let paths = match path.as_str() {
                 "compute" => vec![PathSel::Compute],
                 "compute-image" => vec![PathSel::Choice(PathChoice::ComputeImage)],
@@ -178,7 +223,14 @@ fn run(cli: Cli) -> Result<()> {
                 ],
                 other => anyhow::bail!("--path {other}: expected compute, compute-image, compute-buffer, fragment, both or all"),
             };
-            let o = BenchOptions { sizes, filters, iterations, paths, frames, json };
+            let o = BenchOptions {
+                sizes,
+                filters,
+                iterations,
+                paths,
+                frames,
+                json,
+            };
             bench::run(&gpu, &o)
         }
     }

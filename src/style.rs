@@ -59,6 +59,9 @@ pub struct StyleError {
     pub message: String,
 }
 
+/// A `[[pre]]`/`[[post]]` table as written, with spans for error messages.
+type StepTable = Spanned<BTreeMap<String, Spanned<toml::Value>>>;
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct StyleFile {
@@ -66,8 +69,8 @@ struct StyleFile {
     description: Option<String>,
     precision: Option<Spanned<String>>,
     palette: Option<PaletteFile>,
-    pre: Option<Vec<Spanned<BTreeMap<String, Spanned<toml::Value>>>>>,
-    post: Option<Vec<Spanned<BTreeMap<String, Spanned<toml::Value>>>>>,
+    pre: Option<Vec<StepTable>>,
+    post: Option<Vec<StepTable>>,
 }
 
 #[derive(Deserialize)]
@@ -91,7 +94,12 @@ impl Ctx<'_> {
         let before = &self.text[..offset.min(self.text.len())];
         let line = before.matches('\n').count() + 1;
         let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-        StyleError { origin: self.origin.into(), line, column, message: message.into() }
+        StyleError {
+            origin: self.origin.into(),
+            line,
+            column,
+            message: message.into(),
+        }
     }
 
     /// The offset of `key` inside the table spanning `table_span`, for errors
@@ -119,7 +127,9 @@ impl Style {
                 other => {
                     return Err(cx.err(
                         p.span().start,
-                        format!("precision: unknown value \"{other}\" (expected \"rgba8\" or \"rgba16f\")"),
+                        format!(
+                        "precision: unknown value \"{other}\" (expected \"rgba8\" or \"rgba16f\")"
+                    ),
                     ))
                 }
             },
@@ -127,7 +137,10 @@ impl Style {
         let mut color1 = COLOR1;
         let mut color2 = COLOR2;
         if let Some(p) = &file.palette {
-            for (key, slot, target) in [("color1", &p.color1, &mut color1), ("color2", &p.color2, &mut color2)] {
+            for (key, slot, target) in [
+                ("color1", &p.color1, &mut color1),
+                ("color2", &p.color2, &mut color2),
+            ] {
                 if let Some(c) = slot {
                     check_color(&cx, c.span().start, &format!("palette.{key}"), c.get_ref())?;
                     *target = *c.get_ref();
@@ -190,13 +203,20 @@ impl Style {
 
     /// Total filter passes (pre + post, iterations expanded).
     pub fn pass_count(&self) -> u32 {
-        self.pre.iter().chain(&self.post).map(|s| s.iterations).sum()
+        self.pre
+            .iter()
+            .chain(&self.post)
+            .map(|s| s.iterations)
+            .sum()
     }
 }
 
 fn check_color(cx: &Ctx<'_>, offset: usize, key: &str, c: &[f32; 3]) -> Result<(), StyleError> {
     if c.iter().any(|v| !(0.0..=1.0).contains(v)) {
-        return Err(cx.err(offset, format!("{key}: colour components must be in [0, 1], got {c:?}")));
+        return Err(cx.err(
+            offset,
+            format!("{key}: colour components must be in [0, 1], got {c:?}"),
+        ));
     }
     Ok(())
 }
@@ -206,7 +226,7 @@ fn parse_step(
     style: &Style,
     stage: &str,
     index: usize,
-    table: &Spanned<BTreeMap<String, Spanned<toml::Value>>>,
+    table: &StepTable,
 ) -> Result<Step, StyleError> {
     let entries = table.get_ref();
     let at = |key: &str, v: &Spanned<toml::Value>| cx.err(cx.key_offset(v.span().start, key), "");
@@ -230,7 +250,10 @@ fn parse_step(
         return Err(located(
             "filter",
             filter_value,
-            format!("unknown filter \"{name}\" (expected one of {})", registry::names().join(", ")),
+            format!(
+                "unknown filter \"{name}\" (expected one of {})",
+                registry::names().join(", ")
+            ),
         ));
     };
 
@@ -266,10 +289,17 @@ fn parse_step(
                     c[k] = match x {
                         toml::Value::Float(f) => *f as f32,
                         toml::Value::Integer(i) => *i as f32,
-                        _ => return Err(located(p.key, v, "expected an array of 3 numbers".into())),
+                        _ => {
+                            return Err(located(p.key, v, "expected an array of 3 numbers".into()))
+                        }
                     };
                 }
-                check_color(cx, cx.key_offset(v.span().start, p.key), &format!("{stage}[{index}].{}", p.key), &c)?;
+                check_color(
+                    cx,
+                    cx.key_offset(v.span().start, p.key),
+                    &format!("{stage}[{index}].{}", p.key),
+                    &c,
+                )?;
                 c.to_vec()
             }
             (ParamKind::Choice { default, .. }, None) => vec![*default as f32],
@@ -284,7 +314,11 @@ fn parse_step(
                             format!(
                                 "unknown value {} (expected one of {})",
                                 v.get_ref(),
-                                options.iter().map(|o| format!("\"{o}\"")).collect::<Vec<_>>().join(", ")
+                                options
+                                    .iter()
+                                    .map(|o| format!("\"{o}\""))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
                             ),
                         ))
                     }
@@ -311,7 +345,8 @@ fn parse_step(
     };
 
     for (key, v) in entries {
-        let known = key == "filter" || key == "iterations" || filter.params.iter().any(|p| p.key == key);
+        let known =
+            key == "filter" || key == "iterations" || filter.params.iter().any(|p| p.key == key);
         if !known {
             let expected: Vec<&str> = ["filter", "iterations"]
                 .into_iter()
@@ -320,9 +355,16 @@ fn parse_step(
             return Err(located(
                 key,
                 v,
-                format!("unknown key for filter \"{name}\" (expected one of {})", expected.join(", ")),
+                format!(
+                    "unknown key for filter \"{name}\" (expected one of {})",
+                    expected.join(", ")
+                ),
             ));
         }
     }
-    Ok(Step { filter, iterations, params })
+    Ok(Step {
+        filter,
+        iterations,
+        params,
+    })
 }

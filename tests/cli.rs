@@ -17,7 +17,11 @@ fn npr(args: &[&str], stdin: Option<&[u8]>) -> Out {
         .arg("300")
         .arg(env!("CARGO_BIN_EXE_npr-ar"))
         .args(args)
-        .stdin(if stdin.is_some() { Stdio::piped() } else { Stdio::null() })
+        .stdin(if stdin.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -30,14 +34,24 @@ fn npr(args: &[&str], stdin: Option<&[u8]>) -> Out {
         });
     }
     let o = child.wait_with_output().unwrap();
-    let out = Out { code: o.status.code().unwrap_or(-1), stdout: o.stdout, stderr: String::from_utf8_lossy(&o.stderr).into() };
+    let out = Out {
+        code: o.status.code().unwrap_or(-1),
+        stdout: o.stdout,
+        stderr: String::from_utf8_lossy(&o.stderr).into(),
+    };
     assert_ne!(out.code, 124, "npr-ar hung: {args:?}");
-    assert!(!out.stderr.contains("panicked"), "npr-ar panicked: {}", out.stderr);
+    assert!(
+        !out.stderr.contains("panicked"),
+        "npr-ar panicked: {}",
+        out.stderr
+    );
     out
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli").join(name);
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("cli")
+        .join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -45,28 +59,50 @@ fn tmp(name: &str) -> PathBuf {
 
 fn ok(o: &Out) {
     assert_eq!(o.code, 0, "stderr: {}", o.stderr);
-    assert!(o.stderr.contains("validation: 0 errors, 0 warnings"), "stderr: {}", o.stderr);
+    assert!(
+        o.stderr.contains("validation: 0 errors, 0 warnings"),
+        "stderr: {}",
+        o.stderr
+    );
 }
 
 /// A clean failure: exit 1, one error line naming `needle`.
 fn fails_with(o: &Out, needle: &str) {
     assert_eq!(o.code, 1, "expected failure, stderr: {}", o.stderr);
-    let lines: Vec<&str> = o.stderr.lines().filter(|l| l.starts_with("npr-ar: error:")).collect();
+    let lines: Vec<&str> = o
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("npr-ar: error:"))
+        .collect();
     assert_eq!(lines.len(), 1, "stderr: {}", o.stderr);
-    assert!(lines[0].contains(needle), "expected '{needle}' in: {}", lines[0]);
+    assert!(
+        lines[0].contains(needle),
+        "expected '{needle}' in: {}",
+        lines[0]
+    );
 }
 
 fn write_png(path: &Path, w: u32, h: u32) {
     let f = npr_ar::demo::scene(w, h, 0.0, 4);
-    image::RgbaImage::from_raw(w, h, f.rgba).unwrap().save(path).unwrap();
+    image::RgbaImage::from_raw(w, h, f.rgba)
+        .unwrap()
+        .save(path)
+        .unwrap();
 }
 
 fn y4m_bytes(w: u32, h: u32, frames: u32, chroma: &str) -> Vec<u8> {
     let mut v = format!("YUV4MPEG2 W{w} H{h} F25:1 Ip A1:1 C{chroma}\n").into_bytes();
-    let c = if chroma == "444" { npr_ar::io::y4m::Chroma::C444 } else { npr_ar::io::y4m::Chroma::C420 };
+    let c = if chroma == "444" {
+        npr_ar::io::y4m::Chroma::C444
+    } else {
+        npr_ar::io::y4m::Chroma::C420
+    };
     for t in 0..frames {
         v.extend_from_slice(b"FRAME\n");
-        v.extend(npr_ar::io::y4m::from_rgba(&npr_ar::demo::scene(w, h, t as f32, 8), c));
+        v.extend(npr_ar::io::y4m::from_rgba(
+            &npr_ar::demo::scene(w, h, t as f32, 8),
+            c,
+        ));
     }
     v
 }
@@ -75,16 +111,53 @@ fn y4m_bytes(w: u32, h: u32, frames: u32, chroma: &str) -> Vec<u8> {
 fn demo_to_a_directory_then_refuses_to_overwrite() {
     let d = tmp("demo");
     let out = d.join("frames");
-    let o = npr(&["--validate", "stylize", "demo", "-o", out.to_str().unwrap(), "--style", "ink"], None);
+    let o = npr(
+        &[
+            "--validate",
+            "stylize",
+            "demo",
+            "-o",
+            out.to_str().unwrap(),
+            "--style",
+            "ink",
+        ],
+        None,
+    );
     ok(&o);
     let n = std::fs::read_dir(&out).unwrap().count();
     assert_eq!(n, npr_ar::demo::DEMO_FRAMES as usize);
     let first = out.join("00000.png");
     let before = std::fs::read(&first).unwrap();
-    let o = npr(&["stylize", "demo", "-o", out.to_str().unwrap(), "--style", "oil"], None);
+    let o = npr(
+        &[
+            "stylize",
+            "demo",
+            "-o",
+            out.to_str().unwrap(),
+            "--style",
+            "oil",
+        ],
+        None,
+    );
     fails_with(&o, "already exists");
-    assert_eq!(std::fs::read(&first).unwrap(), before, "existing output was changed");
-    let o = npr(&["--validate", "stylize", "demo", "-o", out.to_str().unwrap(), "--style", "oil", "--force"], None);
+    assert_eq!(
+        std::fs::read(&first).unwrap(),
+        before,
+        "existing output was changed"
+    );
+    let o = npr(
+        &[
+            "--validate",
+            "stylize",
+            "demo",
+            "-o",
+            out.to_str().unwrap(),
+            "--style",
+            "oil",
+            "--force",
+        ],
+        None,
+    );
     ok(&o);
     assert_ne!(std::fs::read(&first).unwrap(), before);
 }
@@ -97,7 +170,18 @@ fn png_jpeg_and_pattern_inputs() {
     img.save(d.join("in.jpg")).unwrap();
     for input in ["in.png", "in.jpg"] {
         let out = d.join(format!("{input}-out.png"));
-        let o = npr(&["--validate", "stylize", d.join(input).to_str().unwrap(), "-o", out.to_str().unwrap(), "--style", "paper"], None);
+        let o = npr(
+            &[
+                "--validate",
+                "stylize",
+                d.join(input).to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+                "--style",
+                "paper",
+            ],
+            None,
+        );
         ok(&o);
         let r = image::open(&out).unwrap();
         assert_eq!((r.width(), r.height()), (321, 241));
@@ -109,11 +193,30 @@ fn png_jpeg_and_pattern_inputs() {
     }
     let pattern = seq.join("f%03d.png");
     let out_pattern = d.join("o/%02d.png");
-    let o = npr(&["--validate", "stylize", pattern.to_str().unwrap(), "-o", out_pattern.to_str().unwrap()], None);
+    let o = npr(
+        &[
+            "--validate",
+            "stylize",
+            pattern.to_str().unwrap(),
+            "-o",
+            out_pattern.to_str().unwrap(),
+        ],
+        None,
+    );
     ok(&o);
-    assert!(d.join("o/00.png").exists() && d.join("o/02.png").exists() && !d.join("o/03.png").exists());
+    assert!(
+        d.join("o/00.png").exists() && d.join("o/02.png").exists() && !d.join("o/03.png").exists()
+    );
     // A directory of images as input, one .png as output: refused (several frames).
-    let o = npr(&["stylize", seq.to_str().unwrap(), "-o", d.join("one.png").to_str().unwrap()], None);
+    let o = npr(
+        &[
+            "stylize",
+            seq.to_str().unwrap(),
+            "-o",
+            d.join("one.png").to_str().unwrap(),
+        ],
+        None,
+    );
     fails_with(&o, "several frames");
 }
 
@@ -123,12 +226,26 @@ fn y4m_file_and_pipes() {
     let input = d.join("in.y4m");
     std::fs::write(&input, y4m_bytes(96, 64, 3, "420jpeg")).unwrap();
     let out = d.join("out.y4m");
-    ok(&npr(&["--validate", "stylize", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--style", "toon"], None));
+    ok(&npr(
+        &[
+            "--validate",
+            "stylize",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--style",
+            "toon",
+        ],
+        None,
+    ));
     let bytes = std::fs::read(&out).unwrap();
     assert!(bytes.starts_with(b"YUV4MPEG2 W96 H64 F25:1"));
     assert_eq!(bytes.windows(6).filter(|w| w == b"FRAME\n").count(), 3);
     // stdin to stdout, 4:4:4 kept.
-    let o = npr(&["--validate", "stylize", "-", "-o", "-", "--style", "gooch"], Some(&y4m_bytes(33, 17, 2, "444")));
+    let o = npr(
+        &["--validate", "stylize", "-", "-o", "-", "--style", "gooch"],
+        Some(&y4m_bytes(33, 17, 2, "444")),
+    );
     ok(&o);
     assert!(o.stdout.starts_with(b"YUV4MPEG2 W33 H17"));
     let header_end = o.stdout.iter().position(|b| *b == b'\n').unwrap();
@@ -141,16 +258,53 @@ fn bad_images_fail_cleanly() {
     let d = tmp("bad-images");
     let corrupt = d.join("corrupt.png");
     std::fs::write(&corrupt, b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
-    fails_with(&npr(&["stylize", corrupt.to_str().unwrap(), "-o", d.join("a.png").to_str().unwrap()], None), "corrupt.png");
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                corrupt.to_str().unwrap(),
+                "-o",
+                d.join("a.png").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "corrupt.png",
+    );
     write_png(&d.join("good.png"), 200, 100);
     let bytes = std::fs::read(d.join("good.png")).unwrap();
     let truncated = d.join("truncated.png");
     std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
-    fails_with(&npr(&["stylize", truncated.to_str().unwrap(), "-o", d.join("b.png").to_str().unwrap()], None), "truncated.png");
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                truncated.to_str().unwrap(),
+                "-o",
+                d.join("b.png").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "truncated.png",
+    );
     assert!(!d.join("b.png").exists());
-    fails_with(&npr(&["stylize", d.join("missing.png").to_str().unwrap(), "-o", d.join("c.png").to_str().unwrap()], None), "does not exist");
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                d.join("missing.png").to_str().unwrap(),
+                "-o",
+                d.join("c.png").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "does not exist",
+    );
     // Nothing partial left behind.
-    let leftovers: Vec<_> = std::fs::read_dir(&d).unwrap().flatten().filter(|e| e.file_name().to_string_lossy().contains("partial")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains("partial"))
+        .collect();
     assert!(leftovers.is_empty());
 }
 
@@ -159,21 +313,52 @@ fn bad_y4m_fails_cleanly_and_leaves_no_output() {
     let d = tmp("bad-y4m");
     let out = d.join("out.y4m");
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
-        ("truncated", { let mut v = y4m_bytes(64, 48, 2, "420"); v.truncate(v.len() - 100); v }, "truncated"),
-        ("c422", b"YUV4MPEG2 W64 H48 F25:1 C422\nFRAME\n".to_vec(), "unsupported Y4M colour space"),
-        ("c420p10", b"YUV4MPEG2 W64 H48 C420p10\n".to_vec(), "unsupported Y4M colour space"),
+        (
+            "truncated",
+            {
+                let mut v = y4m_bytes(64, 48, 2, "420");
+                v.truncate(v.len() - 100);
+                v
+            },
+            "truncated",
+        ),
+        (
+            "c422",
+            b"YUV4MPEG2 W64 H48 F25:1 C422\nFRAME\n".to_vec(),
+            "unsupported Y4M colour space",
+        ),
+        (
+            "c420p10",
+            b"YUV4MPEG2 W64 H48 C420p10\n".to_vec(),
+            "unsupported Y4M colour space",
+        ),
         ("zero", b"YUV4MPEG2 W0 H48\n".to_vec(), "empty"),
-        ("absurd", b"YUV4MPEG2 W100000 H100000\n".to_vec(), "larger than"),
+        (
+            "absurd",
+            b"YUV4MPEG2 W100000 H100000\n".to_vec(),
+            "larger than",
+        ),
         ("nosig", b"RIFF....".to_vec(), "not a Y4M"),
         ("noframe", b"YUV4MPEG2 W4 H4\nFRAMX\n".to_vec(), "FRAME"),
     ];
     for (name, bytes, needle) in cases {
         let input = d.join(format!("{name}.y4m"));
         std::fs::write(&input, bytes).unwrap();
-        let o = npr(&["stylize", input.to_str().unwrap(), "-o", out.to_str().unwrap()], None);
+        let o = npr(
+            &[
+                "stylize",
+                input.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            None,
+        );
         fails_with(&o, needle);
         assert!(!out.exists(), "{name}: output left behind");
-        assert!(!d.join(".out.y4m.partial").exists(), "{name}: partial output left behind");
+        assert!(
+            !d.join(".out.y4m.partial").exists(),
+            "{name}: partial output left behind"
+        );
     }
 }
 
@@ -181,12 +366,51 @@ fn bad_y4m_fails_cleanly_and_leaves_no_output() {
 fn bad_styles_fail_cleanly() {
     let d = tmp("bad-styles");
     let out = d.join("x.png");
-    fails_with(&npr(&["stylize", "demo", "-o", d.to_str().unwrap(), "--style", "nope"], None), "unknown style");
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                "demo",
+                "-o",
+                d.to_str().unwrap(),
+                "--style",
+                "nope",
+            ],
+            None,
+        ),
+        "unknown style",
+    );
     let f = d.join("broken.toml");
     std::fs::write(&f, "[[pre]]\nfilter = \"mean\"\niterations = -1\n").unwrap();
-    fails_with(&npr(&["stylize", "demo", "-o", out.to_str().unwrap(), "--style", f.to_str().unwrap()], None), "broken.toml:3:");
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                "demo",
+                "-o",
+                out.to_str().unwrap(),
+                "--style",
+                f.to_str().unwrap(),
+            ],
+            None,
+        ),
+        "broken.toml:3:",
+    );
     std::fs::write(&f, "[[pre]\n").unwrap();
-    fails_with(&npr(&["stylize", "demo", "-o", out.to_str().unwrap(), "--style", f.to_str().unwrap()], None), "broken.toml:1:");
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                "demo",
+                "-o",
+                out.to_str().unwrap(),
+                "--style",
+                f.to_str().unwrap(),
+            ],
+            None,
+        ),
+        "broken.toml:1:",
+    );
 }
 
 #[test]
@@ -210,15 +434,41 @@ fn bench_writes_json() {
     let d = tmp("bench");
     let json = d.join("b.json");
     let o = npr(
-        &["--validate", "bench", "--sizes", "64x48", "--filters", "none,mean,snn", "--iterations", "2", "--frames", "2", "--path", "all", "--json", json.to_str().unwrap()],
+        &[
+            "--validate",
+            "bench",
+            "--sizes",
+            "64x48",
+            "--filters",
+            "none,mean,snn",
+            "--iterations",
+            "2",
+            "--frames",
+            "2",
+            "--path",
+            "all",
+            "--json",
+            json.to_str().unwrap(),
+        ],
         None,
     );
     ok(&o);
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 3 + 3 + 3);
     for r in results {
-        for key in ["size", "filter", "iterations", "path", "gpu_ms_per_frame", "gpu_ms_per_frame_p95", "gpu_ms_per_pass", "fps", "cpu_ms_per_frame"] {
+        for key in [
+            "size",
+            "filter",
+            "iterations",
+            "path",
+            "gpu_ms_per_frame",
+            "gpu_ms_per_frame_p95",
+            "gpu_ms_per_pass",
+            "fps",
+            "cpu_ms_per_frame",
+        ] {
             assert!(r.get(key).is_some(), "{key} missing in {r}");
         }
         assert!(r["gpu_ms_per_frame"].as_f64().unwrap() > 0.0);

@@ -8,13 +8,22 @@ use npr_ar::filters::{FilterChain, PathChoice};
 use npr_ar::frame::Frame;
 use npr_ar::style::{Precision, Style};
 
-const PATHS: [PathChoice; 3] = [PathChoice::ComputeBuffer, PathChoice::ComputeImage, PathChoice::Fragment];
+const PATHS: [PathChoice; 3] = [
+    PathChoice::ComputeBuffer,
+    PathChoice::ComputeImage,
+    PathChoice::Fragment,
+];
 
 fn steps(toml: &str) -> Vec<npr_ar::style::Step> {
     Style::parse(toml, "test.toml").unwrap().pre
 }
 
-fn gpu_run(ctx: &npr_ar::gpu::Context, steps: &[npr_ar::style::Step], path: PathChoice, input: &Frame) -> Frame {
+fn gpu_run(
+    ctx: &npr_ar::gpu::Context,
+    steps: &[npr_ar::style::Step],
+    path: PathChoice,
+    input: &Frame,
+) -> Frame {
     let mut chain = FilterChain::from_steps(ctx, steps, Precision::Rgba8, path).unwrap();
     let mut out = Frame::new(1, 1);
     chain.run(ctx, input, &mut out).unwrap();
@@ -36,7 +45,10 @@ fn check(name: &str, toml: &str, input: &Frame, max_diff: u8, max_fraction: f64)
             dump_failure(&format!("{name}-{path:?}"), &actual, &expected);
             panic!("{name} on {path:?}: {d:?} (allowed max {max_diff}, fraction {max_fraction})");
         }
-        eprintln!("{name} {path:?}: max diff {} on {} of {} pixels", d.max, d.differing_pixels, d.pixels);
+        eprintln!(
+            "{name} {path:?}: max diff {} on {} of {} pixels",
+            d.max, d.differing_pixels, d.pixels
+        );
     }
     finish(ctx);
 }
@@ -71,7 +83,13 @@ fn thicken_after_sobel_matches() {
 
 #[test]
 fn toon_and_gooch_colouring_match() {
-    check("toon", "[[pre]]\nfilter = \"toon\"\ncolor1 = [0.9, 0.6, 0.2]\ncolor2 = [0.5, 0.3, 0.1]\n", &scene(), 1, 1.0);
+    check(
+        "toon",
+        "[[pre]]\nfilter = \"toon\"\ncolor1 = [0.9, 0.6, 0.2]\ncolor2 = [0.5, 0.3, 0.1]\n",
+        &scene(),
+        1,
+        1.0,
+    );
     check("gooch", "[[pre]]\nfilter = \"gooch\"\n", &scene(), 1, 1.0);
 }
 
@@ -79,7 +97,13 @@ fn toon_and_gooch_colouring_match() {
 fn iterated_mean_stays_within_one_lsb() {
     // Each pass rounds to 8 bits on both sides; a 1-LSB tie difference can
     // be carried but not amplified by averaging.
-    check("mean-x10", "[[pre]]\nfilter = \"mean\"\niterations = 10\n", &scene(), 1, 0.01);
+    check(
+        "mean-x10",
+        "[[pre]]\nfilter = \"mean\"\niterations = 10\n",
+        &scene(),
+        1,
+        0.01,
+    );
 }
 
 #[test]
@@ -87,20 +111,31 @@ fn iterated_snn_matches() {
     // With ties decided by half an 8-bit step the picks are exact, so only
     // the mean of the picks' rounding can differ (1 LSB), and a 1-LSB change
     // can change a later pick: allow 2 LSB on at most 0.5% of pixels.
-    check("snn-x10", "[[pre]]\nfilter = \"snn\"\niterations = 10\n", &scene(), 2, 0.005);
+    check(
+        "snn-x10",
+        "[[pre]]\nfilter = \"snn\"\niterations = 10\n",
+        &scene(),
+        2,
+        0.005,
+    );
 }
 
 #[test]
 fn odd_tiny_and_large_sizes() {
     let ctx = validating_context();
-    let s = steps("[[pre]]\nfilter = \"mean\"\n[[pre]]\nfilter = \"snn\"\n[[pre]]\nfilter = \"sobel\"\n");
+    let s = steps(
+        "[[pre]]\nfilter = \"mean\"\n[[pre]]\nfilter = \"snn\"\n[[pre]]\nfilter = \"sobel\"\n",
+    );
     for (w, h) in [(1, 1), (2, 1), (1, 3), (13, 7), (641, 479)] {
         let input = demo::scene(w, h, 0.0, 5);
         let expected = reference::run(&input, &s);
         for path in PATHS {
             let actual = gpu_run(&ctx, &s, path, &input);
             let d = diff(&actual, &expected);
-            assert!(d.max <= 1 || d.differing_pixels * 1000 <= d.pixels, "{w}x{h} {path:?}: {d:?}");
+            assert!(
+                d.max <= 1 || d.differing_pixels * 1000 <= d.pixels,
+                "{w}x{h} {path:?}: {d:?}"
+            );
         }
     }
     // 3840x2160 through the default path; the reference runs one mean pass.
@@ -119,10 +154,17 @@ fn a_chain_reused_across_frames_and_sizes() {
     for path in PATHS {
         let mut chain = FilterChain::from_steps(&ctx, &s, Precision::Rgba8, path).unwrap();
         let mut out = Frame::new(1, 1);
-        for (i, (w, h)) in [(320, 240), (320, 240), (200, 150), (320, 240)].into_iter().enumerate() {
+        for (i, (w, h)) in [(320, 240), (320, 240), (200, 150), (320, 240)]
+            .into_iter()
+            .enumerate()
+        {
             let input = demo::scene(w, h, i as f32, 2);
             chain.run(&ctx, &input, &mut out).unwrap();
-            assert_eq!(diff(&out, &reference::run(&input, &s)).max, 0, "{path:?} frame {i}");
+            assert_eq!(
+                diff(&out, &reference::run(&input, &s)).max,
+                0,
+                "{path:?} frame {i}"
+            );
             let timing = chain.last_timing(&ctx).unwrap().unwrap();
             assert_eq!(timing.pass_ms.len(), 3);
             assert!(timing.total_ms >= timing.pass_ms.iter().sum::<f64>());
@@ -151,7 +193,9 @@ fn rgba16f_precision_tracks_the_float_reference() {
     }
     let eight = reference::run(&input, &s);
     assert!(diff(&eight, &float_ref).differing_pixels > 0);
-    assert!(FilterChain::from_steps(&ctx, &s, Precision::Rgba16f, PathChoice::ComputeBuffer).is_err());
+    assert!(
+        FilterChain::from_steps(&ctx, &s, Precision::Rgba16f, PathChoice::ComputeBuffer).is_err()
+    );
     finish(ctx);
 }
 
@@ -171,7 +215,10 @@ fn every_builtin_style_runs_under_validation() {
         // Edge masks may flip on threshold ties (a few pixels, then widened
         // by thicken and post filters).
         // Toon colours such as 0.9 * 255 = 229.5 may round either way (1 LSB).
-        assert!(d.max <= 1 || d.differing_pixels * 200 <= d.pixels, "style {name}: {d:?}");
+        assert!(
+            d.max <= 1 || d.differing_pixels * 200 <= d.pixels,
+            "style {name}: {d:?}"
+        );
     }
     finish(ctx);
 }

@@ -54,7 +54,11 @@ iterations = 1
 
 #[test]
 fn palette_feeds_toon_defaults() {
-    let s = Style::parse("[palette]\ncolor1 = [0.1, 0.2, 0.3]\n[[pre]]\nfilter = \"toon\"\n", "t").unwrap();
+    let s = Style::parse(
+        "[palette]\ncolor1 = [0.1, 0.2, 0.3]\n[[pre]]\nfilter = \"toon\"\n",
+        "t",
+    )
+    .unwrap();
     assert_eq!(&s.pre[0].params[..3], &[0.1, 0.2, 0.3]);
     assert_eq!(&s.pre[0].params[3..6], &[0.5, 0.3, 0.1]);
 }
@@ -70,14 +74,20 @@ fn unknown_top_level_key_names_key_and_line() {
 fn unknown_filter_names_key_and_line() {
     let e = err("[[pre]]\nfilter = \"blurr\"\n");
     assert!(e.starts_with("my.toml:2:"), "{e}");
-    assert!(e.contains("pre[0].filter") && e.contains("blurr") && e.contains("snn"), "{e}");
+    assert!(
+        e.contains("pre[0].filter") && e.contains("blurr") && e.contains("snn"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_background_names_key_and_line() {
     let e = err("[[pre]]\nfilter = \"mean\"\n[[pre]]\nfilter = \"sobel\"\nbackground = \"grey\"\n");
     assert!(e.starts_with("my.toml:5:"), "{e}");
-    assert!(e.contains("pre[1].background") && e.contains("paper"), "{e}");
+    assert!(
+        e.contains("pre[1].background") && e.contains("paper"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -90,9 +100,15 @@ fn key_of_another_filter_is_rejected() {
 #[test]
 fn wrong_types_name_key_and_line() {
     let e = err("[[pre]]\nfilter = \"mean\"\niterations = \"four\"\n");
-    assert!(e.starts_with("my.toml:3:") && e.contains("iterations"), "{e}");
+    assert!(
+        e.starts_with("my.toml:3:") && e.contains("iterations"),
+        "{e}"
+    );
     let e = err("[[pre]]\nfilter = \"sobel\"\nthreshold = \"high\"\n");
-    assert!(e.starts_with("my.toml:3:") && e.contains("threshold"), "{e}");
+    assert!(
+        e.starts_with("my.toml:3:") && e.contains("threshold"),
+        "{e}"
+    );
     let e = err("precision = 8\n");
     assert!(e.starts_with("my.toml:1:"), "{e}");
     let e = err("[palette]\ncolor1 = [1, 2]\n");

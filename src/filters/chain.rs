@@ -101,8 +101,14 @@ struct Targets {
 }
 
 enum Storage {
-    Images { ping: [Image; 2], io: Option<Image> },
-    Buffers { ping: [Buffer; 2], views: [BufferView; 2] },
+    Images {
+        ping: [Image; 2],
+        io: Option<Image>,
+    },
+    Buffers {
+        ping: [Buffer; 2],
+        views: [BufferView; 2],
+    },
 }
 
 pub struct FilterChain {
@@ -138,7 +144,9 @@ impl FilterChain {
     ) -> Result<FilterChain> {
         let info = ctx.info();
         let path = match choice {
-            PathChoice::Auto if info.is_cpu && precision == Precision::Rgba8 => ExecPath::ComputeBuffer,
+            PathChoice::Auto if info.is_cpu && precision == Precision::Rgba8 => {
+                ExecPath::ComputeBuffer
+            }
             PathChoice::Auto | PathChoice::ComputeImage => ExecPath::ComputeImage,
             PathChoice::ComputeBuffer => ExecPath::ComputeBuffer,
             PathChoice::Fragment => ExecPath::Fragment,
@@ -150,8 +158,12 @@ impl FilterChain {
         }
         let format = format_of(precision);
         let needed = match path {
-            ExecPath::ComputeImage => vk::FormatFeatureFlags::STORAGE_IMAGE | vk::FormatFeatureFlags::SAMPLED_IMAGE,
-            ExecPath::Fragment => vk::FormatFeatureFlags::COLOR_ATTACHMENT | vk::FormatFeatureFlags::SAMPLED_IMAGE,
+            ExecPath::ComputeImage => {
+                vk::FormatFeatureFlags::STORAGE_IMAGE | vk::FormatFeatureFlags::SAMPLED_IMAGE
+            }
+            ExecPath::Fragment => {
+                vk::FormatFeatureFlags::COLOR_ATTACHMENT | vk::FormatFeatureFlags::SAMPLED_IMAGE
+            }
             ExecPath::ComputeBuffer => vk::FormatFeatureFlags::empty(),
         };
         if !ctx.format_supports(format, needed) {
@@ -162,11 +174,17 @@ impl FilterChain {
         }
         let (bindings, stages): (&[vk::DescriptorType], _) = match path {
             ExecPath::ComputeImage => (
-                &[vk::DescriptorType::COMBINED_IMAGE_SAMPLER, vk::DescriptorType::STORAGE_IMAGE],
+                &[
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    vk::DescriptorType::STORAGE_IMAGE,
+                ],
                 vk::ShaderStageFlags::COMPUTE,
             ),
             ExecPath::ComputeBuffer => (
-                &[vk::DescriptorType::UNIFORM_TEXEL_BUFFER, vk::DescriptorType::STORAGE_BUFFER],
+                &[
+                    vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                    vk::DescriptorType::STORAGE_BUFFER,
+                ],
                 vk::ShaderStageFlags::COMPUTE,
             ),
             ExecPath::Fragment => (
@@ -206,7 +224,11 @@ impl FilterChain {
                 },
             };
             for iteration in 0..step.iterations {
-                chain.passes.push(Pass { step: step.clone(), iteration, pipeline: index });
+                chain.passes.push(Pass {
+                    step: step.clone(),
+                    iteration,
+                    pipeline: index,
+                });
             }
         }
         Ok(chain)
@@ -214,7 +236,8 @@ impl FilterChain {
 
     fn build_pipeline(&self, ctx: &Context, filter: &str, format: vk::Format) -> Result<Pipeline> {
         let module = format!("{filter}.{}", self.path.shader_suffix());
-        let spirv = shaders::spirv(&module).ok_or_else(|| gpu::GpuError::MissingShader(module.clone()))?;
+        let spirv =
+            shaders::spirv(&module).ok_or_else(|| gpu::GpuError::MissingShader(module.clone()))?;
         let name = format!("{filter} ({})", self.path.name());
         Ok(match self.path {
             ExecPath::Fragment => {
@@ -260,7 +283,9 @@ impl FilterChain {
 
     /// GPU times of the last frame (`None` where the device has no timestamps).
     pub fn last_timing(&self, ctx: &Context) -> Result<Option<FrameTiming>> {
-        let Some(t) = &self.targets else { return Ok(None) };
+        let Some(t) = &self.targets else {
+            return Ok(None);
+        };
         if !self.timed {
             return Ok(None);
         }
@@ -335,8 +360,18 @@ impl FilterChain {
         made: &mut Partial,
     ) -> Result<Targets> {
         let usage_t = vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST;
-        made.buffers.push(ctx.create_buffer("staging (upload)", bytes, usage_t, MemoryLocation::CpuToGpu)?);
-        made.buffers.push(ctx.create_buffer("readback", bytes, usage_t, MemoryLocation::GpuToCpu)?);
+        made.buffers.push(ctx.create_buffer(
+            "staging (upload)",
+            bytes,
+            usage_t,
+            MemoryLocation::CpuToGpu,
+        )?);
+        made.buffers.push(ctx.create_buffer(
+            "readback",
+            bytes,
+            usage_t,
+            MemoryLocation::GpuToCpu,
+        )?);
         let format = format_of(self.precision);
         let pool_sizes: &[(vk::DescriptorType, u32)] = match self.path {
             ExecPath::ComputeImage => &[
@@ -351,14 +386,18 @@ impl FilterChain {
         };
         made.pool = Some(ctx.create_descriptor_pool("filter sets", 2, pool_sizes)?);
         let pool = made.pool.as_ref().unwrap();
-        let sets;
-        match self.path {
+        let sets = match self.path {
             ExecPath::ComputeBuffer => {
                 let usage = vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER
                     | vk::BufferUsageFlags::STORAGE_BUFFER
                     | usage_t;
                 for k in 0..2 {
-                    let b = ctx.create_buffer(&format!("ping-pong buffer {k}"), bytes, usage, MemoryLocation::GpuOnly)?;
+                    let b = ctx.create_buffer(
+                        &format!("ping-pong buffer {k}"),
+                        bytes,
+                        usage,
+                        MemoryLocation::GpuOnly,
+                    )?;
                     made.buffers.push(b);
                     let view = ctx.create_texel_view(
                         &format!("ping-pong buffer {k} texels"),
@@ -368,10 +407,20 @@ impl FilterChain {
                     made.views.push(view);
                 }
                 let (b, v) = (&made.buffers[2..4], &made.views);
-                sets = [
-                    ctx.create_descriptor_set("0->1", pool, &self.layout, &[Binding::TexelBuffer(&v[0]), Binding::StorageBuffer(&b[1])])?,
-                    ctx.create_descriptor_set("1->0", pool, &self.layout, &[Binding::TexelBuffer(&v[1]), Binding::StorageBuffer(&b[0])])?,
-                ];
+                [
+                    ctx.create_descriptor_set(
+                        "0->1",
+                        pool,
+                        &self.layout,
+                        &[Binding::TexelBuffer(&v[0]), Binding::StorageBuffer(&b[1])],
+                    )?,
+                    ctx.create_descriptor_set(
+                        "1->0",
+                        pool,
+                        &self.layout,
+                        &[Binding::TexelBuffer(&v[1]), Binding::StorageBuffer(&b[0])],
+                    )?,
+                ]
             }
             ExecPath::ComputeImage | ExecPath::Fragment => {
                 let work = if self.path == ExecPath::Fragment {
@@ -384,12 +433,25 @@ impl FilterChain {
                     | vk::ImageUsageFlags::TRANSFER_SRC
                     | vk::ImageUsageFlags::TRANSFER_DST;
                 for k in 0..2 {
-                    made.images.push(ctx.create_image(&format!("ping-pong image {k}"), width, height, format, usage)?);
+                    made.images.push(ctx.create_image(
+                        &format!("ping-pong image {k}"),
+                        width,
+                        height,
+                        format,
+                        usage,
+                    )?);
                 }
                 if self.precision != Precision::Rgba8 {
                     // 8-bit pixels cross the bus; a blit converts to and from half floats.
-                    let io_usage = vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST;
-                    made.images.push(ctx.create_image("rgba8 io image", width, height, vk::Format::R8G8B8A8_UNORM, io_usage)?);
+                    let io_usage =
+                        vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST;
+                    made.images.push(ctx.create_image(
+                        "rgba8 io image",
+                        width,
+                        height,
+                        vk::Format::R8G8B8A8_UNORM,
+                        io_usage,
+                    )?);
                 }
                 let read_layout = if self.path == ExecPath::Fragment {
                     Access::FragmentRead.layout()
@@ -400,21 +462,30 @@ impl FilterChain {
                 let set = |k: usize| -> gpu::Result<vk::DescriptorSet> {
                     let name = format!("{k}->{}", 1 - k);
                     if self.path == ExecPath::Fragment {
-                        ctx.create_descriptor_set(&name, pool, &self.layout, &[Binding::Sampled(&i[k], read_layout)])
+                        ctx.create_descriptor_set(
+                            &name,
+                            pool,
+                            &self.layout,
+                            &[Binding::Sampled(&i[k], read_layout)],
+                        )
                     } else {
                         ctx.create_descriptor_set(
                             &name,
                             pool,
                             &self.layout,
-                            &[Binding::Sampled(&i[k], read_layout), Binding::StorageImage(&i[1 - k])],
+                            &[
+                                Binding::Sampled(&i[k], read_layout),
+                                Binding::StorageImage(&i[1 - k]),
+                            ],
                         )
                     }
                 };
-                sets = [set(0)?, set(1)?];
+                [set(0)?, set(1)?]
             }
-        }
+        };
         made.stream = Some(ctx.create_stream("filter frame")?);
-        made.timestamps = Some(ctx.create_timestamps("filter timestamps", self.passes.len() as u32 + 3)?);
+        made.timestamps =
+            Some(ctx.create_timestamps("filter timestamps", self.passes.len() as u32 + 3)?);
 
         let mut buffers = std::mem::take(&mut made.buffers).into_iter();
         let staging = buffers.next().unwrap();
@@ -452,7 +523,13 @@ impl FilterChain {
     fn push_block(&self, t: &Targets, pass: &Pass) -> [u8; PUSH_BYTES as usize] {
         let mut b = [0u8; PUSH_BYTES as usize];
         let exact8 = (self.precision == Precision::Rgba8) as i32;
-        let ints = [t.width as i32, t.height as i32, t.stride as i32, pass.iteration as i32, exact8];
+        let ints = [
+            t.width as i32,
+            t.height as i32,
+            t.stride as i32,
+            pass.iteration as i32,
+            exact8,
+        ];
         for (i, v) in ints.iter().enumerate() {
             b[i * 4..i * 4 + 4].copy_from_slice(&v.to_le_bytes());
         }
@@ -475,7 +552,10 @@ impl FilterChain {
                     // The previous frame's passes and readback are done
                     // (fence), but the device must order them before this
                     // frame's overwrite of buffer 0 (WAR).
-                    rec.barrier(&[Barrier::Memory { from: &[Access::AnyPrevious], to: &[Access::TransferWrite] }]);
+                    rec.barrier(&[Barrier::Memory {
+                        from: &[Access::AnyPrevious],
+                        to: &[Access::TransferWrite],
+                    }]);
                     rec.copy_buffer(&t.staging, &ping[0], bytes);
                     rec.timestamp(&t.timestamps, 1);
                     let mut last = Access::TransferWrite;
@@ -489,15 +569,24 @@ impl FilterChain {
                         } else {
                             &[Access::ComputeRead, Access::ComputeWrite]
                         };
-                        rec.barrier(&[Barrier::Memory { from, to: &[Access::ComputeRead, Access::ComputeWrite] }]);
+                        rec.barrier(&[Barrier::Memory {
+                            from,
+                            to: &[Access::ComputeRead, Access::ComputeWrite],
+                        }]);
                         rec.bind(&self.pipelines[pass.pipeline], t.sets[cur]);
                         rec.push_constants(&self.layout, &self.push_block(t, pass));
-                        rec.dispatch(t.width.div_ceil(BUFFER_BLOCK.0), t.height.div_ceil(BUFFER_BLOCK.1));
+                        rec.dispatch(
+                            t.width.div_ceil(BUFFER_BLOCK.0),
+                            t.height.div_ceil(BUFFER_BLOCK.1),
+                        );
                         rec.timestamp(&t.timestamps, i as u32 + 2);
                         last = Access::ComputeWrite;
                         cur = 1 - cur;
                     }
-                    rec.barrier(&[Barrier::Memory { from: &[last], to: &[Access::TransferRead] }]);
+                    rec.barrier(&[Barrier::Memory {
+                        from: &[last],
+                        to: &[Access::TransferRead],
+                    }]);
                     rec.copy_buffer(&ping[cur], &t.readback, bytes);
                 }
                 Storage::Images { ping, io } => {
@@ -509,14 +598,30 @@ impl FilterChain {
                     };
                     // Frame start: both targets' old contents are discarded.
                     rec.barrier(&[
-                        Barrier::Image { image: &ping[0], from: &[Access::AnyPrevious], to: &[Access::TransferWrite] },
-                        Barrier::Image { image: &ping[1], from: &[Access::AnyPrevious], to: &[write] },
+                        Barrier::Image {
+                            image: &ping[0],
+                            from: &[Access::AnyPrevious],
+                            to: &[Access::TransferWrite],
+                        },
+                        Barrier::Image {
+                            image: &ping[1],
+                            from: &[Access::AnyPrevious],
+                            to: &[write],
+                        },
                     ]);
                     let mut last = [Access::TransferWrite, write];
                     if let Some(io) = io {
-                        rec.barrier(&[Barrier::Image { image: io, from: &[Access::AnyPrevious], to: &[Access::TransferWrite] }]);
+                        rec.barrier(&[Barrier::Image {
+                            image: io,
+                            from: &[Access::AnyPrevious],
+                            to: &[Access::TransferWrite],
+                        }]);
                         rec.copy_buffer_to_image(&t.staging, io, t.stride);
-                        rec.barrier(&[Barrier::Image { image: io, from: &[Access::TransferWrite], to: &[Access::TransferRead] }]);
+                        rec.barrier(&[Barrier::Image {
+                            image: io,
+                            from: &[Access::TransferWrite],
+                            to: &[Access::TransferRead],
+                        }]);
                         rec.blit(io, &ping[0]);
                     } else {
                         rec.copy_buffer_to_image(&t.staging, &ping[0], t.stride);
@@ -527,29 +632,52 @@ impl FilterChain {
                         let other = 1 - cur;
                         let mut barriers = Vec::with_capacity(2);
                         if last[cur] != read {
-                            barriers.push(Barrier::Image { image: &ping[cur], from: std::slice::from_ref(&last[cur]), to: std::slice::from_ref(&read) });
+                            barriers.push(Barrier::Image {
+                                image: &ping[cur],
+                                from: std::slice::from_ref(&last[cur]),
+                                to: std::slice::from_ref(&read),
+                            });
                         }
                         // The target was read by the previous pass (WAR) or
                         // written two passes ago; either way order it.
-                        barriers.push(Barrier::Image { image: &ping[other], from: std::slice::from_ref(&last[other]), to: std::slice::from_ref(&write) });
+                        barriers.push(Barrier::Image {
+                            image: &ping[other],
+                            from: std::slice::from_ref(&last[other]),
+                            to: std::slice::from_ref(&write),
+                        });
                         rec.barrier(&barriers);
                         rec.bind(&self.pipelines[pass.pipeline], t.sets[cur]);
                         rec.push_constants(&self.layout, &self.push_block(t, pass));
                         if fragment {
                             rec.draw_fullscreen(&ping[other]);
                         } else {
-                            rec.dispatch(t.width.div_ceil(IMAGE_BLOCK.0), t.height.div_ceil(IMAGE_BLOCK.1));
+                            rec.dispatch(
+                                t.width.div_ceil(IMAGE_BLOCK.0),
+                                t.height.div_ceil(IMAGE_BLOCK.1),
+                            );
                         }
                         rec.timestamp(&t.timestamps, i as u32 + 2);
                         last[cur] = read;
                         last[other] = write;
                         cur = other;
                     }
-                    rec.barrier(&[Barrier::Image { image: &ping[cur], from: std::slice::from_ref(&last[cur]), to: &[Access::TransferRead] }]);
+                    rec.barrier(&[Barrier::Image {
+                        image: &ping[cur],
+                        from: std::slice::from_ref(&last[cur]),
+                        to: &[Access::TransferRead],
+                    }]);
                     if let Some(io) = io {
-                        rec.barrier(&[Barrier::Image { image: io, from: &[Access::TransferRead], to: &[Access::TransferWrite] }]);
+                        rec.barrier(&[Barrier::Image {
+                            image: io,
+                            from: &[Access::TransferRead],
+                            to: &[Access::TransferWrite],
+                        }]);
                         rec.blit(&ping[cur], io);
-                        rec.barrier(&[Barrier::Image { image: io, from: &[Access::TransferWrite], to: &[Access::TransferRead] }]);
+                        rec.barrier(&[Barrier::Image {
+                            image: io,
+                            from: &[Access::TransferWrite],
+                            to: &[Access::TransferRead],
+                        }]);
                         rec.copy_image_to_buffer(io, &t.readback, t.stride);
                     } else {
                         rec.copy_image_to_buffer(&ping[cur], &t.readback, t.stride);
@@ -557,7 +685,10 @@ impl FilterChain {
                 }
             }
             // Make the readback visible to the host after the fence.
-            rec.barrier(&[Barrier::Memory { from: &[Access::TransferWrite], to: &[Access::HostRead] }]);
+            rec.barrier(&[Barrier::Memory {
+                from: &[Access::TransferWrite],
+                to: &[Access::HostRead],
+            }]);
             rec.timestamp(&t.timestamps, self.passes.len() as u32 + 2);
             Ok(())
         });

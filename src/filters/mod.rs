@@ -5,4 +5,4 @@
 mod chain;
 pub mod registry;
 
-pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, PathChoice, Pass};
+pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, Pass, PathChoice};

@@ -13,10 +13,17 @@ pub enum ColorDefault {
 
 #[derive(Clone, Copy, Debug)]
 pub enum ParamKind {
-    Float { default: f32, min: f32, max: f32 },
+    Float {
+        default: f32,
+        min: f32,
+        max: f32,
+    },
     Color(ColorDefault),
     /// One of the named options; the shader sees its index.
-    Choice { options: &'static [&'static str], default: usize },
+    Choice {
+        options: &'static [&'static str],
+        default: usize,
+    },
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -34,11 +41,25 @@ pub struct FilterSpec {
     pub params: &'static [ParamSpec],
 }
 
-const fn float(key: &'static str, default: f32, min: f32, max: f32, doc: &'static str) -> ParamSpec {
-    ParamSpec { key, kind: ParamKind::Float { default, min, max }, doc }
+const fn float(
+    key: &'static str,
+    default: f32,
+    min: f32,
+    max: f32,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        key,
+        kind: ParamKind::Float { default, min, max },
+        doc,
+    }
 }
 const fn color(key: &'static str, default: ColorDefault, doc: &'static str) -> ParamSpec {
-    ParamSpec { key, kind: ParamKind::Color(default), doc }
+    ParamSpec {
+        key,
+        kind: ParamKind::Color(default),
+        doc,
+    }
 }
 
 /// Gooch constants of the thesis' video variant.
@@ -47,7 +68,11 @@ const WARM: [f32; 3] = [0.6, 0.6, 0.0];
 const COOL: [f32; 3] = [0.0, 0.0, 0.6];
 
 pub const FILTERS: &[FilterSpec] = &[
-    FilterSpec { name: "mean", summary: "3x3 mean: removes noise, simplifies edges", params: &[] },
+    FilterSpec {
+        name: "mean",
+        summary: "3x3 mean: removes noise, simplifies edges",
+        params: &[],
+    },
     FilterSpec {
         name: "snn",
         summary: "symmetric nearest neighbour: flat, edge-keeping 'oil paint' regions",
@@ -57,10 +82,19 @@ pub const FILTERS: &[FilterSpec] = &[
         name: "sobel",
         summary: "Sobel edges in black over the image, white or paper",
         params: &[
-            float("threshold", 0.3, 0.0, 16.0, "grey gradient at or above which a pixel is ink"),
+            float(
+                "threshold",
+                0.3,
+                0.0,
+                16.0,
+                "grey gradient at or above which a pixel is ink",
+            ),
             ParamSpec {
                 key: "background",
-                kind: ParamKind::Choice { options: &["image", "white", "paper"], default: 0 },
+                kind: ParamKind::Choice {
+                    options: &["image", "white", "paper"],
+                    default: 0,
+                },
                 doc: "what non-edge pixels show",
             },
         ],
@@ -74,8 +108,16 @@ pub const FILTERS: &[FilterSpec] = &[
         name: "toon",
         summary: "toon colour bands by grey intensity (0.8 grey, color1, color2, black)",
         params: &[
-            color("color1", ColorDefault::Palette("color1"), "band for intensity in (0.5, 0.98]"),
-            color("color2", ColorDefault::Palette("color2"), "band for intensity in (0.25, 0.5]"),
+            color(
+                "color1",
+                ColorDefault::Palette("color1"),
+                "band for intensity in (0.5, 0.98]",
+            ),
+            color(
+                "color2",
+                ColorDefault::Palette("color2"),
+                "band for intensity in (0.25, 0.5]",
+            ),
         ],
     },
     FilterSpec {
@@ -83,10 +125,30 @@ pub const FILTERS: &[FilterSpec] = &[
         summary: "Gooch cool-to-warm colouring by grey intensity",
         params: &[
             color("surface", ColorDefault::Fixed(SURFACE), "surface colour"),
-            color("warm", ColorDefault::Fixed(WARM), "warm colour (bright pixels)"),
-            color("cool", ColorDefault::Fixed(COOL), "cool colour (dark pixels)"),
-            float("diffuse_warm", 0.45, 0.0, 1.0, "weight of the surface in the warm colour"),
-            float("diffuse_cool", 0.45, 0.0, 1.0, "weight of the surface in the cool colour"),
+            color(
+                "warm",
+                ColorDefault::Fixed(WARM),
+                "warm colour (bright pixels)",
+            ),
+            color(
+                "cool",
+                ColorDefault::Fixed(COOL),
+                "cool colour (dark pixels)",
+            ),
+            float(
+                "diffuse_warm",
+                0.45,
+                0.0,
+                1.0,
+                "weight of the surface in the warm colour",
+            ),
+            float(
+                "diffuse_cool",
+                0.45,
+                0.0,
+                1.0,
+                "weight of the surface in the cool colour",
+            ),
         ],
     },
 ];

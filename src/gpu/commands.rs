@@ -28,9 +28,11 @@ impl Access {
         match self {
             Access::AnyPrevious => (S::ALL_COMMANDS, A::NONE, L::UNDEFINED),
             Access::TransferRead => (S::COPY | S::BLIT, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL),
-            Access::TransferWrite => {
-                (S::COPY | S::BLIT, A::TRANSFER_WRITE, L::TRANSFER_DST_OPTIMAL)
-            }
+            Access::TransferWrite => (
+                S::COPY | S::BLIT,
+                A::TRANSFER_WRITE,
+                L::TRANSFER_DST_OPTIMAL,
+            ),
             Access::ComputeRead => (S::COMPUTE_SHADER, A::SHADER_SAMPLED_READ, L::GENERAL),
             Access::ComputeWrite => (S::COMPUTE_SHADER, A::SHADER_STORAGE_WRITE, L::GENERAL),
             Access::FragmentRead => (
@@ -55,9 +57,16 @@ impl Access {
 /// One dependency: everything in `from` (done before) happens-before and is
 /// visible to everything in `to`.
 pub enum Barrier<'a> {
-    Memory { from: &'a [Access], to: &'a [Access] },
+    Memory {
+        from: &'a [Access],
+        to: &'a [Access],
+    },
     /// Also transitions the image from `from[0]`'s layout to `to[0]`'s.
-    Image { image: &'a Image, from: &'a [Access], to: &'a [Access] },
+    Image {
+        image: &'a Image,
+        from: &'a [Access],
+        to: &'a [Access],
+    },
 }
 
 fn combine(accesses: &[Access]) -> (vk::PipelineStageFlags2, vk::AccessFlags2, vk::ImageLayout) {
@@ -68,7 +77,9 @@ fn combine(accesses: &[Access]) -> (vk::PipelineStageFlags2, vk::AccessFlags2, v
         stages |= s;
         access |= m;
     }
-    let layout = accesses.first().map_or(vk::ImageLayout::UNDEFINED, |a| a.layout());
+    let layout = accesses
+        .first()
+        .map_or(vk::ImageLayout::UNDEFINED, |a| a.layout());
     (stages, access, layout)
 }
 
@@ -102,7 +113,10 @@ impl Context {
             self.device.allocate_command_buffers(&ai)
         })?[0];
         // SAFETY: valid device.
-        let fence = match unsafe { self.device.create_fence(&vk::FenceCreateInfo::default(), None) } {
+        let fence = match unsafe {
+            self.device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+        } {
             Ok(f) => f,
             Err(e) => {
                 // SAFETY: never submitted.
@@ -112,7 +126,11 @@ impl Context {
         };
         self.name(cb, name);
         self.name(fence, &format!("{name} fence"));
-        Ok(CommandStream { cb, fence, pending: std::cell::Cell::new(false) })
+        Ok(CommandStream {
+            cb,
+            fence,
+            pending: std::cell::Cell::new(false),
+        })
     }
 
     pub fn destroy_stream(&self, stream: CommandStream) {
@@ -122,7 +140,8 @@ impl Context {
                 let _ = self.device.wait_for_fences(&[stream.fence], true, u64::MAX);
             }
             self.device.destroy_fence(stream.fence, None);
-            self.device.free_command_buffers(self.command_pool, &[stream.cb]);
+            self.device
+                .free_command_buffers(self.command_pool, &[stream.cb]);
         }
     }
 
@@ -146,7 +165,10 @@ impl Context {
                     .begin_command_buffer(stream.cb, &vk::CommandBufferBeginInfo::default()),
             )?;
         }
-        let mut rec = Recorder { ctx: self, cb: stream.cb };
+        let mut rec = Recorder {
+            ctx: self,
+            cb: stream.cb,
+        };
         let out = f(&mut rec);
         // SAFETY: recording state; ended even if `f` failed so the buffer can be reset.
         let ended = check("vkEndCommandBuffer", unsafe {
@@ -187,7 +209,11 @@ impl Context {
     }
 
     /// Records, submits and waits for a one-off batch of commands.
-    pub fn one_shot<T>(&self, name: &str, f: impl FnOnce(&mut Recorder<'_>) -> Result<T>) -> Result<T> {
+    pub fn one_shot<T>(
+        &self,
+        name: &str,
+        f: impl FnOnce(&mut Recorder<'_>) -> Result<T>,
+    ) -> Result<T> {
         let stream = self.create_stream(name)?;
         let r = self
             .record(&stream, f)
@@ -202,9 +228,14 @@ impl Context {
             .query_type(vk::QueryType::TIMESTAMP)
             .query_count(count.max(1));
         // SAFETY: valid create info.
-        let raw = check("vkCreateQueryPool", unsafe { self.device.create_query_pool(&ci, None) })?;
+        let raw = check("vkCreateQueryPool", unsafe {
+            self.device.create_query_pool(&ci, None)
+        })?;
         self.name(raw, name);
-        Ok(TimestampPool { raw, count: count.max(1) })
+        Ok(TimestampPool {
+            raw,
+            count: count.max(1),
+        })
     }
 
     pub fn destroy_timestamps(&self, pool: TimestampPool) {
@@ -273,9 +304,17 @@ impl Recorder<'_> {
     }
 
     pub fn copy_buffer(&mut self, src: &Buffer, dst: &Buffer, bytes: u64) {
-        let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: bytes }];
+        let region = [vk::BufferCopy {
+            src_offset: 0,
+            dst_offset: 0,
+            size: bytes,
+        }];
         // SAFETY: both buffers are live and large enough (caller sizes them).
-        unsafe { self.ctx.device.cmd_copy_buffer(self.cb, src.raw, dst.raw, &region) };
+        unsafe {
+            self.ctx
+                .device
+                .cmd_copy_buffer(self.cb, src.raw, dst.raw, &region)
+        };
     }
 
     fn image_copy(image: &Image, row_pixels: u32) -> [vk::BufferImageCopy; 1] {
@@ -287,7 +326,11 @@ impl Recorder<'_> {
                 base_array_layer: 0,
                 layer_count: 1,
             })
-            .image_extent(vk::Extent3D { width: image.width, height: image.height, depth: 1 })]
+            .image_extent(vk::Extent3D {
+                width: image.width,
+                height: image.height,
+                depth: 1,
+            })]
     }
 
     /// Buffer rows of `row_pixels` pixels into `image` (in TRANSFER_DST layout).
@@ -331,7 +374,11 @@ impl Recorder<'_> {
         let corner = |i: &Image| {
             [
                 vk::Offset3D { x: 0, y: 0, z: 0 },
-                vk::Offset3D { x: i.width as i32, y: i.height as i32, z: 1 },
+                vk::Offset3D {
+                    x: i.width as i32,
+                    y: i.height as i32,
+                    z: 1,
+                },
             ]
         };
         let region = [vk::ImageBlit::default()
@@ -356,7 +403,9 @@ impl Recorder<'_> {
     pub fn bind(&mut self, pipeline: &Pipeline, set: vk::DescriptorSet) {
         // SAFETY: pipeline and set are live and compatible (same layout).
         unsafe {
-            self.ctx.device.cmd_bind_pipeline(self.cb, pipeline.bind_point, pipeline.raw);
+            self.ctx
+                .device
+                .cmd_bind_pipeline(self.cb, pipeline.bind_point, pipeline.raw);
             self.ctx.device.cmd_bind_descriptor_sets(
                 self.cb,
                 pipeline.bind_point,
@@ -384,8 +433,14 @@ impl Recorder<'_> {
 
     /// Draws a full-screen triangle into `target` (COLOR_ATTACHMENT layout).
     pub fn draw_fullscreen(&mut self, target: &Image) {
-        let extent = vk::Extent2D { width: target.width, height: target.height };
-        let area = vk::Rect2D { offset: vk::Offset2D { x: 0, y: 0 }, extent };
+        let extent = vk::Extent2D {
+            width: target.width,
+            height: target.height,
+        };
+        let area = vk::Rect2D {
+            offset: vk::Offset2D { x: 0, y: 0 },
+            extent,
+        };
         let attachments = [vk::RenderingAttachmentInfo::default()
             .image_view(target.view)
             .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
@@ -417,7 +472,11 @@ impl Recorder<'_> {
 
     pub fn reset_timestamps(&mut self, pool: &TimestampPool) {
         // SAFETY: outside a render pass; pool is live.
-        unsafe { self.ctx.device.cmd_reset_query_pool(self.cb, pool.raw, 0, pool.count) };
+        unsafe {
+            self.ctx
+                .device
+                .cmd_reset_query_pool(self.cb, pool.raw, 0, pool.count)
+        };
     }
 
     /// Writes timestamp `index` once all previous commands have finished.

@@ -199,8 +199,7 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
         wide_lines: features.wide_lines != 0,
         line_width_range: props.limits.line_width_range,
         fill_mode_non_solid: features.fill_mode_non_solid != 0,
-        storage_image_write_without_format: features.shader_storage_image_write_without_format
-            != 0,
+        storage_image_write_without_format: features.shader_storage_image_write_without_format != 0,
     };
     Candidate {
         physical,
@@ -239,7 +238,9 @@ pub fn list_devices() -> Result<Vec<ListedDevice>> {
     let app = vk::ApplicationInfo::default().api_version(vk::API_VERSION_1_3);
     let ci = vk::InstanceCreateInfo::default().application_info(&app);
     // SAFETY: valid create info; the instance is destroyed below.
-    let instance = check("vkCreateInstance", unsafe { entry.create_instance(&ci, None) })?;
+    let instance = check("vkCreateInstance", unsafe {
+        entry.create_instance(&ci, None)
+    })?;
     // SAFETY: instance is valid.
     let physicals = unsafe { instance.enumerate_physical_devices() };
     let out = physicals.map(|p| {
@@ -264,7 +265,8 @@ impl Context {
     pub fn new(options: &ContextOptions) -> Result<Context> {
         let entry = load_entry()?;
         // Tests set NPR_VALIDATE=1 so that any context they create validates.
-        let validate = options.validate || std::env::var_os("NPR_VALIDATE").is_some_and(|v| v == "1");
+        let validate =
+            options.validate || std::env::var_os("NPR_VALIDATE").is_some_and(|v| v == "1");
         if validate && !has_layer(&entry, VALIDATION_LAYER) {
             return Err(GpuError::NoValidationLayer);
         }
@@ -275,7 +277,11 @@ impl Context {
         let app = vk::ApplicationInfo::default()
             .application_name(&app_name)
             .api_version(vk::API_VERSION_1_3);
-        let layers = if validate { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
+        let layers = if validate {
+            vec![VALIDATION_LAYER.as_ptr()]
+        } else {
+            vec![]
+        };
         let mut extensions = Vec::new();
         if debug_utils {
             extensions.push(ash::ext::debug_utils::NAME.as_ptr());
@@ -284,22 +290,23 @@ impl Context {
             extensions.push(ash::ext::validation_features::NAME.as_ptr());
         }
         let enabled = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
-        let mut features = vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled);
+        let mut features =
+            vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled);
         // A builder, because the instance chain takes one copy (its pNext is
         // rewritten) and the persistent messenger needs a clean one.
         let messenger_info = || {
             vk::DebugUtilsMessengerCreateInfoEXT::default()
-            .message_severity(
-                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
-            )
-            .message_type(
-                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-            )
-            .pfn_user_callback(Some(debug_callback))
-            .user_data(&*counter as *const Counter as *mut c_void)
+                .message_severity(
+                    vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                        | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+                )
+                .message_type(
+                    vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
+                        | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                        | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
+                )
+                .pfn_user_callback(Some(debug_callback))
+                .user_data(&*counter as *const Counter as *mut c_void)
         };
         let mut messenger_ci = messenger_info();
         let mut ci = vk::InstanceCreateInfo::default()
@@ -311,7 +318,9 @@ impl Context {
             ci = ci.push_next(&mut features).push_next(&mut messenger_ci);
         }
         // SAFETY: all pointers in `ci` live until the call returns.
-        let instance = check("vkCreateInstance", unsafe { entry.create_instance(&ci, None) })?;
+        let instance = check("vkCreateInstance", unsafe {
+            entry.create_instance(&ci, None)
+        })?;
         let mut ctx_parts = Partial {
             instance: Some(instance),
             messenger: None,
@@ -351,7 +360,9 @@ impl Context {
             .synchronization2(true)
             .dynamic_rendering(true)
             .maintenance4(chosen.maintenance4);
-        let mut f2 = vk::PhysicalDeviceFeatures2::default().features(base).push_next(&mut f13);
+        let mut f2 = vk::PhysicalDeviceFeatures2::default()
+            .features(base)
+            .push_next(&mut f13);
         let dci = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
             .push_next(&mut f2);
@@ -361,7 +372,8 @@ impl Context {
         })?;
         // SAFETY: family and index exist (one queue requested).
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
-        let debug_device = debug_utils.then(|| ash::ext::debug_utils::Device::new(instance, &device));
+        let debug_device =
+            debug_utils.then(|| ash::ext::debug_utils::Device::new(instance, &device));
 
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
@@ -371,7 +383,10 @@ impl Context {
             buffer_device_address: false,
             allocation_sizes: Default::default(),
         })
-        .map_err(|source| GpuError::Allocation { name: "allocator".into(), source })?;
+        .map_err(|source| GpuError::Allocation {
+            name: "allocator".into(),
+            source,
+        })?;
 
         let pool_ci = vk::CommandPoolCreateInfo::default()
             .queue_family_index(queue_family)
@@ -438,7 +453,9 @@ impl Context {
     /// Gives a Vulkan object a debug name (shown by validation and tools).
     pub fn name<H: vk::Handle>(&self, handle: H, name: &str) {
         let Some(d) = &self.debug_device else { return };
-        let Ok(cname) = CString::new(name) else { return };
+        let Ok(cname) = CString::new(name) else {
+            return;
+        };
         let info = vk::DebugUtilsObjectNameInfoEXT::default()
             .object_handle(handle)
             .object_name(&cname);
@@ -449,13 +466,17 @@ impl Context {
     /// Waits until the device is idle (before destroying in-flight objects).
     pub fn wait_idle(&self) -> Result<()> {
         // SAFETY: valid device.
-        check("vkDeviceWaitIdle", unsafe { self.device.device_wait_idle() })
+        check("vkDeviceWaitIdle", unsafe {
+            self.device.device_wait_idle()
+        })
     }
 
     /// Live GPU allocations (a leak once every owner has destroyed its objects).
     pub fn live_allocations(&self) -> usize {
         let guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
-        guard.as_ref().map_or(0, |a| a.generate_report().allocations.len())
+        guard
+            .as_ref()
+            .map_or(0, |a| a.generate_report().allocations.len())
     }
 
     /// Tears everything down and returns the final validation report and the
@@ -474,13 +495,24 @@ impl Context {
         unsafe {
             let _ = self.device.device_wait_idle();
             let leaks = self.live_allocations();
-            if let Some(a) = self.allocator.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            if let Some(a) = self
+                .allocator
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .as_ref()
+            {
                 for leak in a.generate_report().allocations {
-                    eprintln!("npr-ar: leaked GPU allocation '{}' ({} bytes)", leak.name, leak.size);
+                    eprintln!(
+                        "npr-ar: leaked GPU allocation '{}' ({} bytes)",
+                        leak.name, leak.size
+                    );
                 }
             }
             // The allocator frees its memory blocks; it must go before the device.
-            self.allocator.lock().unwrap_or_else(|e| e.into_inner()).take();
+            self.allocator
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take();
             self.device.destroy_sampler(self.nearest_sampler, None);
             self.device.destroy_command_pool(self.command_pool, None);
             self.command_pool = vk::CommandPool::null();
@@ -533,7 +565,9 @@ fn choose<'a>(candidates: &'a [Candidate], wanted: Option<&str>) -> Result<&'a C
                 Ok(i) => candidates.get(i),
                 Err(_) => {
                     let lw = w.to_lowercase();
-                    candidates.iter().find(|c| c.info.name.to_lowercase().contains(&lw))
+                    candidates
+                        .iter()
+                        .find(|c| c.info.name.to_lowercase().contains(&lw))
                 }
             };
             let names: Vec<String> = candidates
@@ -541,7 +575,10 @@ fn choose<'a>(candidates: &'a [Candidate], wanted: Option<&str>) -> Result<&'a C
                 .map(|c| format!("{}: {}", c.info.index, c.info.name))
                 .collect();
             found.ok_or_else(|| {
-                GpuError::NoDevice(format!("no device matches '{w}' (have {})", names.join("; ")))
+                GpuError::NoDevice(format!(
+                    "no device matches '{w}' (have {})",
+                    names.join("; ")
+                ))
             })?
         }
         None => candidates
@@ -561,4 +598,3 @@ fn choose<'a>(candidates: &'a [Candidate], wanted: Option<&str>) -> Result<&'a C
     }
     Ok(pick)
 }
-

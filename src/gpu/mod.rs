@@ -23,7 +23,9 @@ mod resources;
 
 pub use ash::vk;
 pub use commands::{Access, Barrier, CommandStream, Recorder, TimestampPool};
-pub use context::{list_devices, Context, ContextOptions, DeviceInfo, ListedDevice, ValidationReport};
+pub use context::{
+    list_devices, Context, ContextOptions, DeviceInfo, ListedDevice, ValidationReport,
+};
 pub use gpu_allocator::MemoryLocation;
 pub use pipeline::{Binding, DescriptorPool, Pipeline, PipelineLayout};
 pub use resources::{Buffer, BufferView, Image};
@@ -34,7 +36,10 @@ pub enum GpuError {
     #[error("cannot load the Vulkan library ({0}); install libvulkan1 and a driver (mesa-vulkan-drivers)")]
     Loader(String),
     #[error("{call} failed: {result}")]
-    Vulkan { call: &'static str, result: vk::Result },
+    Vulkan {
+        call: &'static str,
+        result: vk::Result,
+    },
     #[error("no usable Vulkan device: {0}")]
     NoDevice(String),
     #[error("the validation layer VK_LAYER_KHRONOS_validation is not installed (apt-get install vulkan-validationlayers)")]

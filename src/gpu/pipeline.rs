@@ -82,14 +82,19 @@ impl Context {
             }
         };
         self.name(raw, name);
-        Ok(PipelineLayout { set_layout, raw, push_stages: stages })
+        Ok(PipelineLayout {
+            set_layout,
+            raw,
+            push_stages: stages,
+        })
     }
 
     pub fn destroy_pipeline_layout(&self, layout: PipelineLayout) {
         // SAFETY: no pipeline using it is still executing (owner's guarantee).
         unsafe {
             self.device.destroy_pipeline_layout(layout.raw, None);
-            self.device.destroy_descriptor_set_layout(layout.set_layout, None);
+            self.device
+                .destroy_descriptor_set_layout(layout.set_layout, None);
         }
     }
 
@@ -104,7 +109,9 @@ impl Context {
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module)
             .name(c"main");
-        let ci = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout.raw)];
+        let ci = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(layout.raw)];
         // SAFETY: module and layout are live.
         let r = unsafe {
             self.device
@@ -114,7 +121,11 @@ impl Context {
         unsafe { self.device.destroy_shader_module(module, None) };
         let raw = check("vkCreateComputePipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, name);
-        Ok(Pipeline { raw, bind_point: vk::PipelineBindPoint::COMPUTE, layout: layout.raw })
+        Ok(Pipeline {
+            raw,
+            bind_point: vk::PipelineBindPoint::COMPUTE,
+            layout: layout.raw,
+        })
     }
 
     /// A full-screen-triangle pipeline (no vertex input) drawing into one
@@ -161,11 +172,13 @@ impl Context {
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
         let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
             .color_write_mask(vk::ColorComponentFlags::RGBA)];
-        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
+        let blend =
+            vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
         let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
         let formats = [format];
-        let mut rendering = vk::PipelineRenderingCreateInfo::default().color_attachment_formats(&formats);
+        let mut rendering =
+            vk::PipelineRenderingCreateInfo::default().color_attachment_formats(&formats);
         let ci = [vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
             .vertex_input_state(&vertex_input)
@@ -189,7 +202,11 @@ impl Context {
         }
         let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, name);
-        Ok(Pipeline { raw, bind_point: vk::PipelineBindPoint::GRAPHICS, layout: layout.raw })
+        Ok(Pipeline {
+            raw,
+            bind_point: vk::PipelineBindPoint::GRAPHICS,
+            layout: layout.raw,
+        })
     }
 
     pub fn destroy_pipeline(&self, pipeline: Pipeline) {
@@ -205,9 +222,14 @@ impl Context {
     ) -> Result<DescriptorPool> {
         let s: Vec<_> = sizes
             .iter()
-            .map(|(ty, n)| vk::DescriptorPoolSize { ty: *ty, descriptor_count: *n })
+            .map(|(ty, n)| vk::DescriptorPoolSize {
+                ty: *ty,
+                descriptor_count: *n,
+            })
             .collect();
-        let ci = vk::DescriptorPoolCreateInfo::default().max_sets(max_sets).pool_sizes(&s);
+        let ci = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(max_sets)
+            .pool_sizes(&s);
         // SAFETY: valid create info.
         let raw = check("vkCreateDescriptorPool", unsafe {
             self.device.create_descriptor_pool(&ci, None)
@@ -275,7 +297,9 @@ impl Context {
             .iter()
             .enumerate()
             .map(|(i, b)| {
-                let w = vk::WriteDescriptorSet::default().dst_set(set).dst_binding(i as u32);
+                let w = vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(i as u32);
                 match b {
                     Binding::Sampled(..) => w
                         .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)

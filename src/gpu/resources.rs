@@ -17,7 +17,9 @@ impl Buffer {
     /// The mapped bytes of a host-visible buffer (gpu-allocator only hands out
     /// host-coherent memory for host locations, so no flush is needed).
     pub fn mapped(&self) -> Option<&[u8]> {
-        self.allocation.mapped_slice().map(|s| &s[..self.size as usize])
+        self.allocation
+            .mapped_slice()
+            .map(|s| &s[..self.size as usize])
     }
     pub fn mapped_mut(&mut self) -> Option<&mut [u8]> {
         let size = self.size as usize;
@@ -66,7 +68,10 @@ impl Context {
                 linear,
                 allocation_scheme: AllocationScheme::GpuAllocatorManaged,
             })
-            .map_err(|source| GpuError::Allocation { name: name.into(), source })
+            .map_err(|source| GpuError::Allocation {
+                name: name.into(),
+                source,
+            })
     }
 
     fn free(&self, allocation: Allocation) {
@@ -89,7 +94,9 @@ impl Context {
             .usage(usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid create info; on a later error the buffer is destroyed.
-        let raw = check("vkCreateBuffer", unsafe { self.device.create_buffer(&ci, None) })?;
+        let raw = check("vkCreateBuffer", unsafe {
+            self.device.create_buffer(&ci, None)
+        })?;
         // SAFETY: raw is a live buffer of this device.
         let requirements = unsafe { self.device.get_buffer_memory_requirements(raw) };
         let allocation = match self.allocate(name, requirements, location, true) {
@@ -112,7 +119,11 @@ impl Context {
             return Err(e);
         }
         self.name(raw, name);
-        Ok(Buffer { raw, allocation, size })
+        Ok(Buffer {
+            raw,
+            allocation,
+            size,
+        })
     }
 
     pub fn destroy_buffer(&self, buffer: Buffer) {
@@ -162,7 +173,11 @@ impl Context {
         let ci = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
             .format(format)
-            .extent(vk::Extent3D { width, height, depth: 1 })
+            .extent(vk::Extent3D {
+                width,
+                height,
+                depth: 1,
+            })
             .mip_levels(1)
             .array_layers(1)
             .samples(vk::SampleCountFlags::TYPE_1)
@@ -171,7 +186,9 @@ impl Context {
             .sharing_mode(vk::SharingMode::EXCLUSIVE)
             .initial_layout(vk::ImageLayout::UNDEFINED);
         // SAFETY: valid create info.
-        let raw = check("vkCreateImage", unsafe { self.device.create_image(&ci, None) })?;
+        let raw = check("vkCreateImage", unsafe {
+            self.device.create_image(&ci, None)
+        })?;
         // SAFETY: live image.
         let requirements = unsafe { self.device.get_image_memory_requirements(raw) };
         let allocation = match self.allocate(name, requirements, MemoryLocation::GpuOnly, false) {
@@ -189,7 +206,9 @@ impl Context {
         };
         // A transfer-only image has no view (a view needs a shader or attachment usage).
         let viewable = usage.intersects(
-            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::COLOR_ATTACHMENT,
+            vk::ImageUsageFlags::SAMPLED
+                | vk::ImageUsageFlags::STORAGE
+                | vk::ImageUsageFlags::COLOR_ATTACHMENT,
         );
         let view = check("vkBindImageMemory", bound).and_then(|_| {
             if !viewable {
@@ -201,7 +220,9 @@ impl Context {
                 .format(format)
                 .subresource_range(COLOR_RANGE);
             // SAFETY: image is bound.
-            check("vkCreateImageView", unsafe { self.device.create_image_view(&vci, None) })
+            check("vkCreateImageView", unsafe {
+                self.device.create_image_view(&vci, None)
+            })
         });
         let view = match view {
             Ok(v) => v,
@@ -216,7 +237,14 @@ impl Context {
         if viewable {
             self.name(view, &format!("{name} view"));
         }
-        Ok(Image { raw, view, allocation, width, height, format })
+        Ok(Image {
+            raw,
+            view,
+            allocation,
+            width,
+            height,
+            format,
+        })
     }
 
     pub fn destroy_image(&self, image: Image) {

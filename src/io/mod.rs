@@ -61,7 +61,11 @@ fn decode_image(path: &Path) -> Result<Frame, IoError> {
         .decode()
         .map_err(|e| IoError::Format(format!("{name}: cannot decode image ({e})")))?;
     let rgba = img.to_rgba8();
-    Ok(Frame { width: rgba.width(), height: rgba.height(), rgba: rgba.into_raw() })
+    Ok(Frame {
+        width: rgba.width(),
+        height: rgba.height(),
+        rgba: rgba.into_raw(),
+    })
 }
 
 struct Files {
@@ -74,10 +78,14 @@ impl FrameSource for Files {
         Some(self.paths.len())
     }
     fn stem(&self) -> String {
-        self.paths[0].file_stem().map_or("frame".into(), |s| s.to_string_lossy().into_owned())
+        self.paths[0]
+            .file_stem()
+            .map_or("frame".into(), |s| s.to_string_lossy().into_owned())
     }
     fn next_frame(&mut self) -> Result<Option<Frame>, IoError> {
-        let Some(p) = self.paths.get(self.next) else { return Ok(None) };
+        let Some(p) = self.paths.get(self.next) else {
+            return Ok(None);
+        };
         self.next += 1;
         decode_image(p).map(Some)
     }
@@ -116,7 +124,12 @@ pub struct DemoSource {
 
 impl DemoSource {
     pub fn new(frames: u32, width: u32, height: u32) -> DemoSource {
-        DemoSource { frames, width, height, next: 0 }
+        DemoSource {
+            frames,
+            width,
+            height,
+            next: 0,
+        }
     }
 }
 
@@ -132,13 +145,21 @@ impl FrameSource for DemoSource {
             return Ok(None);
         }
         self.next += 1;
-        Ok(Some(demo::scene(self.width, self.height, self.next as f32 - 1.0, 1)))
+        Ok(Some(demo::scene(
+            self.width,
+            self.height,
+            self.next as f32 - 1.0,
+            1,
+        )))
     }
 }
 
 fn is_image(p: &Path) -> bool {
     matches!(
-        p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(),
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
         Some("png" | "jpg" | "jpeg")
     )
 }
@@ -152,8 +173,17 @@ pub fn format_pattern(pattern: &str, index: usize) -> Option<String> {
     if !spec.chars().all(|c| c.is_ascii_digit()) {
         return None;
     }
-    let width: usize = if spec.is_empty() { 0 } else { spec.parse().ok()? };
-    Some(format!("{}{:0width$}{}", &pattern[..start], index, &rest[end + 1..]))
+    let width: usize = if spec.is_empty() {
+        0
+    } else {
+        spec.parse().ok()?
+    };
+    Some(format!(
+        "{}{:0width$}{}",
+        &pattern[..start],
+        index,
+        &rest[end + 1..]
+    ))
 }
 
 /// Opens an input: `demo`, `-` (Y4M on stdin), a `.y4m` file, a PNG/JPEG
@@ -166,15 +196,22 @@ pub fn open_input(spec: &str) -> Result<Box<dyn FrameSource>, IoError> {
     if spec == "-" {
         let stdin = BufReader::new(std::io::stdin());
         let reader = y4m::Y4mReader::new(stdin, "stdin")?;
-        return Ok(Box::new(Y4mSource { reader, stem: "stdin".into() }));
+        return Ok(Box::new(Y4mSource {
+            reader,
+            stem: "stdin".into(),
+        }));
     }
     if spec.contains('%') {
         if format_pattern(spec, 0).is_none() {
-            return Err(IoError::Usage(format!("{spec}: a sequence pattern needs %d or %0Nd")));
+            return Err(IoError::Usage(format!(
+                "{spec}: a sequence pattern needs %d or %0Nd"
+            )));
         }
         let first = (0..=1).find(|i| Path::new(&format_pattern(spec, *i).unwrap()).exists());
         let Some(first) = first else {
-            return Err(IoError::Usage(format!("{spec}: no frame 0 or 1 of this sequence exists")));
+            return Err(IoError::Usage(format!(
+                "{spec}: no frame 0 or 1 of this sequence exists"
+            )));
         };
         let paths: Vec<PathBuf> = (first..)
             .map(|i| PathBuf::from(format_pattern(spec, i).unwrap()))
@@ -195,17 +232,27 @@ pub fn open_input(spec: &str) -> Result<Box<dyn FrameSource>, IoError> {
             .collect();
         paths.sort();
         if paths.is_empty() {
-            return Err(IoError::Usage(format!("{spec}: directory holds no PNG or JPEG files")));
+            return Err(IoError::Usage(format!(
+                "{spec}: directory holds no PNG or JPEG files"
+            )));
         }
         return Ok(Box::new(Files { paths, next: 0 }));
     }
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("y4m")) {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("y4m"))
+    {
         let f = fs::File::open(path).map_err(|e| IoError::Read(spec.into(), e))?;
         let reader = y4m::Y4mReader::new(BufReader::new(f), spec)?;
-        let stem = path.file_stem().map_or("video".into(), |s| s.to_string_lossy().into_owned());
+        let stem = path
+            .file_stem()
+            .map_or("video".into(), |s| s.to_string_lossy().into_owned());
         return Ok(Box::new(Y4mSource { reader, stem }));
     }
-    Ok(Box::new(Files { paths: vec![path.to_path_buf()], next: 0 }))
+    Ok(Box::new(Files {
+        paths: vec![path.to_path_buf()],
+        next: 0,
+    }))
 }
 
 /// Where frames go.
@@ -217,7 +264,9 @@ pub trait FrameSink {
 
 /// A sibling temporary name for atomic writes.
 fn partial_name(path: &Path) -> PathBuf {
-    let name = path.file_name().map_or("out".into(), |n| n.to_string_lossy().into_owned());
+    let name = path
+        .file_name()
+        .map_or("out".into(), |n| n.to_string_lossy().into_owned());
     path.with_file_name(format!(".{name}.partial"))
 }
 
@@ -239,7 +288,9 @@ fn write_image_atomic(path: &Path, frame: &Frame, force: bool) -> Result<(), IoE
     let img = image::RgbaImage::from_raw(frame.width, frame.height, frame.rgba.clone())
         .expect("frame buffer matches its size");
     let saved = if format == image::ImageFormat::Jpeg {
-        image::DynamicImage::ImageRgba8(img).to_rgb8().save_with_format(&tmp, format)
+        image::DynamicImage::ImageRgba8(img)
+            .to_rgb8()
+            .save_with_format(&tmp, format)
     } else {
         img.save_with_format(&tmp, format)
     };
@@ -306,7 +357,10 @@ struct Y4mSink {
 
 impl FrameSink for Y4mSink {
     fn write(&mut self, frame: &Frame) -> Result<(), IoError> {
-        let name = self.file.as_ref().map_or("stdout".into(), |f| f.1.display().to_string());
+        let name = self
+            .file
+            .as_ref()
+            .map_or("stdout".into(), |f| f.1.display().to_string());
         let out = self.out.as_mut().expect("open until finish");
         match self.size {
             None => {
@@ -329,7 +383,10 @@ impl FrameSink for Y4mSink {
         Ok(())
     }
     fn finish(mut self: Box<Self>) -> Result<String, IoError> {
-        let name = self.file.as_ref().map_or("stdout".into(), |f| f.1.display().to_string());
+        let name = self
+            .file
+            .as_ref()
+            .map_or("stdout".into(), |f| f.1.display().to_string());
         let out = self.out.take().expect("finish once");
         out.into_inner()
             .map_err(|e| IoError::Write(name.clone(), e.into_error()))?
@@ -355,7 +412,11 @@ impl Drop for Y4mSink {
 /// Opens an output for `source`: `-` (Y4M on stdout), `*.y4m`, a pattern
 /// (`out/%04d.png`), a single `.png`/`.jpg`, or else a directory (created)
 /// that receives `NAME.png` for one frame or `00000.png`... for several.
-pub fn open_output(spec: &str, source: &dyn FrameSource, force: bool) -> Result<Box<dyn FrameSink>, IoError> {
+pub fn open_output(
+    spec: &str,
+    source: &dyn FrameSource,
+    force: bool,
+) -> Result<Box<dyn FrameSink>, IoError> {
     if spec == "-" {
         let out: Box<dyn Write> = Box::new(std::io::stdout());
         return Ok(Box::new(Y4mSink {
@@ -368,7 +429,10 @@ pub fn open_output(spec: &str, source: &dyn FrameSource, force: bool) -> Result<
         }));
     }
     let path = Path::new(spec);
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("y4m")) {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("y4m"))
+    {
         if path.exists() && !force {
             return Err(IoError::Exists(spec.into()));
         }
@@ -388,9 +452,15 @@ pub fn open_output(spec: &str, source: &dyn FrameSource, force: bool) -> Result<
     let single = source.len_hint() == Some(1);
     if spec.contains('%') {
         if format_pattern(spec, 0).is_none() {
-            return Err(IoError::Usage(format!("{spec}: a sequence pattern needs %d or %0Nd")));
+            return Err(IoError::Usage(format!(
+                "{spec}: a sequence pattern needs %d or %0Nd"
+            )));
         }
-        return Ok(Box::new(Sequence { pattern: spec.into(), next: 0, force }));
+        return Ok(Box::new(Sequence {
+            pattern: spec.into(),
+            next: 0,
+            force,
+        }));
     }
     if is_image(path) {
         if !single {
@@ -401,22 +471,36 @@ pub fn open_output(spec: &str, source: &dyn FrameSource, force: bool) -> Result<
         if path.exists() && !force {
             return Err(IoError::Exists(spec.into()));
         }
-        return Ok(Box::new(SingleImage { path: path.into(), force, written: false }));
+        return Ok(Box::new(SingleImage {
+            path: path.into(),
+            force,
+            written: false,
+        }));
     }
     if path.exists() && !path.is_dir() {
-        return Err(IoError::Usage(format!("{spec} exists and is not a directory")));
+        return Err(IoError::Usage(format!(
+            "{spec} exists and is not a directory"
+        )));
     }
     if single {
         let p = path.join(format!("{}.png", source.stem()));
         if p.exists() && !force {
             return Err(IoError::Exists(p.display().to_string()));
         }
-        return Ok(Box::new(SingleImage { path: p, force, written: false }));
+        return Ok(Box::new(SingleImage {
+            path: p,
+            force,
+            written: false,
+        }));
     }
     let pattern = path.join("%05d.png").display().to_string();
     let first = format_pattern(&pattern, 0).unwrap();
     if Path::new(&first).exists() && !force {
         return Err(IoError::Exists(first));
     }
-    Ok(Box::new(Sequence { pattern, next: 0, force }))
+    Ok(Box::new(Sequence {
+        pattern,
+        next: 0,
+        force,
+    }))
 }

@@ -69,7 +69,8 @@ impl<R: BufRead> Y4mReader<R> {
         if tokens.next() != Some("YUV4MPEG2") {
             return Err(bad("not a Y4M stream (no YUV4MPEG2 signature)".into()));
         }
-        let (mut w, mut h, mut fps, mut chroma, mut full) = (None, None, (30, 1), Chroma::C420, false);
+        let (mut w, mut h, mut fps, mut chroma, mut full) =
+            (None, None, (30, 1), Chroma::C420, false);
         for t in tokens.filter(|t| !t.is_empty()) {
             let (tag, v) = t.split_at(1);
             match tag {
@@ -106,19 +107,36 @@ impl<R: BufRead> Y4mReader<R> {
             return Err(bad("Y4M header lacks a valid W or H".into()));
         };
         check_size(w, h).map_err(bad)?;
-        let header = Header { width: w as u32, height: h as u32, fps, chroma, full_range: full };
+        let header = Header {
+            width: w as u32,
+            height: h as u32,
+            fps,
+            chroma,
+            full_range: full,
+        };
         let buf = vec![0; header.frame_bytes()];
-        Ok(Y4mReader { reader, header, origin: origin.into(), index: 0, buf })
+        Ok(Y4mReader {
+            reader,
+            header,
+            origin: origin.into(),
+            index: 0,
+            buf,
+        })
     }
 
     pub fn next_frame(&mut self) -> Result<Option<Frame>, IoError> {
         let origin = self.origin.clone();
         let bad = |m: String| IoError::Format(format!("{origin}: {m}"));
-        let Some(line) = read_line(&mut self.reader, 1024).map_err(|e| IoError::Read(origin.clone(), e))? else {
+        let Some(line) =
+            read_line(&mut self.reader, 1024).map_err(|e| IoError::Read(origin.clone(), e))?
+        else {
             return Ok(None);
         };
         if !line.starts_with(b"FRAME") || !line.ends_with(b"\n") {
-            return Err(bad(format!("frame {}: expected a FRAME marker", self.index)));
+            return Err(bad(format!(
+                "frame {}: expected a FRAME marker",
+                self.index
+            )));
         }
         let mut got = 0;
         while got < self.buf.len() {
@@ -146,21 +164,36 @@ fn to_rgba(h: &Header, data: &[u8]) -> Frame {
     let mut f = Frame::new(h.width, h.height);
     let luma = &data[..w * ht];
     let cw = w.div_ceil(2);
-    let (ys, cs) = if h.full_range { (1.0, 1.0) } else { (255.0 / 219.0, 255.0 / 224.0) };
-    let (y0, c0) = if h.full_range { (0.0, 128.0) } else { (16.0, 128.0) };
+    let (ys, cs) = if h.full_range {
+        (1.0, 1.0)
+    } else {
+        (255.0 / 219.0, 255.0 / 224.0)
+    };
+    let (y0, c0) = if h.full_range {
+        (0.0, 128.0)
+    } else {
+        (16.0, 128.0)
+    };
     for y in 0..ht {
         for x in 0..w {
             let yy = (luma[y * w + x] as f32 - y0) * ys;
             let (u, v) = match h.chroma {
                 Chroma::Mono => (0.0, 0.0),
-                Chroma::C444 => (data[w * ht + y * w + x] as f32, data[2 * w * ht + y * w + x] as f32),
+                Chroma::C444 => (
+                    data[w * ht + y * w + x] as f32,
+                    data[2 * w * ht + y * w + x] as f32,
+                ),
                 Chroma::C420 => {
                     let i = (y / 2) * cw + x / 2;
                     let plane = cw * ht.div_ceil(2);
                     (data[w * ht + i] as f32, data[w * ht + plane + i] as f32)
                 }
             };
-            let (u, v) = if h.chroma == Chroma::Mono { (0.0, 0.0) } else { ((u - c0) * cs, (v - c0) * cs) };
+            let (u, v) = if h.chroma == Chroma::Mono {
+                (0.0, 0.0)
+            } else {
+                ((u - c0) * cs, (v - c0) * cs)
+            };
             let r = yy + 1.402 * v;
             let g = yy - 0.344_136 * u - 0.714_136 * v;
             let b = yy + 1.772 * u;
@@ -215,11 +248,21 @@ pub fn from_rgba(f: &Frame, chroma: Chroma) -> Vec<u8> {
     out
 }
 
-pub fn write_header<W: Write>(w: &mut W, width: u32, height: u32, fps: (u32, u32), chroma: Chroma) -> std::io::Result<()> {
+pub fn write_header<W: Write>(
+    w: &mut W,
+    width: u32,
+    height: u32,
+    fps: (u32, u32),
+    chroma: Chroma,
+) -> std::io::Result<()> {
     let c = match chroma {
         Chroma::C420 => "C420jpeg",
         Chroma::C444 => "C444",
         Chroma::Mono => "Cmono",
     };
-    writeln!(w, "YUV4MPEG2 W{width} H{height} F{}:{} Ip A1:1 {c}", fps.0, fps.1)
+    writeln!(
+        w,
+        "YUV4MPEG2 W{width} H{height} F{}:{} Ip A1:1 {c}",
+        fps.0, fps.1
+    )
 }

@@ -9,7 +9,11 @@ use npr_ar::gpu::{Context, ContextOptions};
 
 /// A context with validation and synchronization validation on.
 pub fn validating_context() -> Context {
-    Context::new(&ContextOptions { validate: true, device: None }).expect("Vulkan context (lavapipe)")
+    Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .expect("Vulkan context (lavapipe)")
 }
 
 /// Destroys the context, asserting zero validation messages and no leaks.
@@ -29,17 +33,30 @@ pub struct Diff {
 }
 
 pub fn diff(a: &Frame, b: &Frame) -> Diff {
-    assert_eq!((a.width, a.height), (b.width, b.height), "frame sizes differ");
+    assert_eq!(
+        (a.width, a.height),
+        (b.width, b.height),
+        "frame sizes differ"
+    );
     let mut max = 0u8;
     let mut differing = 0;
     for (pa, pb) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
-        let d = pa.iter().zip(pb).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+        let d = pa
+            .iter()
+            .zip(pb)
+            .map(|(x, y)| x.abs_diff(*y))
+            .max()
+            .unwrap();
         max = max.max(d);
         if d > 0 {
             differing += 1;
         }
     }
-    Diff { max, differing_pixels: differing, pixels: a.rgba.len() / 4 }
+    Diff {
+        max,
+        differing_pixels: differing,
+        pixels: a.rgba.len() / 4,
+    }
 }
 
 /// Writes actual and difference images next to the target dir for failures.
@@ -53,12 +70,20 @@ pub fn dump_failure(name: &str, actual: &Frame, expected: &Frame) {
     save(actual, "actual");
     save(expected, "expected");
     let mut d = actual.clone();
-    for (o, (x, y)) in d.rgba.chunks_exact_mut(4).zip(actual.rgba.chunks_exact(4).zip(expected.rgba.chunks_exact(4))) {
+    for (o, (x, y)) in d.rgba.chunks_exact_mut(4).zip(
+        actual
+            .rgba
+            .chunks_exact(4)
+            .zip(expected.rgba.chunks_exact(4)),
+    ) {
         for k in 0..3 {
             o[k] = x[k].abs_diff(y[k]).saturating_mul(32);
         }
         o[3] = 255;
     }
     save(&d, "difference");
-    eprintln!("wrote {}/{name}-{{actual,expected,difference}}.png", dir.display());
+    eprintln!(
+        "wrote {}/{name}-{{actual,expected,difference}}.png",
+        dir.display()
+    );
 }

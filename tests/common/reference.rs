@@ -10,7 +10,14 @@ type Px = [f32; 4];
 fn load(f: &Frame) -> Vec<Px> {
     f.rgba
         .chunks_exact(4)
-        .map(|p| [p[0] as f32 / 255.0, p[1] as f32 / 255.0, p[2] as f32 / 255.0, p[3] as f32 / 255.0])
+        .map(|p| {
+            [
+                p[0] as f32 / 255.0,
+                p[1] as f32 / 255.0,
+                p[2] as f32 / 255.0,
+                p[3] as f32 / 255.0,
+            ]
+        })
         .collect()
 }
 
@@ -31,7 +38,17 @@ fn neighbourhood(px: &[Px], w: u32, h: u32, x: u32, y: u32) -> [Px; 9] {
         let yy = (y as i32 + dy).clamp(0, h as i32 - 1) as usize;
         px[yy * w as usize + xx]
     };
-    [at(-1, -1), at(0, -1), at(1, -1), at(-1, 0), at(0, 0), at(1, 0), at(-1, 1), at(0, 1), at(1, 1)]
+    [
+        at(-1, -1),
+        at(0, -1),
+        at(1, -1),
+        at(-1, 0),
+        at(0, 0),
+        at(1, 0),
+        at(-1, 1),
+        at(0, 1),
+        at(1, 1),
+    ]
 }
 
 /// Rounded-half-up average of 8-bit values, as `npr_average` in the GLSL.
@@ -57,7 +74,11 @@ pub fn snn(n: &[Px; 9]) -> Px {
     let pick = |a: Px, b: Px| {
         // Half an 8-bit step decides ties, as in glsl/filters/snn.glsl.
         let closer = (0..3).all(|k| (c[k] - a[k]).abs() + 0.5 / 255.0 < (c[k] - b[k]).abs());
-        if closer { a } else { b }
+        if closer {
+            a
+        } else {
+            b
+        }
     };
     let picks = [pick(l, r), pick(t, b), pick(bl, tr), pick(br, tl)];
     let mut s = [0.0f32; 3];
@@ -94,8 +115,16 @@ pub fn sobel(n: &[Px; 9], x: u32, y: u32, threshold: f32, background: u32) -> Px
 }
 
 pub fn thicken(n: &[Px; 9]) -> Px {
-    let black = n.iter().enumerate().filter(|(i, p)| *i != 4 && p[0] + p[1] + p[2] == 0.0).count();
-    if black > 1 { [0.0, 0.0, 0.0, n[4][3]] } else { n[4] }
+    let black = n
+        .iter()
+        .enumerate()
+        .filter(|(i, p)| *i != 4 && p[0] + p[1] + p[2] == 0.0)
+        .count();
+    if black > 1 {
+        [0.0, 0.0, 0.0, n[4][3]]
+    } else {
+        n[4]
+    }
 }
 
 pub fn toon(c: Px, color1: [f32; 3], color2: [f32; 3]) -> Px {
@@ -127,12 +156,18 @@ pub fn gooch(c: Px, surface: [f32; 3], warm: [f32; 3], cool: [f32; 3], dw: f32, 
 /// The project's paper texture, mirrored from glsl/include/filter_api.glsl.
 pub fn paper(x: i32, y: i32) -> [f32; 3] {
     fn hash(qx: u32, qy: u32) -> u32 {
-        let mut h = qx.wrapping_mul(374_761_393).wrapping_add(qy.wrapping_mul(668_265_263));
+        let mut h = qx
+            .wrapping_mul(374_761_393)
+            .wrapping_add(qy.wrapping_mul(668_265_263));
         h = (h ^ (h >> 13)).wrapping_mul(1_274_126_177);
         h ^ (h >> 16)
     }
     fn lattice(cx: i32, cy: i32, seed: u32) -> f32 {
-        (hash((cx as u32).wrapping_add(seed), (cy as u32).wrapping_add(seed.wrapping_mul(7))) >> 8) as f32 / 16_777_215.0
+        (hash(
+            (cx as u32).wrapping_add(seed),
+            (cy as u32).wrapping_add(seed.wrapping_mul(7)),
+        ) >> 8) as f32
+            / 16_777_215.0
     }
     fn noise(x: i32, y: i32, cell: i32, seed: u32) -> f32 {
         let (cx, cy) = (x / cell, y / cell);
