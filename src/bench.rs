@@ -150,21 +150,37 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
                     )?
                     .pre
                 };
+                // All paths of one configuration run interleaved, frame by
+                // frame, so the machine's swings hit them alike and their
+                // ratio is meaningful.
+                let mut chains = Vec::new();
                 for sel in &o.paths {
                     let choice = match sel {
                         PathSel::Compute => PathChoice::Auto,
                         PathSel::Choice(c) => *c,
                     };
-                    let mut chain = FilterChain::from_steps(
+                    match FilterChain::from_steps(
                         ctx,
                         &steps,
                         crate::style::Precision::Rgba8,
                         choice,
-                    )?;
-                    let r = time_chain(ctx, &mut chain, &input, o.frames);
-                    let path = chain.path();
-                    chain.destroy(ctx);
-                    let (mut total, mut filters, mut per_pass, mut cpu) = r?;
+                    ) {
+                        Ok(c) => chains.push(c),
+                        Err(e) => {
+                            for c in chains {
+                                c.destroy(ctx);
+                            }
+                            return Err(e.into());
+                        }
+                    }
+                }
+                let measured = time_chains(ctx, &mut chains, &input, o.frames);
+                let paths: Vec<ExecPath> = chains.iter().map(|c| c.path()).collect();
+                for c in chains {
+                    c.destroy(ctx);
+                }
+                for (path, samples) in paths.into_iter().zip(measured?) {
+                    let (mut total, mut filters, mut per_pass, mut cpu) = samples;
                     let row = Row {
                         size: format!("{w}x{h}"),
                         filter: filter.clone(),
@@ -217,32 +233,33 @@ fn path_name(p: ExecPath) -> &'static str {
 
 type Samples = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
-fn time_chain(
+fn time_chains(
     ctx: &Context,
-    chain: &mut FilterChain,
+    chains: &mut [FilterChain],
     input: &Frame,
     frames: u32,
-) -> Result<Samples> {
+) -> Result<Vec<Samples>> {
     let mut out = Frame::new(1, 1);
-    let (mut total, mut filters, mut per_pass, mut cpu) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut samples: Vec<Samples> = chains.iter().map(|_| Default::default()).collect();
     for i in 0..frames + 3 {
-        let t0 = Instant::now();
-        chain.run(ctx, input, &mut out)?;
-        let wall = t0.elapsed().as_secs_f64() * 1e3;
-        let timing = chain.last_timing(ctx)?.context("no timestamps")?;
-        if i < 3 {
-            continue; // warm-up
+        for (chain, (total, filters, per_pass, cpu)) in chains.iter_mut().zip(samples.iter_mut()) {
+            let t0 = Instant::now();
+            chain.run(ctx, input, &mut out)?;
+            let wall = t0.elapsed().as_secs_f64() * 1e3;
+            let timing = chain.last_timing(ctx)?.context("no timestamps")?;
+            if i < 3 {
+                continue; // warm-up
+            }
+            let f: f64 = timing.pass_ms.iter().sum();
+            total.push(timing.total_ms);
+            filters.push(f);
+            if !timing.pass_ms.is_empty() {
+                per_pass.push(f / timing.pass_ms.len() as f64);
+            }
+            cpu.push(wall);
         }
-        let f: f64 = timing.pass_ms.iter().sum();
-        total.push(timing.total_ms);
-        filters.push(f);
-        if !timing.pass_ms.is_empty() {
-            per_pass.push(f / timing.pass_ms.len() as f64);
-        }
-        cpu.push(wall);
     }
-    Ok((total, filters, per_pass, cpu))
+    Ok(samples)
 }
 
 /// Compute vs fragment, per pass, where both were measured.

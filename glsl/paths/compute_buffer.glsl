@@ -7,7 +7,7 @@ layout(local_size_x = 8, local_size_y = 4) in;
 layout(set = 0, binding = 0) uniform usamplerBuffer src;
 layout(set = 0, binding = 1, std430) writeonly buffer Dst { uvec4 dst[]; };
 
-const int BW = 8; // pixels per invocation in x (two uvec4 stores)
+const int BW = 8; // pixels per invocation in x (BW/4 uvec4 stores)
 const int BH = 8; // rows per invocation
 
 vec4 fetch(int x, int y) {
@@ -47,8 +47,9 @@ void main() {
         // bounds; padding pixels are never read (fetch clamps to size).
         if (y < pc.size.y) {
             int base = (y * pc.stride + o.x) / 4;
-            dst[base] = uvec4(packed[0], packed[1], packed[2], packed[3]);
-            dst[base + 1] = uvec4(packed[4], packed[5], packed[6], packed[7]);
+            [[unroll]] for (int k = 0; k < BW / 4; k++) {
+                dst[base + k] = uvec4(packed[4 * k], packed[4 * k + 1], packed[4 * k + 2], packed[4 * k + 3]);
+            }
         }
         [[unroll]] for (int i = 0; i < BW + 2; i++) {
             above[i] = mid[i];
