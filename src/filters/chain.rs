@@ -81,7 +81,9 @@ pub struct FrameTiming {
     pub total_ms: f64,
 }
 
-const BUFFER_BLOCK: (u32, u32) = (8 * 8, 8 * 4); // pixels per workgroup, buffer path
+/// Pixels per workgroup of the buffer path: (BW x local_size_x, BH x local_size_y)
+/// of glsl/paths/compute_buffer.glsl.
+const BUFFER_BLOCK: (u32, u32) = (8 * 8, 8 * 4);
 const IMAGE_BLOCK: (u32, u32) = (16, 16);
 const PUSH_BYTES: u32 = 96;
 
