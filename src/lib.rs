@@ -9,5 +9,6 @@ pub mod filters;
 pub mod frame;
 pub mod gpu;
 pub mod io;
+pub mod scene;
 pub mod shaders;
 pub mod style;

@@ -1,0 +1,7 @@
+//! Virtual objects: glTF models, the bundled models, camera and light, and
+//! the object renderer (toon, Gooch, Phong; two-pass silhouettes).
+#![forbid(unsafe_code)]
+
+pub mod gltf_io;
+pub mod mesh;
+pub mod models;
