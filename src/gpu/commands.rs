@@ -1,4 +1,3 @@
-use super::resources::COLOR_RANGE;
 use super::{check, Buffer, Context, Image, Pipeline, PipelineLayout, Result};
 use ash::vk;
 
@@ -19,6 +18,13 @@ pub enum Access {
     /// Sampled read in a fragment shader.
     FragmentRead,
     ColorAttachmentWrite,
+    /// Colour attachment that keeps its contents (load op LOAD).
+    ColorAttachmentLoad,
+    DepthAttachment,
+    VertexInput,
+    AnyShaderRead,
+    /// Host writes to a mapped buffer before a submission (uniforms).
+    HostWrite,
     HostRead,
 }
 
@@ -45,6 +51,23 @@ impl Access {
                 A::COLOR_ATTACHMENT_WRITE,
                 L::COLOR_ATTACHMENT_OPTIMAL,
             ),
+            Access::ColorAttachmentLoad => (
+                S::COLOR_ATTACHMENT_OUTPUT,
+                A::COLOR_ATTACHMENT_READ | A::COLOR_ATTACHMENT_WRITE,
+                L::COLOR_ATTACHMENT_OPTIMAL,
+            ),
+            Access::DepthAttachment => (
+                S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS,
+                A::DEPTH_STENCIL_ATTACHMENT_READ | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                L::DEPTH_ATTACHMENT_OPTIMAL,
+            ),
+            Access::VertexInput => (
+                S::VERTEX_ATTRIBUTE_INPUT | S::INDEX_INPUT,
+                A::VERTEX_ATTRIBUTE_READ | A::INDEX_READ,
+                L::UNDEFINED,
+            ),
+            Access::AnyShaderRead => (S::ALL_GRAPHICS | S::COMPUTE_SHADER, A::SHADER_READ | A::UNIFORM_READ, L::GENERAL),
+            Access::HostWrite => (S::HOST, A::HOST_WRITE, L::GENERAL),
             Access::HostRead => (S::HOST, A::HOST_READ, L::GENERAL),
         }
     }
@@ -291,7 +314,7 @@ impl Recorder<'_> {
                             .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
                             .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
                             .image(image.raw)
-                            .subresource_range(COLOR_RANGE),
+                            .subresource_range(image.range()),
                     );
                 }
             }
@@ -468,6 +491,68 @@ impl Recorder<'_> {
             d.cmd_draw(self.cb, 3, 1, 0, 0);
             d.cmd_end_rendering(self.cb);
         }
+    }
+
+    /// Begins rendering into `color` (contents kept) and `depth` (cleared to 1),
+    /// with viewport and scissor covering `color`.
+    pub fn begin_rendering(&mut self, color: &Image, depth: &Image) {
+        let extent = vk::Extent2D { width: color.width, height: color.height };
+        let area = vk::Rect2D { offset: vk::Offset2D { x: 0, y: 0 }, extent };
+        let colors = [vk::RenderingAttachmentInfo::default()
+            .image_view(color.view)
+            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::LOAD)
+            .store_op(vk::AttachmentStoreOp::STORE)];
+        let depth_att = vk::RenderingAttachmentInfo::default()
+            .image_view(depth.view)
+            .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .store_op(vk::AttachmentStoreOp::DONT_CARE)
+            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
+        let info = vk::RenderingInfo::default()
+            .render_area(area)
+            .layer_count(1)
+            .color_attachments(&colors)
+            .depth_attachment(&depth_att);
+        let viewport = [vk::Viewport {
+            x: 0.0,
+            y: 0.0,
+            width: color.width as f32,
+            height: color.height as f32,
+            min_depth: 0.0,
+            max_depth: 1.0,
+        }];
+        // SAFETY: attachments are in the layouts named above (caller's barriers).
+        unsafe {
+            let d = &self.ctx.device;
+            d.cmd_begin_rendering(self.cb, &info);
+            d.cmd_set_viewport(self.cb, 0, &viewport);
+            d.cmd_set_scissor(self.cb, 0, &[area]);
+        }
+    }
+
+    pub fn end_rendering(&mut self) {
+        // SAFETY: inside a rendering scope begun by begin_rendering.
+        unsafe { self.ctx.device.cmd_end_rendering(self.cb) };
+    }
+
+    pub fn bind_geometry(&mut self, vertices: &Buffer, indices: &Buffer) {
+        // SAFETY: buffers are live with vertex/index usage.
+        unsafe {
+            self.ctx.device.cmd_bind_vertex_buffers(self.cb, 0, &[vertices.raw], &[0]);
+            self.ctx.device.cmd_bind_index_buffer(self.cb, indices.raw, 0, vk::IndexType::UINT32);
+        }
+    }
+
+    pub fn draw_indexed(&mut self, count: u32) {
+        // SAFETY: a graphics pipeline and geometry are bound.
+        unsafe { self.ctx.device.cmd_draw_indexed(self.cb, count, 1, 0, 0, 0) };
+    }
+
+    /// Dynamic line width (pipelines created with `dynamic_line_width`).
+    pub fn set_line_width(&mut self, width: f32) {
+        // SAFETY: the bound pipeline declares the dynamic state.
+        unsafe { self.ctx.device.cmd_set_line_width(self.cb, width) };
     }
 
     pub fn reset_timestamps(&mut self, pool: &TimestampPool) {

@@ -26,6 +26,25 @@ pub enum Binding<'a> {
     StorageImage(&'a Image),
     TexelBuffer(&'a BufferView),
     StorageBuffer(&'a Buffer),
+    Uniform(&'a Buffer),
+}
+
+/// A graphics pipeline for meshes: interleaved float vertex attributes,
+/// one colour attachment and a depth attachment (dynamic rendering).
+pub struct MeshPipelineDesc<'a> {
+    pub name: &'a str,
+    pub vertex_spirv: &'a [u8],
+    pub fragment_spirv: &'a [u8],
+    /// Bytes per vertex and the float-vector width of each attribute.
+    pub stride: u32,
+    pub attributes: &'a [u32],
+    pub cull: vk::CullModeFlags,
+    pub polygon_mode: vk::PolygonMode,
+    pub depth_compare: vk::CompareOp,
+    pub depth_write: bool,
+    pub dynamic_line_width: bool,
+    pub color_format: vk::Format,
+    pub depth_format: vk::Format,
 }
 
 impl Context {
@@ -209,6 +228,90 @@ impl Context {
         })
     }
 
+    pub fn create_mesh_pipeline(&self, layout: &PipelineLayout, d: &MeshPipelineDesc<'_>) -> Result<Pipeline> {
+        let vs = self.shader_module(&format!("{} vs", d.name), d.vertex_spirv)?;
+        let fs = match self.shader_module(&format!("{} fs", d.name), d.fragment_spirv) {
+            Ok(m) => m,
+            Err(e) => {
+                // SAFETY: unused.
+                unsafe { self.device.destroy_shader_module(vs, None) };
+                return Err(e);
+            }
+        };
+        let stages = [
+            vk::PipelineShaderStageCreateInfo::default().stage(vk::ShaderStageFlags::VERTEX).module(vs).name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default().stage(vk::ShaderStageFlags::FRAGMENT).module(fs).name(c"main"),
+        ];
+        let bindings = [vk::VertexInputBindingDescription { binding: 0, stride: d.stride, input_rate: vk::VertexInputRate::VERTEX }];
+        let mut offset = 0;
+        let attributes: Vec<vk::VertexInputAttributeDescription> = d
+            .attributes
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let format = match n {
+                    1 => vk::Format::R32_SFLOAT,
+                    2 => vk::Format::R32G32_SFLOAT,
+                    3 => vk::Format::R32G32B32_SFLOAT,
+                    _ => vk::Format::R32G32B32A32_SFLOAT,
+                };
+                let a = vk::VertexInputAttributeDescription { location: i as u32, binding: 0, format, offset };
+                offset += 4 * n;
+                a
+            })
+            .collect();
+        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+            .vertex_binding_descriptions(&bindings)
+            .vertex_attribute_descriptions(&attributes);
+        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default().topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let viewport = vk::PipelineViewportStateCreateInfo::default().viewport_count(1).scissor_count(1);
+        // Meshes are counter-clockwise outside (glTF); the projection flips
+        // y for Vulkan, which keeps counter-clockwise as seen on screen.
+        let raster = vk::PipelineRasterizationStateCreateInfo::default()
+            .polygon_mode(d.polygon_mode)
+            .cull_mode(d.cull)
+            .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+            .line_width(1.0);
+        let multisample = vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
+            .depth_test_enable(true)
+            .depth_write_enable(d.depth_write)
+            .depth_compare_op(d.depth_compare);
+        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default().color_write_mask(vk::ColorComponentFlags::RGBA)];
+        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
+        let mut dynamic_states = vec![vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        if d.dynamic_line_width {
+            dynamic_states.push(vk::DynamicState::LINE_WIDTH);
+        }
+        let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
+        let formats = [d.color_format];
+        let mut rendering = vk::PipelineRenderingCreateInfo::default()
+            .color_attachment_formats(&formats)
+            .depth_attachment_format(d.depth_format);
+        let ci = [vk::GraphicsPipelineCreateInfo::default()
+            .stages(&stages)
+            .vertex_input_state(&vertex_input)
+            .input_assembly_state(&assembly)
+            .viewport_state(&viewport)
+            .rasterization_state(&raster)
+            .multisample_state(&multisample)
+            .depth_stencil_state(&depth)
+            .color_blend_state(&blend)
+            .dynamic_state(&dynamic)
+            .layout(layout.raw)
+            .push_next(&mut rendering)];
+        // SAFETY: every referenced state lives until the call returns.
+        let r = unsafe { self.device.create_graphics_pipelines(vk::PipelineCache::null(), &ci, None) };
+        // SAFETY: modules are no longer needed.
+        unsafe {
+            self.device.destroy_shader_module(vs, None);
+            self.device.destroy_shader_module(fs, None);
+        }
+        let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
+        self.name(raw, d.name);
+        Ok(Pipeline { raw, bind_point: vk::PipelineBindPoint::GRAPHICS, layout: layout.raw })
+    }
+
     pub fn destroy_pipeline(&self, pipeline: Pipeline) {
         // SAFETY: owner's guarantee that it no longer executes.
         unsafe { self.device.destroy_pipeline(pipeline.raw, None) };
@@ -279,7 +382,7 @@ impl Context {
         let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
             .iter()
             .map(|b| match b {
-                Binding::StorageBuffer(buf) => [vk::DescriptorBufferInfo::default()
+                Binding::StorageBuffer(buf) | Binding::Uniform(buf) => [vk::DescriptorBufferInfo::default()
                     .buffer(buf.raw)
                     .offset(0)
                     .range(vk::WHOLE_SIZE)],
@@ -312,6 +415,9 @@ impl Context {
                         .texel_buffer_view(&views[i]),
                     Binding::StorageBuffer(_) => w
                         .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                        .buffer_info(&buffers[i]),
+                    Binding::Uniform(_) => w
+                        .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
                         .buffer_info(&buffers[i]),
                 }
             })

@@ -40,6 +40,23 @@ pub struct Image {
     pub width: u32,
     pub height: u32,
     pub format: vk::Format,
+    pub(crate) aspect: vk::ImageAspectFlags,
+}
+
+impl Image {
+    pub(crate) fn range(&self) -> vk::ImageSubresourceRange {
+        vk::ImageSubresourceRange { aspect_mask: self.aspect, ..COLOR_RANGE }
+    }
+}
+
+fn aspect_of(format: vk::Format) -> vk::ImageAspectFlags {
+    match format {
+        vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => vk::ImageAspectFlags::DEPTH,
+        vk::Format::D24_UNORM_S8_UINT | vk::Format::D32_SFLOAT_S8_UINT | vk::Format::D16_UNORM_S8_UINT => {
+            vk::ImageAspectFlags::DEPTH
+        }
+        _ => vk::ImageAspectFlags::COLOR,
+    }
 }
 
 pub(crate) const COLOR_RANGE: vk::ImageSubresourceRange = vk::ImageSubresourceRange {
@@ -126,6 +143,42 @@ impl Context {
         })
     }
 
+    /// A device-local buffer filled with `data` through a staging copy.
+    pub fn create_buffer_with_data(&self, name: &str, data: &[u8], usage: vk::BufferUsageFlags) -> Result<Buffer> {
+        let mut staging = self.create_buffer(
+            &format!("{name} staging"),
+            data.len() as u64,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            MemoryLocation::CpuToGpu,
+        )?;
+        staging.mapped_mut().expect("host-visible")[..data.len()].copy_from_slice(data);
+        let buffer = match self.create_buffer(name, data.len() as u64, usage | vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuOnly) {
+            Ok(b) => b,
+            Err(e) => {
+                self.destroy_buffer(staging);
+                return Err(e);
+            }
+        };
+        let copied = self.one_shot(&format!("upload {name}"), |rec| {
+            rec.copy_buffer(&staging, &buffer, data.len() as u64);
+            // The one-shot waits on its fence; later users still need the
+            // copy made visible to their stages.
+            rec.barrier(&[super::Barrier::Memory {
+                from: &[super::Access::TransferWrite],
+                to: &[super::Access::VertexInput, super::Access::AnyShaderRead],
+            }]);
+            Ok(())
+        });
+        self.destroy_buffer(staging);
+        match copied {
+            Ok(()) => Ok(buffer),
+            Err(e) => {
+                self.destroy_buffer(buffer);
+                Err(e)
+            }
+        }
+    }
+
     pub fn destroy_buffer(&self, buffer: Buffer) {
         // SAFETY: the owner guarantees the GPU is done with it.
         unsafe { self.device.destroy_buffer(buffer.raw, None) };
@@ -208,8 +261,10 @@ impl Context {
         let viewable = usage.intersects(
             vk::ImageUsageFlags::SAMPLED
                 | vk::ImageUsageFlags::STORAGE
-                | vk::ImageUsageFlags::COLOR_ATTACHMENT,
+                | vk::ImageUsageFlags::COLOR_ATTACHMENT
+                | vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
         );
+        let aspect = aspect_of(format);
         let view = check("vkBindImageMemory", bound).and_then(|_| {
             if !viewable {
                 return Ok(vk::ImageView::null());
@@ -218,7 +273,7 @@ impl Context {
                 .image(raw)
                 .view_type(vk::ImageViewType::TYPE_2D)
                 .format(format)
-                .subresource_range(COLOR_RANGE);
+                .subresource_range(vk::ImageSubresourceRange { aspect_mask: aspect, ..COLOR_RANGE });
             // SAFETY: image is bound.
             check("vkCreateImageView", unsafe {
                 self.device.create_image_view(&vci, None)
@@ -244,6 +299,7 @@ impl Context {
             width,
             height,
             format,
+            aspect,
         })
     }
 

@@ -2,6 +2,8 @@
 //! the object renderer (toon, Gooch, Phong; two-pass silhouettes).
 #![forbid(unsafe_code)]
 
+pub mod camera;
 pub mod gltf_io;
 pub mod mesh;
 pub mod models;
+pub mod renderer;
