@@ -40,23 +40,197 @@ fn white() -> Frame {
 fn save(name: &str, f: &Frame) {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("render");
     std::fs::create_dir_all(&dir).unwrap();
-    image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone()).unwrap().save(dir.join(format!("{name}.png"))).unwrap();
+    image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone())
+        .unwrap()
+        .save(dir.join(format!("{name}.png")))
+        .unwrap();
+}
+
+fn is_black(p: [u8; 4]) -> bool {
+    p[0] == 0 && p[1] == 0 && p[2] == 0
+}
+
+fn count(f: &Frame, pred: impl Fn([u8; 4]) -> bool) -> usize {
+    (0..f.height)
+        .flat_map(|y| (0..f.width).map(move |x| (x, y)))
+        .filter(|&(x, y)| pred(f.pixel(x, y)))
+        .count()
 }
 
 #[test]
-fn smoke_sphere() {
+fn silhouette_thickness_grows_with_line_width() {
     let ctx = validating_context();
     let mut r = ObjectRenderer::new(&ctx, &models::icosphere(4)).unwrap();
-    for (name, p) in [("toon", params(Shading::Toon, 4.0)), ("gooch", params(Shading::Gooch, 4.0)), ("phong", params(Shading::Phong, 0.0))] {
-        let mut p = p;
-        p.light_eye = camera::light_in_eye_space(-40.0, 30.0, 10.0);
-        let f = r.render(&ctx, &white(), &p).unwrap();
-        save(name, &f);
+    // Phong never renders pure black, so black pixels are silhouette.
+    let base = r
+        .render(&ctx, &white(), &params(Shading::Phong, 0.0))
+        .unwrap();
+    assert_eq!(count(&base, is_black), 0, "no silhouette when off");
+    let area = count(&base, |p| p != [255, 255, 255, 255]) as f32;
+    let perimeter = 2.0 * (std::f32::consts::PI * area).sqrt();
+    let mut last = 0.0;
+    for width in [1.0f32, 2.0, 4.0, 8.0] {
+        let mut thickness = Vec::new();
+        for fallback in [false, true] {
+            let mut p = params(Shading::Phong, width);
+            p.force_fallback = fallback;
+            let f = r.render(&ctx, &white(), &p).unwrap();
+            save(&format!("silhouette-{width}-{fallback}"), &f);
+            // Silhouette pixels outside the object's own outline.
+            let outside = (0..H)
+                .flat_map(|y| (0..W).map(move |x| (x, y)))
+                .filter(|&(x, y)| {
+                    is_black(f.pixel(x, y)) && base.pixel(x, y) == [255, 255, 255, 255]
+                })
+                .count() as f32;
+            thickness.push(outside / perimeter);
+        }
+        let (lines, offsets) = (thickness[0], thickness[1]);
+        eprintln!("width {width}: outline {lines:.2} px (wide lines), {offsets:.2} px (fallback)");
+        // About half the line lies outside the outline.
+        assert!(lines > last, "thickness must grow: {lines} after {last}");
+        assert!(
+            (lines - width * 0.5).abs() <= 0.5 + 0.15 * width,
+            "width {width}: {lines}"
+        );
+        assert!(
+            (offsets - lines).abs() <= 0.6 + 0.15 * width,
+            "fallback {offsets} vs lines {lines}"
+        );
+        last = lines;
     }
-    let mut p = params(Shading::Toon, 4.0);
-    p.force_fallback = true;
-    assert_eq!(r.outline_method(&p), OutlineMethod::OffsetBackFaces);
-    save("toon-fallback", &r.render(&ctx, &white(), &p).unwrap());
+    r.destroy(&ctx);
+    finish(ctx);
+}
+
+/// Expected screen x (pixels from the centre) where I = N.L crosses
+/// `threshold` on the sphere's horizontal great circle, light at the eye.
+fn band_radius(threshold: f32) -> f32 {
+    let (d, f) = (6.0f32, 1.0 / (15.0f32.to_radians()).tan());
+    let i = |phi: f32| (d * phi.cos() - 1.0) / (d * d - 2.0 * d * phi.cos() + 1.0).sqrt();
+    let (mut lo, mut hi) = (0.0f32, std::f32::consts::FRAC_PI_2);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if i(mid) > threshold {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let phi = 0.5 * (lo + hi);
+    let x_ndc = phi.sin() / (d - phi.cos()) * f / (W as f32 / H as f32);
+    x_ndc * W as f32 * 0.5
+}
+
+/// Same colour up to the GPU's float-to-8-bit rounding (0.3 * 255 = 76.5).
+fn close(a: &[u8; 3], p: &[u8; 4]) -> bool {
+    p[3] == 255 && (0..3).all(|k| a[k].abs_diff(p[k]) <= 1)
+}
+
+#[test]
+fn toon_bands_sit_at_the_thesis_thresholds() {
+    let ctx = validating_context();
+    let mut r = ObjectRenderer::new(&ctx, &models::icosphere(5)).unwrap();
+    let f = r
+        .render(&ctx, &white(), &params(Shading::Toon, 0.0))
+        .unwrap();
+    save("toon-bands", &f);
+    let q = |c: [f32; 3]| [0, 1, 2].map(|k| (c[k] * 255.0).round() as u8);
+    let (hi, c1, c2) = ([204u8, 204, 204], q(COLOR1), q(COLOR2));
+    let allowed = [[255u8, 255, 255], hi, c1, c2, [0, 0, 0]];
+    let stray: Vec<[u8; 4]> = (0..H)
+        .flat_map(|y| (0..W).map(move |x| (x, y)))
+        .map(|(x, y)| f.pixel(x, y))
+        .filter(|p| !allowed.iter().any(|a| close(a, p)))
+        .collect();
+    assert!(
+        stray.is_empty(),
+        "only the band colours appear, also {:?}",
+        &stray[..stray.len().min(5)]
+    );
+    // Walk right from the centre along the middle row.
+    let (cx, cy) = (W / 2, H / 2);
+    let band = |x: u32| {
+        let p = f.pixel(x, cy);
+        allowed.iter().position(|a| close(a, &p)).unwrap()
+    };
+    let mut edges = Vec::new();
+    let mut current = band(cx);
+    assert_eq!(current, 1, "highlight at the centre");
+    for x in cx..W {
+        let b = band(x);
+        if b != current {
+            edges.push((x - cx) as f32);
+            current = b;
+        }
+    }
+    // highlight -> color1 -> color2 -> black -> background
+    assert_eq!(edges.len(), 4, "{edges:?}");
+    for (k, t) in [0.98f32, 0.5, 0.25].iter().enumerate() {
+        let expected = band_radius(*t);
+        eprintln!(
+            "I = {t}: band edge at {} px, expected {expected:.1}",
+            edges[k]
+        );
+        assert!(
+            (edges[k] - expected).abs() <= 2.0,
+            "I = {t}: edge at {} px, expected {expected}",
+            edges[k]
+        );
+    }
+    r.destroy(&ctx);
+    finish(ctx);
+}
+
+#[test]
+fn gooch_is_warm_where_lit_cool_away_with_the_highlight_towards_the_light() {
+    let ctx = validating_context();
+    let mut r = ObjectRenderer::new(&ctx, &models::icosphere(4)).unwrap();
+    let mut p = params(Shading::Gooch, 0.0);
+    // Light up and to the left of the camera.
+    p.light_eye = camera::light_in_eye_space(-80.0, 20.0, 20.0);
+    let f = r.render(&ctx, &white(), &p).unwrap();
+    save("gooch-sides", &f);
+    let (cx, cy) = (W as i32 / 2, H as i32 / 2);
+    // The sphere's radius on screen (about 76 px here).
+    let rad = band_radius(0.0);
+    let left = f.pixel((cx as f32 - rad * 0.85) as u32, cy as u32);
+    let right = f.pixel((cx as f32 + rad * 0.85) as u32, cy as u32);
+    assert!(
+        left[0] as i32 > left[2] as i32 + 60,
+        "lit side warm: {left:?}"
+    );
+    assert!(
+        right[2] as i32 > right[0] as i32 + 60,
+        "far side cool: {right:?}"
+    );
+    // The specular spot: the centroid of the brightest pixels inside the sphere.
+    let inside: Vec<(i32, i32, u32)> = (0..H as i32)
+        .flat_map(|y| (0..W as i32).map(move |x| (x, y)))
+        .filter(|&(x, y)| ((x - cx) as f32).hypot((y - cy) as f32) < rad - 3.0)
+        .map(|(x, y)| {
+            let q = f.pixel(x as u32, y as u32);
+            (x, y, q[0] as u32 + q[1] as u32 + q[2] as u32)
+        })
+        .collect();
+    let top = inside.iter().map(|p| p.2).max().unwrap();
+    let spot: Vec<_> = inside.iter().filter(|p| p.2 + 3 >= top).collect();
+    let n_spot = spot.len() as f32;
+    let at = (
+        (spot.iter().map(|p| p.0 as f32).sum::<f32>() / n_spot) as i32,
+        (spot.iter().map(|p| p.1 as f32).sum::<f32>() / n_spot) as i32,
+    );
+    assert!(at.0 < cx && at.1 < cy, "highlight at {at:?}");
+    // Expected where reflect(-L, N) points at the eye: N halfway between the
+    // directions to the light and to the eye (orthographic estimate).
+    let centre = Vec3::new(0.0, 0.0, -6.0);
+    let n = ((p.light_eye - centre).normalize() + Vec3::Z).normalize();
+    let (ex, ey) = (cx as f32 + n.x * rad, cy as f32 - n.y * rad);
+    eprintln!("highlight at {at:?}, expected near ({ex:.0}, {ey:.0})");
+    assert!(
+        (at.0 as f32 - ex).abs() < 8.0 && (at.1 as f32 - ey).abs() < 8.0,
+        "highlight at {at:?}, expected ({ex:.0}, {ey:.0})"
+    );
     r.destroy(&ctx);
     finish(ctx);
 }

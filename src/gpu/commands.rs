@@ -66,7 +66,11 @@ impl Access {
                 A::VERTEX_ATTRIBUTE_READ | A::INDEX_READ,
                 L::UNDEFINED,
             ),
-            Access::AnyShaderRead => (S::ALL_GRAPHICS | S::COMPUTE_SHADER, A::SHADER_READ | A::UNIFORM_READ, L::GENERAL),
+            Access::AnyShaderRead => (
+                S::ALL_GRAPHICS | S::COMPUTE_SHADER,
+                A::SHADER_READ | A::UNIFORM_READ,
+                L::GENERAL,
+            ),
             Access::HostWrite => (S::HOST, A::HOST_WRITE, L::GENERAL),
             Access::HostRead => (S::HOST, A::HOST_READ, L::GENERAL),
         }
@@ -496,8 +500,14 @@ impl Recorder<'_> {
     /// Begins rendering into `color` (contents kept) and `depth` (cleared to 1),
     /// with viewport and scissor covering `color`.
     pub fn begin_rendering(&mut self, color: &Image, depth: &Image) {
-        let extent = vk::Extent2D { width: color.width, height: color.height };
-        let area = vk::Rect2D { offset: vk::Offset2D { x: 0, y: 0 }, extent };
+        let extent = vk::Extent2D {
+            width: color.width,
+            height: color.height,
+        };
+        let area = vk::Rect2D {
+            offset: vk::Offset2D { x: 0, y: 0 },
+            extent,
+        };
         let colors = [vk::RenderingAttachmentInfo::default()
             .image_view(color.view)
             .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
@@ -508,7 +518,12 @@ impl Recorder<'_> {
             .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::DONT_CARE)
-            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
+            .clear_value(vk::ClearValue {
+                depth_stencil: vk::ClearDepthStencilValue {
+                    depth: 1.0,
+                    stencil: 0,
+                },
+            });
         let info = vk::RenderingInfo::default()
             .render_area(area)
             .layer_count(1)
@@ -539,8 +554,12 @@ impl Recorder<'_> {
     pub fn bind_geometry(&mut self, vertices: &Buffer, indices: &Buffer) {
         // SAFETY: buffers are live with vertex/index usage.
         unsafe {
-            self.ctx.device.cmd_bind_vertex_buffers(self.cb, 0, &[vertices.raw], &[0]);
-            self.ctx.device.cmd_bind_index_buffer(self.cb, indices.raw, 0, vk::IndexType::UINT32);
+            self.ctx
+                .device
+                .cmd_bind_vertex_buffers(self.cb, 0, &[vertices.raw], &[0]);
+            self.ctx
+                .device
+                .cmd_bind_index_buffer(self.cb, indices.raw, 0, vk::IndexType::UINT32);
         }
     }
 

@@ -228,7 +228,11 @@ impl Context {
         })
     }
 
-    pub fn create_mesh_pipeline(&self, layout: &PipelineLayout, d: &MeshPipelineDesc<'_>) -> Result<Pipeline> {
+    pub fn create_mesh_pipeline(
+        &self,
+        layout: &PipelineLayout,
+        d: &MeshPipelineDesc<'_>,
+    ) -> Result<Pipeline> {
         let vs = self.shader_module(&format!("{} vs", d.name), d.vertex_spirv)?;
         let fs = match self.shader_module(&format!("{} fs", d.name), d.fragment_spirv) {
             Ok(m) => m,
@@ -239,10 +243,20 @@ impl Context {
             }
         };
         let stages = [
-            vk::PipelineShaderStageCreateInfo::default().stage(vk::ShaderStageFlags::VERTEX).module(vs).name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default().stage(vk::ShaderStageFlags::FRAGMENT).module(fs).name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::VERTEX)
+                .module(vs)
+                .name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(fs)
+                .name(c"main"),
         ];
-        let bindings = [vk::VertexInputBindingDescription { binding: 0, stride: d.stride, input_rate: vk::VertexInputRate::VERTEX }];
+        let bindings = [vk::VertexInputBindingDescription {
+            binding: 0,
+            stride: d.stride,
+            input_rate: vk::VertexInputRate::VERTEX,
+        }];
         let mut offset = 0;
         let attributes: Vec<vk::VertexInputAttributeDescription> = d
             .attributes
@@ -255,7 +269,12 @@ impl Context {
                     3 => vk::Format::R32G32B32_SFLOAT,
                     _ => vk::Format::R32G32B32A32_SFLOAT,
                 };
-                let a = vk::VertexInputAttributeDescription { location: i as u32, binding: 0, format, offset };
+                let a = vk::VertexInputAttributeDescription {
+                    location: i as u32,
+                    binding: 0,
+                    format,
+                    offset,
+                };
                 offset += 4 * n;
                 a
             })
@@ -263,8 +282,11 @@ impl Context {
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(&bindings)
             .vertex_attribute_descriptions(&attributes);
-        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default().topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-        let viewport = vk::PipelineViewportStateCreateInfo::default().viewport_count(1).scissor_count(1);
+        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let viewport = vk::PipelineViewportStateCreateInfo::default()
+            .viewport_count(1)
+            .scissor_count(1);
         // Meshes are counter-clockwise outside (glTF); the projection flips
         // y for Vulkan, which keeps counter-clockwise as seen on screen.
         let raster = vk::PipelineRasterizationStateCreateInfo::default()
@@ -272,13 +294,16 @@ impl Context {
             .cull_mode(d.cull)
             .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
             .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
         let depth = vk::PipelineDepthStencilStateCreateInfo::default()
             .depth_test_enable(true)
             .depth_write_enable(d.depth_write)
             .depth_compare_op(d.depth_compare);
-        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default().color_write_mask(vk::ColorComponentFlags::RGBA)];
-        let blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
+        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
+            .color_write_mask(vk::ColorComponentFlags::RGBA)];
+        let blend =
+            vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
         let mut dynamic_states = vec![vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         if d.dynamic_line_width {
             dynamic_states.push(vk::DynamicState::LINE_WIDTH);
@@ -301,7 +326,10 @@ impl Context {
             .layout(layout.raw)
             .push_next(&mut rendering)];
         // SAFETY: every referenced state lives until the call returns.
-        let r = unsafe { self.device.create_graphics_pipelines(vk::PipelineCache::null(), &ci, None) };
+        let r = unsafe {
+            self.device
+                .create_graphics_pipelines(vk::PipelineCache::null(), &ci, None)
+        };
         // SAFETY: modules are no longer needed.
         unsafe {
             self.device.destroy_shader_module(vs, None);
@@ -309,7 +337,11 @@ impl Context {
         }
         let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, d.name);
-        Ok(Pipeline { raw, bind_point: vk::PipelineBindPoint::GRAPHICS, layout: layout.raw })
+        Ok(Pipeline {
+            raw,
+            bind_point: vk::PipelineBindPoint::GRAPHICS,
+            layout: layout.raw,
+        })
     }
 
     pub fn destroy_pipeline(&self, pipeline: Pipeline) {
@@ -382,10 +414,12 @@ impl Context {
         let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = bindings
             .iter()
             .map(|b| match b {
-                Binding::StorageBuffer(buf) | Binding::Uniform(buf) => [vk::DescriptorBufferInfo::default()
-                    .buffer(buf.raw)
-                    .offset(0)
-                    .range(vk::WHOLE_SIZE)],
+                Binding::StorageBuffer(buf) | Binding::Uniform(buf) => {
+                    [vk::DescriptorBufferInfo::default()
+                        .buffer(buf.raw)
+                        .offset(0)
+                        .range(vk::WHOLE_SIZE)]
+                }
                 _ => [vk::DescriptorBufferInfo::default()],
             })
             .collect();

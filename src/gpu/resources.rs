@@ -45,16 +45,21 @@ pub struct Image {
 
 impl Image {
     pub(crate) fn range(&self) -> vk::ImageSubresourceRange {
-        vk::ImageSubresourceRange { aspect_mask: self.aspect, ..COLOR_RANGE }
+        vk::ImageSubresourceRange {
+            aspect_mask: self.aspect,
+            ..COLOR_RANGE
+        }
     }
 }
 
 fn aspect_of(format: vk::Format) -> vk::ImageAspectFlags {
     match format {
-        vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => vk::ImageAspectFlags::DEPTH,
-        vk::Format::D24_UNORM_S8_UINT | vk::Format::D32_SFLOAT_S8_UINT | vk::Format::D16_UNORM_S8_UINT => {
+        vk::Format::D16_UNORM | vk::Format::D32_SFLOAT | vk::Format::X8_D24_UNORM_PACK32 => {
             vk::ImageAspectFlags::DEPTH
         }
+        vk::Format::D24_UNORM_S8_UINT
+        | vk::Format::D32_SFLOAT_S8_UINT
+        | vk::Format::D16_UNORM_S8_UINT => vk::ImageAspectFlags::DEPTH,
         _ => vk::ImageAspectFlags::COLOR,
     }
 }
@@ -144,7 +149,12 @@ impl Context {
     }
 
     /// A device-local buffer filled with `data` through a staging copy.
-    pub fn create_buffer_with_data(&self, name: &str, data: &[u8], usage: vk::BufferUsageFlags) -> Result<Buffer> {
+    pub fn create_buffer_with_data(
+        &self,
+        name: &str,
+        data: &[u8],
+        usage: vk::BufferUsageFlags,
+    ) -> Result<Buffer> {
         let mut staging = self.create_buffer(
             &format!("{name} staging"),
             data.len() as u64,
@@ -152,7 +162,12 @@ impl Context {
             MemoryLocation::CpuToGpu,
         )?;
         staging.mapped_mut().expect("host-visible")[..data.len()].copy_from_slice(data);
-        let buffer = match self.create_buffer(name, data.len() as u64, usage | vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuOnly) {
+        let buffer = match self.create_buffer(
+            name,
+            data.len() as u64,
+            usage | vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuOnly,
+        ) {
             Ok(b) => b,
             Err(e) => {
                 self.destroy_buffer(staging);
@@ -273,7 +288,10 @@ impl Context {
                 .image(raw)
                 .view_type(vk::ImageViewType::TYPE_2D)
                 .format(format)
-                .subresource_range(vk::ImageSubresourceRange { aspect_mask: aspect, ..COLOR_RANGE });
+                .subresource_range(vk::ImageSubresourceRange {
+                    aspect_mask: aspect,
+                    ..COLOR_RANGE
+                });
             // SAFETY: image is bound.
             check("vkCreateImageView", unsafe {
                 self.device.create_image_view(&vci, None)

@@ -31,8 +31,15 @@ pub fn look_at(eye: Vec3, target: Vec3, up: Vec3) -> Mat4 {
 /// An orbit camera around `target` on the marker: yaw about z (0 = looking
 /// along +y), pitch above the marker plane, distance in marker units.
 pub fn orbit(yaw_deg: f32, pitch_deg: f32, distance: f32, target: Vec3) -> Mat4 {
-    let (yaw, pitch) = (yaw_deg.to_radians(), pitch_deg.to_radians().clamp(-1.55, 1.55));
-    let dir = Vec3::new(yaw.sin() * pitch.cos(), -yaw.cos() * pitch.cos(), pitch.sin());
+    let (yaw, pitch) = (
+        yaw_deg.to_radians(),
+        pitch_deg.to_radians().clamp(-1.55, 1.55),
+    );
+    let dir = Vec3::new(
+        yaw.sin() * pitch.cos(),
+        -yaw.cos() * pitch.cos(),
+        pitch.sin(),
+    );
     look_at(target + dir * distance, target, Vec3::Z)
 }
 

@@ -10,8 +10,8 @@
 use super::mesh::Mesh;
 use crate::frame::Frame;
 use crate::gpu::{
-    self, vk, Access, Barrier, Binding, Buffer, CommandStream, Context, DescriptorPool, Image, MemoryLocation,
-    MeshPipelineDesc, Pipeline, PipelineLayout, TimestampPool,
+    self, vk, Access, Barrier, Binding, Buffer, CommandStream, Context, DescriptorPool, Image,
+    MemoryLocation, MeshPipelineDesc, Pipeline, PipelineLayout, TimestampPool,
 };
 use crate::shaders;
 use glam::{Mat4, Vec3};
@@ -109,12 +109,22 @@ fn vertex_bytes(mesh: &Mesh) -> Vec<u8> {
 impl ObjectRenderer {
     pub fn new(ctx: &Context, mesh: &Mesh) -> gpu::Result<ObjectRenderer> {
         if mesh.indices.is_empty() {
-            return Err(gpu::GpuError::Unsupported("the model has no triangles".into()));
+            return Err(gpu::GpuError::Unsupported(
+                "the model has no triangles".into(),
+            ));
         }
         let stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
-        let layout = ctx.create_pipeline_layout("object layout", &[vk::DescriptorType::UNIFORM_BUFFER], stages, 8)?;
+        let layout = ctx.create_pipeline_layout(
+            "object layout",
+            &[vk::DescriptorType::UNIFORM_BUFFER],
+            stages,
+            8,
+        )?;
         // Built in order; `parts` owns what exists so far for error paths.
-        let mut parts = Parts { layout: Some(layout), ..Default::default() };
+        let mut parts = Parts {
+            layout: Some(layout),
+            ..Default::default()
+        };
         match Self::build(ctx, mesh, &mut parts) {
             Ok(r) => Ok(r),
             Err(e) => {
@@ -127,22 +137,37 @@ impl ObjectRenderer {
     fn build(ctx: &Context, mesh: &Mesh, parts: &mut Parts) -> gpu::Result<ObjectRenderer> {
         let layout = parts.layout.as_ref().unwrap();
         let vs = spirv("object.vert")?;
-        let desc = |name, fs, cull, polygon_mode, depth_compare, depth_write, dynamic_line_width| MeshPipelineDesc {
-            name,
-            vertex_spirv: vs,
-            fragment_spirv: fs,
-            stride: 36,
-            attributes: &[3, 3, 3],
-            cull,
-            polygon_mode,
-            depth_compare,
-            depth_write,
-            dynamic_line_width,
-            color_format: COLOR_FORMAT,
-            depth_format: DEPTH_FORMAT,
-        };
-        for (name, fs) in [("toon object", "toon.frag"), ("gooch object", "gooch.frag"), ("phong object", "phong.frag")] {
-            let d = desc(name, spirv(fs)?, vk::CullModeFlags::BACK, vk::PolygonMode::FILL, vk::CompareOp::LESS, true, false);
+        let desc =
+            |name, fs, cull, polygon_mode, depth_compare, depth_write, dynamic_line_width| {
+                MeshPipelineDesc {
+                    name,
+                    vertex_spirv: vs,
+                    fragment_spirv: fs,
+                    stride: 36,
+                    attributes: &[3, 3, 3],
+                    cull,
+                    polygon_mode,
+                    depth_compare,
+                    depth_write,
+                    dynamic_line_width,
+                    color_format: COLOR_FORMAT,
+                    depth_format: DEPTH_FORMAT,
+                }
+            };
+        for (name, fs) in [
+            ("toon object", "toon.frag"),
+            ("gooch object", "gooch.frag"),
+            ("phong object", "phong.frag"),
+        ] {
+            let d = desc(
+                name,
+                spirv(fs)?,
+                vk::CullModeFlags::BACK,
+                vk::PolygonMode::FILL,
+                vk::CompareOp::LESS,
+                true,
+                false,
+            );
             parts.pipelines.push(ctx.create_mesh_pipeline(layout, &d)?);
         }
         let outline = spirv("outline.frag")?;
@@ -150,17 +175,55 @@ impl ObjectRenderer {
         // The thesis' LESS_OR_EQUAL variant: lines on back faces show only
         // outside the front faces, i.e. as the outline.
         if info.wide_lines && info.fill_mode_non_solid {
-            let d = desc("outline (wide lines)", outline, vk::CullModeFlags::FRONT, vk::PolygonMode::LINE, vk::CompareOp::LESS_OR_EQUAL, false, true);
+            let d = desc(
+                "outline (wide lines)",
+                outline,
+                vk::CullModeFlags::FRONT,
+                vk::PolygonMode::LINE,
+                vk::CompareOp::LESS_OR_EQUAL,
+                false,
+                true,
+            );
             parts.outline_lines = Some(ctx.create_mesh_pipeline(layout, &d)?);
         }
-        let d = desc("outline (offset back faces)", outline, vk::CullModeFlags::FRONT, vk::PolygonMode::FILL, vk::CompareOp::LESS_OR_EQUAL, false, false);
+        let d = desc(
+            "outline (offset back faces)",
+            outline,
+            vk::CullModeFlags::FRONT,
+            vk::PolygonMode::FILL,
+            vk::CompareOp::LESS_OR_EQUAL,
+            false,
+            false,
+        );
         parts.outline_offset = Some(ctx.create_mesh_pipeline(layout, &d)?);
-        parts.ubo = Some(ctx.create_buffer("object uniforms", UBO_BYTES, vk::BufferUsageFlags::UNIFORM_BUFFER, MemoryLocation::CpuToGpu)?);
-        parts.pool = Some(ctx.create_descriptor_pool("object sets", 1, &[(vk::DescriptorType::UNIFORM_BUFFER, 1)])?);
-        let set = ctx.create_descriptor_set("object set", parts.pool.as_ref().unwrap(), layout, &[Binding::Uniform(parts.ubo.as_ref().unwrap())])?;
+        parts.ubo = Some(ctx.create_buffer(
+            "object uniforms",
+            UBO_BYTES,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?);
+        parts.pool = Some(ctx.create_descriptor_pool(
+            "object sets",
+            1,
+            &[(vk::DescriptorType::UNIFORM_BUFFER, 1)],
+        )?);
+        let set = ctx.create_descriptor_set(
+            "object set",
+            parts.pool.as_ref().unwrap(),
+            layout,
+            &[Binding::Uniform(parts.ubo.as_ref().unwrap())],
+        )?;
         let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-        parts.vertices = Some(ctx.create_buffer_with_data("model vertices", &vertex_bytes(mesh), vk::BufferUsageFlags::VERTEX_BUFFER)?);
-        parts.indices = Some(ctx.create_buffer_with_data("model indices", &index_bytes, vk::BufferUsageFlags::INDEX_BUFFER)?);
+        parts.vertices = Some(ctx.create_buffer_with_data(
+            "model vertices",
+            &vertex_bytes(mesh),
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+        )?);
+        parts.indices = Some(ctx.create_buffer_with_data(
+            "model indices",
+            &index_bytes,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+        )?);
         Ok(ObjectRenderer {
             layout: parts.layout.take().unwrap(),
             fill: std::mem::take(&mut parts.pipelines),
@@ -179,7 +242,10 @@ impl ObjectRenderer {
 
     /// Which outline method `params` gets on this device.
     pub fn outline_method(&self, params: &DrawParams) -> OutlineMethod {
-        if params.force_fallback || self.outline_lines.is_none() || params.silhouette > self.max_line_width {
+        if params.force_fallback
+            || self.outline_lines.is_none()
+            || params.silhouette > self.max_line_width
+        {
             OutlineMethod::OffsetBackFaces
         } else {
             OutlineMethod::WideLines
@@ -187,7 +253,12 @@ impl ObjectRenderer {
     }
 
     /// Draws the model over `background` and returns the composite.
-    pub fn render(&mut self, ctx: &Context, background: &Frame, params: &DrawParams) -> gpu::Result<Frame> {
+    pub fn render(
+        &mut self,
+        ctx: &Context,
+        background: &Frame,
+        params: &DrawParams,
+    ) -> gpu::Result<Frame> {
         self.prepare(ctx, background.width, background.height)?;
         self.write_uniforms(params);
         let method = self.outline_method(params);
@@ -205,13 +276,28 @@ impl ObjectRenderer {
             rec.reset_timestamps(&t.timestamps);
             rec.timestamp(&t.timestamps, 0);
             rec.barrier(&[
-                Barrier::Image { image: &t.color, from: &[Access::AnyPrevious], to: &[Access::TransferWrite] },
-                Barrier::Image { image: &t.depth, from: &[Access::AnyPrevious], to: &[Access::DepthAttachment] },
+                Barrier::Image {
+                    image: &t.color,
+                    from: &[Access::AnyPrevious],
+                    to: &[Access::TransferWrite],
+                },
+                Barrier::Image {
+                    image: &t.depth,
+                    from: &[Access::AnyPrevious],
+                    to: &[Access::DepthAttachment],
+                },
                 // Uniforms written by the host before this submission.
-                Barrier::Memory { from: &[Access::HostWrite], to: &[Access::AnyShaderRead] },
+                Barrier::Memory {
+                    from: &[Access::HostWrite],
+                    to: &[Access::AnyShaderRead],
+                },
             ]);
             rec.copy_buffer_to_image(&t.staging, &t.color, w);
-            rec.barrier(&[Barrier::Image { image: &t.color, from: &[Access::TransferWrite], to: &[Access::ColorAttachmentLoad] }]);
+            rec.barrier(&[Barrier::Image {
+                image: &t.color,
+                from: &[Access::TransferWrite],
+                to: &[Access::ColorAttachmentLoad],
+            }]);
             rec.timestamp(&t.timestamps, 1);
             rec.begin_rendering(&t.color, &t.depth);
             let fill = match params.shading {
@@ -245,22 +331,32 @@ impl ObjectRenderer {
             }
             rec.end_rendering();
             rec.timestamp(&t.timestamps, 2);
-            rec.barrier(&[Barrier::Image { image: &t.color, from: &[Access::ColorAttachmentLoad], to: &[Access::TransferRead] }]);
+            rec.barrier(&[Barrier::Image {
+                image: &t.color,
+                from: &[Access::ColorAttachmentLoad],
+                to: &[Access::TransferRead],
+            }]);
             rec.copy_image_to_buffer(&t.color, &t.readback, w);
-            rec.barrier(&[Barrier::Memory { from: &[Access::TransferWrite], to: &[Access::HostRead] }]);
+            rec.barrier(&[Barrier::Memory {
+                from: &[Access::TransferWrite],
+                to: &[Access::HostRead],
+            }]);
             rec.timestamp(&t.timestamps, 3);
             Ok(())
         })?;
         ctx.submit(&t.stream)?;
         ctx.wait(&t.stream)?;
         let mut out = Frame::new(w, h);
-        out.rgba.copy_from_slice(&t.readback.mapped().expect("host-visible")[..bytes]);
+        out.rgba
+            .copy_from_slice(&t.readback.mapped().expect("host-visible")[..bytes]);
         Ok(out)
     }
 
     /// GPU time of the object passes (fill + silhouette) of the last frame, ms.
     pub fn last_object_ms(&self, ctx: &Context) -> gpu::Result<Option<f64>> {
-        let Some(t) = &self.targets else { return Ok(None) };
+        let Some(t) = &self.targets else {
+            return Ok(None);
+        };
         if !ctx.info().timestamps {
             return Ok(None);
         }
@@ -302,11 +398,29 @@ impl ObjectRenderer {
             destroy_targets(ctx, t);
         }
         let bytes = width as u64 * height as u64 * 4;
-        let color = ctx.create_image("object colour target", width, height, COLOR_FORMAT,
-            vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST)?;
+        let color = ctx.create_image(
+            "object colour target",
+            width,
+            height,
+            COLOR_FORMAT,
+            vk::ImageUsageFlags::COLOR_ATTACHMENT
+                | vk::ImageUsageFlags::TRANSFER_SRC
+                | vk::ImageUsageFlags::TRANSFER_DST,
+        )?;
         let rest = (|| -> gpu::Result<_> {
-            let depth = ctx.create_image("object depth", width, height, DEPTH_FORMAT, vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT)?;
-            let staging = ctx.create_buffer("object background", bytes, vk::BufferUsageFlags::TRANSFER_SRC, MemoryLocation::CpuToGpu);
+            let depth = ctx.create_image(
+                "object depth",
+                width,
+                height,
+                DEPTH_FORMAT,
+                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+            )?;
+            let staging = ctx.create_buffer(
+                "object background",
+                bytes,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                MemoryLocation::CpuToGpu,
+            );
             let staging = match staging {
                 Ok(s) => s,
                 Err(e) => {
@@ -314,7 +428,12 @@ impl ObjectRenderer {
                     return Err(e);
                 }
             };
-            let readback = match ctx.create_buffer("object readback", bytes, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu) {
+            let readback = match ctx.create_buffer(
+                "object readback",
+                bytes,
+                vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuToCpu,
+            ) {
                 Ok(r) => r,
                 Err(e) => {
                     ctx.destroy_buffer(staging);
@@ -336,13 +455,24 @@ impl ObjectRenderer {
                     ctx.destroy_buffer(readback);
                     ctx.destroy_buffer(staging);
                     ctx.destroy_image(depth);
-                    Err(gpu::GpuError::Unsupported("cannot create the object frame's command stream".into()))
+                    Err(gpu::GpuError::Unsupported(
+                        "cannot create the object frame's command stream".into(),
+                    ))
                 }
             }
         })();
         match rest {
             Ok((depth, staging, readback, stream, timestamps)) => {
-                self.targets = Some(Targets { width, height, color, depth, staging, readback, stream, timestamps });
+                self.targets = Some(Targets {
+                    width,
+                    height,
+                    color,
+                    depth,
+                    staging,
+                    readback,
+                    stream,
+                    timestamps,
+                });
                 Ok(())
             }
             Err(e) => {
@@ -380,7 +510,10 @@ fn disc_offsets(radius: f32, width: u32, height: u32) -> Vec<[f32; 2]> {
         let n = (std::f32::consts::TAU * r).ceil().max(4.0) as i32;
         for k in 0..n {
             let a = k as f32 / n as f32 * std::f32::consts::TAU;
-            out.push([2.0 * r * a.cos() / width as f32, 2.0 * r * a.sin() / height as f32]);
+            out.push([
+                2.0 * r * a.cos() / width as f32,
+                2.0 * r * a.sin() / height as f32,
+            ]);
         }
     }
     out
@@ -410,13 +543,21 @@ struct Parts {
 
 impl Parts {
     fn destroy(mut self, ctx: &Context) {
-        for p in self.pipelines.drain(..).chain(self.outline_lines.take()).chain(self.outline_offset.take()) {
+        for p in self
+            .pipelines
+            .drain(..)
+            .chain(self.outline_lines.take())
+            .chain(self.outline_offset.take())
+        {
             ctx.destroy_pipeline(p);
         }
         if let Some(p) = self.pool.take() {
             ctx.destroy_descriptor_pool(p);
         }
-        for b in [self.ubo.take(), self.vertices.take(), self.indices.take()].into_iter().flatten() {
+        for b in [self.ubo.take(), self.vertices.take(), self.indices.take()]
+            .into_iter()
+            .flatten()
+        {
             ctx.destroy_buffer(b);
         }
         if let Some(l) = self.layout.take() {
