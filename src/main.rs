@@ -67,6 +67,51 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Draw a glTF model with toon, Gooch or Phong shading and silhouettes
+    /// over a stylized background (the thesis' virtual objects).
+    Render {
+        /// Bundled model (see `npr-ar models`) or a .gltf/.glb file.
+        #[arg(long, default_value = "teapot")]
+        model: String,
+        #[arg(long, default_value = style::DEFAULT_STYLE)]
+        style: String,
+        /// Override the style's [object] shading.
+        #[arg(long, value_parser = ["toon", "gooch", "phong"])]
+        shading: Option<String>,
+        /// Silhouette width in pixels (0 = none); overrides the style.
+        #[arg(long)]
+        silhouette: Option<f32>,
+        /// Draw silhouettes with the offset back-face fallback instead of wide lines.
+        #[arg(long)]
+        silhouette_fallback: bool,
+        /// Background: an image, `demo` or `white`.
+        #[arg(long, default_value = "demo")]
+        background: String,
+        /// Output size WxH (default: the background's; demo/white: 640x480).
+        #[arg(long)]
+        size: Option<String>,
+        /// Camera orbit around the object, degrees.
+        #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+        yaw: f32,
+        #[arg(long, default_value_t = 25.0, allow_negative_numbers = true)]
+        pitch: f32,
+        /// Camera distance in object sizes.
+        #[arg(long, default_value_t = 2.6)]
+        distance: f32,
+        /// Light direction in eye space, degrees (0, 0 = from the camera).
+        #[arg(long, default_value_t = -35.0, allow_negative_numbers = true)]
+        light_azimuth: f32,
+        #[arg(long, default_value_t = 35.0, allow_negative_numbers = true)]
+        light_elevation: f32,
+        #[arg(short, long)]
+        output: String,
+        #[arg(long)]
+        force: bool,
+        #[arg(long, value_enum, default_value = "auto")]
+        path: PathArg,
+    },
+    /// List the bundled models.
+    Models,
     /// List the built-in styles.
     Styles,
     /// List Vulkan devices and the features npr-ar uses.
@@ -113,6 +158,24 @@ fn chain(e: &anyhow::Error) -> String {
     parts.join(": ")
 }
 
+fn path_choice(p: PathArg) -> PathChoice {
+    match p {
+        PathArg::Auto => PathChoice::Auto,
+        PathArg::ComputeImage => PathChoice::ComputeImage,
+        PathArg::ComputeBuffer => PathChoice::ComputeBuffer,
+        PathArg::Fragment => PathChoice::Fragment,
+    }
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| anyhow::anyhow!("size {s}: expected WxH"))?;
+    let (w, h): (u32, u32) = (w.trim().parse()?, h.trim().parse()?);
+    npr_ar::frame::check_size(w as u64, h as u64).map_err(anyhow::Error::msg)?;
+    Ok((w, h))
+}
+
 fn run(cli: Cli) -> Result<()> {
     let gpu = ContextOptions {
         validate: cli.validate,
@@ -134,12 +197,7 @@ fn run(cli: Cli) -> Result<()> {
                 style,
                 force,
                 quiet,
-                path: match path {
-                    PathArg::Auto => PathChoice::Auto,
-                    PathArg::ComputeImage => PathChoice::ComputeImage,
-                    PathArg::ComputeBuffer => PathChoice::ComputeBuffer,
-                    PathArg::Fragment => PathChoice::Fragment,
-                },
+                path: path_choice(path),
                 precision: precision.map(|p| match p {
                     PrecisionArg::Rgba8 => Precision::Rgba8,
                     PrecisionArg::Rgba16f => Precision::Rgba16f,
@@ -151,6 +209,63 @@ fn run(cli: Cli) -> Result<()> {
                     "npr-ar: stylized {} frame(s) with style '{}' -> {}",
                     s.frames, o.style, s.destination
                 );
+            }
+            Ok(())
+        }
+        Command::Render {
+            model,
+            style,
+            shading,
+            silhouette,
+            silhouette_fallback,
+            background,
+            size,
+            yaw,
+            pitch,
+            distance,
+            light_azimuth,
+            light_elevation,
+            output,
+            force,
+            path,
+        } => {
+            let size = match size {
+                Some(s) => Some(parse_size(&s)?),
+                None => None,
+            };
+            if distance.is_nan() || distance <= 0.0 {
+                anyhow::bail!("--distance must be positive");
+            }
+            if let Some(w) = silhouette {
+                if !(0.0..=64.0).contains(&w) {
+                    anyhow::bail!("--silhouette {w}: expected 0 to 64 pixels");
+                }
+            }
+            let o = app::RenderOptions {
+                model,
+                style,
+                shading: shading.as_deref().and_then(style::Shading::parse),
+                silhouette,
+                fallback_outline: silhouette_fallback,
+                background,
+                size,
+                yaw,
+                pitch,
+                distance,
+                light_azimuth,
+                light_elevation,
+                output,
+                force,
+                path: path_choice(path),
+            };
+            let dest = app::render(&gpu, &o)?;
+            eprintln!("npr-ar: rendered {} -> {dest}", o.model);
+            Ok(())
+        }
+        Command::Models => {
+            for name in npr_ar::scene::models::NAMES {
+                let m = npr_ar::scene::models::load(name, 1.0)?;
+                println!("{name:12} {:6} triangles", m.mesh.triangle_count());
             }
             Ok(())
         }

@@ -39,6 +39,52 @@ pub struct Step {
     pub params: [f32; MAX_SLOTS],
 }
 
+/// How virtual objects are shaded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shading {
+    Toon,
+    Gooch,
+    Phong,
+}
+
+impl Shading {
+    pub const NAMES: [&'static str; 3] = ["toon", "gooch", "phong"];
+
+    pub fn parse(s: &str) -> Option<Shading> {
+        match s {
+            "toon" => Some(Shading::Toon),
+            "gooch" => Some(Shading::Gooch),
+            "phong" => Some(Shading::Phong),
+            _ => None,
+        }
+    }
+}
+
+/// The style's `[object]` table: how virtual objects are drawn.
+#[derive(Clone, Debug)]
+pub struct ObjectStyle {
+    pub shading: Shading,
+    /// Silhouette line width in pixels; 0 = none.
+    pub silhouette: f32,
+    pub warm: [f32; 3],
+    pub cool: [f32; 3],
+    pub diffuse_warm: f32,
+    pub diffuse_cool: f32,
+}
+
+impl Default for ObjectStyle {
+    fn default() -> Self {
+        ObjectStyle {
+            shading: Shading::Toon,
+            silhouette: 3.0,
+            warm: [0.6, 0.6, 0.0],
+            cool: [0.0, 0.0, 0.6],
+            diffuse_warm: 0.45,
+            diffuse_cool: 0.45,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Style {
     pub name: String,
@@ -48,6 +94,7 @@ pub struct Style {
     pub color2: [f32; 3],
     pub pre: Vec<Step>,
     pub post: Vec<Step>,
+    pub object: ObjectStyle,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -71,6 +118,18 @@ struct StyleFile {
     palette: Option<PaletteFile>,
     pre: Option<Vec<StepTable>>,
     post: Option<Vec<StepTable>>,
+    object: Option<ObjectFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectFile {
+    shading: Option<Spanned<String>>,
+    silhouette: Option<Spanned<f32>>,
+    warm: Option<Spanned<[f32; 3]>>,
+    cool: Option<Spanned<[f32; 3]>>,
+    diffuse_warm: Option<Spanned<f32>>,
+    diffuse_cool: Option<Spanned<f32>>,
 }
 
 #[derive(Deserialize)]
@@ -159,7 +218,53 @@ impl Style {
             color2,
             pre: Vec::new(),
             post: Vec::new(),
+            object: ObjectStyle::default(),
         };
+        if let Some(o) = &file.object {
+            let obj = &mut style.object;
+            if let Some(v) = &o.shading {
+                obj.shading = Shading::parse(v.get_ref()).ok_or_else(|| {
+                    cx.err(
+                        v.span().start,
+                        format!("object.shading: unknown value \"{}\" (expected \"toon\", \"gooch\" or \"phong\")", v.get_ref()),
+                    )
+                })?;
+            }
+            if let Some(v) = &o.silhouette {
+                let w = *v.get_ref();
+                if !(0.0..=64.0).contains(&w) {
+                    return Err(cx.err(
+                        v.span().start,
+                        format!("object.silhouette: {w} is outside [0, 64] pixels"),
+                    ));
+                }
+                obj.silhouette = w;
+            }
+            for (key, slot, target) in [
+                ("warm", &o.warm, &mut obj.warm),
+                ("cool", &o.cool, &mut obj.cool),
+            ] {
+                if let Some(c) = slot {
+                    check_color(&cx, c.span().start, &format!("object.{key}"), c.get_ref())?;
+                    *target = *c.get_ref();
+                }
+            }
+            for (key, slot, target) in [
+                ("diffuse_warm", &o.diffuse_warm, &mut obj.diffuse_warm),
+                ("diffuse_cool", &o.diffuse_cool, &mut obj.diffuse_cool),
+            ] {
+                if let Some(v) = slot {
+                    let x = *v.get_ref();
+                    if !(0.0..=1.0).contains(&x) {
+                        return Err(cx.err(
+                            v.span().start,
+                            format!("object.{key}: {x} is outside [0, 1]"),
+                        ));
+                    }
+                    *target = x;
+                }
+            }
+        }
         for (stage, steps) in [("pre", &file.pre), ("post", &file.post)] {
             let mut out = Vec::new();
             for (i, table) in steps.iter().flatten().enumerate() {

@@ -475,3 +475,83 @@ fn bench_writes_json() {
     }
     assert!(v["device"]["name"].is_string());
 }
+
+#[test]
+fn render_models_and_bad_models() {
+    let d = tmp("render");
+    let out = d.join("teapot.png");
+    let o = npr(
+        &[
+            "--validate",
+            "render",
+            "--model",
+            "teapot",
+            "--style",
+            "thesis",
+            "--size",
+            "200x150",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    ok(&o);
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (200, 150));
+    fails_with(
+        &npr(&["render", "-o", out.to_str().unwrap()], None),
+        "already exists",
+    );
+    let bg = d.join("bg.png");
+    write_png(&bg, 120, 90);
+    let out2 = d.join("nut.png");
+    ok(&npr(
+        &[
+            "--validate",
+            "render",
+            "--model",
+            "hex-nut",
+            "--shading",
+            "gooch",
+            "--silhouette",
+            "4",
+            "--silhouette-fallback",
+            "--background",
+            bg.to_str().unwrap(),
+            "-o",
+            out2.to_str().unwrap(),
+        ],
+        None,
+    ));
+    assert_eq!(image::open(&out2).unwrap().width(), 120);
+    let broken = d.join("broken.glb");
+    std::fs::write(&broken, b"glTF\x02\x00\x00\x00garbage").unwrap();
+    fails_with(
+        &npr(
+            &[
+                "render",
+                "--model",
+                broken.to_str().unwrap(),
+                "-o",
+                d.join("x.png").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "broken.glb",
+    );
+    fails_with(
+        &npr(
+            &[
+                "render",
+                "--model",
+                "dragon",
+                "-o",
+                d.join("y.png").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "not a bundled model",
+    );
+    let o = npr(&["models"], None);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("teapot"));
+}

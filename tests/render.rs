@@ -6,7 +6,7 @@ use glam::Vec3;
 use npr_ar::frame::Frame;
 use npr_ar::scene::camera;
 use npr_ar::scene::models;
-use npr_ar::scene::renderer::{DrawParams, ObjectRenderer, OutlineMethod, Shading};
+use npr_ar::scene::renderer::{DrawParams, ObjectRenderer, Shading};
 
 const W: u32 = 320;
 const H: u32 = 240;

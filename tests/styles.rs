@@ -147,3 +147,26 @@ fn unknown_style_name_lists_builtins() {
     let e = Style::load("watercolour").unwrap_err().to_string();
     assert!(e.contains("unknown style") && e.contains("oil"), "{e}");
 }
+
+#[test]
+fn object_table_parses_and_rejects_mistakes() {
+    let s = Style::parse(
+        "[object]\nshading = \"gooch\"\nsilhouette = 5.0\n",
+        "o.toml",
+    )
+    .unwrap();
+    assert_eq!(s.object.shading, npr_ar::style::Shading::Gooch);
+    assert_eq!(s.object.silhouette, 5.0);
+    let e = err("[object]\nshading = \"cel\"\n");
+    assert!(
+        e.starts_with("my.toml:2:") && e.contains("object.shading"),
+        "{e}"
+    );
+    let e = err("[object]\n\nsilhouette = -1.0\n");
+    assert!(
+        e.starts_with("my.toml:3:") && e.contains("silhouette"),
+        "{e}"
+    );
+    let e = err("[object]\nshine = 1\n");
+    assert!(e.starts_with("my.toml:2:") && e.contains("shine"), "{e}");
+}

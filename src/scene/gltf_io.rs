@@ -42,7 +42,7 @@ pub fn load_bytes(bytes: &[u8], base: Option<&Path>, name: &str) -> Result<Loade
     let bad = |m: String| ModelError::Invalid(name.to_string(), m);
     let gltf = gltf::Gltf::from_slice(bytes)
         .map_err(|e| bad(format!("not a valid glTF/GLB file ({e})")))?;
-    for ext in gltf.document.extensions_required() {
+    if let Some(ext) = gltf.document.extensions_required().next() {
         return Err(bad(format!(
             "requires the glTF extension {ext}, which npr-ar does not support"
         )));
@@ -283,11 +283,11 @@ pub fn write_glb(mesh: &Mesh, name: &str) -> Vec<u8> {
 /// Packs a JSON chunk and a binary chunk into a GLB container.
 pub fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + if b.is_empty() { 0 } else { 8 + b.len() };

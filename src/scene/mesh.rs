@@ -73,7 +73,7 @@ impl Mesh {
     pub fn place_on_marker(&mut self, size: f32) {
         let b = self.bounds();
         let extent = (b.max - b.min).max_element();
-        if !(extent > 0.0) {
+        if extent.is_nan() || extent <= 0.0 {
             return;
         }
         let s = size / extent;

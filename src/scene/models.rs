@@ -379,6 +379,46 @@ pub fn teapot(n: usize) -> Mesh {
 /// Bundled models by name.
 pub const NAMES: &[&str] = &["teapot", "torus-knot", "icosphere", "hex-nut"];
 
+/// The bundled models as written by `make-models`, embedded in the binary.
+pub const BUNDLED: &[(&str, &[u8])] = &[
+    ("teapot", include_bytes!("../../assets/models/teapot.glb")),
+    (
+        "torus-knot",
+        include_bytes!("../../assets/models/torus-knot.glb"),
+    ),
+    (
+        "icosphere",
+        include_bytes!("../../assets/models/icosphere.glb"),
+    ),
+    ("hex-nut", include_bytes!("../../assets/models/hex-nut.glb")),
+];
+
+/// A bundled model by name, or a glTF/GLB file by path, placed on the
+/// marker (largest side `size`, centred, resting on z = 0).
+pub fn load(
+    name_or_path: &str,
+    size: f32,
+) -> Result<super::gltf_io::Loaded, super::gltf_io::ModelError> {
+    let mut loaded = match BUNDLED.iter().find(|(n, _)| *n == name_or_path) {
+        Some((n, bytes)) => super::gltf_io::load_bytes(bytes, None, n)?,
+        None => {
+            let path = std::path::Path::new(name_or_path);
+            if !path.exists() {
+                return Err(super::gltf_io::ModelError::Invalid(
+                    name_or_path.into(),
+                    format!(
+                        "no such file, and not a bundled model ({})",
+                        NAMES.join(", ")
+                    ),
+                ));
+            }
+            super::gltf_io::load(path)?
+        }
+    };
+    loaded.mesh.place_on_marker(size);
+    Ok(loaded)
+}
+
 pub fn build(name: &str) -> Option<Mesh> {
     Some(match name {
         "teapot" => teapot(10),

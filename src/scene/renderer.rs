@@ -16,23 +16,7 @@ use crate::gpu::{
 use crate::shaders;
 use glam::{Mat4, Vec3};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Shading {
-    Toon,
-    Gooch,
-    Phong,
-}
-
-impl Shading {
-    pub fn parse(s: &str) -> Option<Shading> {
-        match s {
-            "toon" => Some(Shading::Toon),
-            "gooch" => Some(Shading::Gooch),
-            "phong" => Some(Shading::Phong),
-            _ => None,
-        }
-    }
-}
+pub use crate::style::Shading;
 
 /// How the silhouette is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
