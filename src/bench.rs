@@ -19,6 +19,8 @@ pub enum PathSel {
 }
 
 pub struct BenchOptions {
+    /// Measure the object passes of the bundled models instead of filters.
+    pub objects: bool,
     pub sizes: Vec<String>,
     pub filters: Vec<String>,
     pub iterations: Vec<u32>,
@@ -103,7 +105,7 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
         bail!("--frames must be at least 1");
     }
     let ctx = Context::new(gpu).context("starting Vulkan")?;
-    let result = measure(&ctx, o, &sizes);
+    let result = if o.objects { measure_objects(&ctx, o, &sizes) } else { measure(&ctx, o, &sizes) };
     let finished = crate::app::finish_context(ctx);
     result?;
     finished
@@ -290,4 +292,102 @@ fn print_ratios(rows: &[Row]) {
             );
         }
     }
+}
+
+#[derive(serde::Serialize)]
+struct ObjectRow {
+    size: String,
+    model: String,
+    triangles: usize,
+    shading: &'static str,
+    silhouette_px: f32,
+    outline: String,
+    gpu_ms_objects: f64,
+    gpu_ms_objects_p95: f64,
+}
+
+/// Object pass cost (fill + silhouette, GPU timestamps) per bundled model.
+fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+    use crate::scene::renderer::{ObjectRenderer, OutlineMethod};
+    use crate::scene::{camera, models};
+    let info = ctx.info().clone();
+    if !info.timestamps {
+        bail!("{} has no timestamp queries; bench needs them", info.name);
+    }
+    println!("device: {} ({}, Vulkan {})", info.name, info.device_type, info.api_version);
+    println!("{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10} {:>10}", "size", "model", "tris", "shade", "sil", "outline", "gpu ms", "p95 ms");
+    let mut rows = Vec::new();
+    for &(w, h) in sizes {
+        let background = demo::scene(w, h, 0.0, 1);
+        for name in models::NAMES {
+            let mesh = models::load(name, 1.0)?.mesh;
+            let mut renderer = ObjectRenderer::new(ctx, &mesh)?;
+            let result = (|| -> Result<()> {
+                for (shading, silhouette, fallback) in [
+                    (crate::style::Shading::Toon, 0.0, false),
+                    (crate::style::Shading::Toon, 3.0, false),
+                    (crate::style::Shading::Toon, 3.0, true),
+                    (crate::style::Shading::Gooch, 3.0, false),
+                ] {
+                    let p = crate::scene::renderer::DrawParams {
+                        shading,
+                        silhouette,
+                        force_fallback: fallback,
+                        view: camera::orbit(30.0, 25.0, 2.6, glam::Vec3::new(0.0, 0.0, 0.3)),
+                        proj: camera::perspective(40.0, w as f32 / h as f32, 0.05, 100.0),
+                        light_eye: camera::light_in_eye_space(-35.0, 35.0, 10.0),
+                        color1: [0.9, 0.6, 0.2],
+                        color2: [0.5, 0.3, 0.1],
+                        warm: [0.6, 0.6, 0.0],
+                        cool: [0.0, 0.0, 0.6],
+                        diffuse_warm: 0.45,
+                        diffuse_cool: 0.45,
+                    };
+                    let mut ms = Vec::new();
+                    for i in 0..o.frames + 3 {
+                        renderer.render(ctx, &background, &p)?;
+                        if i >= 3 {
+                            ms.push(renderer.last_object_ms(ctx)?.context("no timestamps")?);
+                        }
+                    }
+                    let outline = if silhouette == 0.0 {
+                        "none".to_string()
+                    } else {
+                        match renderer.outline_method(&p) {
+                            OutlineMethod::WideLines => "wide lines".into(),
+                            OutlineMethod::OffsetBackFaces => "offset back faces".into(),
+                        }
+                    };
+                    let row = ObjectRow {
+                        size: format!("{w}x{h}"),
+                        model: name.to_string(),
+                        triangles: mesh.triangle_count(),
+                        shading: match shading {
+                            crate::style::Shading::Toon => "toon",
+                            crate::style::Shading::Gooch => "gooch",
+                            crate::style::Shading::Phong => "phong",
+                        },
+                        silhouette_px: silhouette,
+                        outline,
+                        gpu_ms_objects: percentile(&mut ms.clone(), 0.5),
+                        gpu_ms_objects_p95: percentile(&mut ms, 0.95),
+                    };
+                    println!(
+                        "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10.3} {:>10.3}",
+                        row.size, row.model, row.triangles, row.shading, row.silhouette_px, row.outline, row.gpu_ms_objects, row.gpu_ms_objects_p95
+                    );
+                    rows.push(row);
+                }
+                Ok(())
+            })();
+            renderer.destroy(ctx);
+            result?;
+        }
+    }
+    if let Some(path) = &o.json {
+        let doc = serde_json::json!({ "device": info, "objects": rows });
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("writing {path}"))?;
+        println!("wrote {path}");
+    }
+    Ok(())
 }

@@ -116,8 +116,13 @@ enum Command {
     Styles,
     /// List Vulkan devices and the features npr-ar uses.
     Devices,
-    /// Measure filter passes with GPU timestamps (the thesis' frame-rate table).
+    /// Measure filter passes with GPU timestamps (the thesis' frame-rate table),
+    /// or with --objects the object passes of every bundled model.
     Bench {
+        /// Measure object rendering (fill and silhouette) instead of filters;
+        /// --sizes applies (default there: 640x480,1280x720).
+        #[arg(long)]
+        objects: bool,
         /// Frame sizes, WxH.
         #[arg(long, value_delimiter = ',', default_value = "320x240,640x480")]
         sizes: Vec<String>,
@@ -318,6 +323,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Bench {
+            objects,
             sizes,
             filters,
             iterations,
@@ -325,6 +331,11 @@ fn run(cli: Cli) -> Result<()> {
             frames,
             json,
         } => {
+            let sizes = if objects && sizes == ["320x240", "640x480"] {
+                vec!["640x480".to_string(), "1280x720".to_string()]
+            } else {
+                sizes
+            };
             let paths = match path.as_str() {
                 "compute" => vec![PathSel::Compute],
                 "compute-image" => vec![PathSel::Choice(PathChoice::ComputeImage)],
@@ -339,6 +350,7 @@ fn run(cli: Cli) -> Result<()> {
                 other => anyhow::bail!("--path {other}: expected compute, compute-image, compute-buffer, fragment, both or all"),
             };
             let o = BenchOptions {
+                objects,
                 sizes,
                 filters,
                 iterations,
