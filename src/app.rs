@@ -113,6 +113,8 @@ fn run_chain(
 /// Options of `npr-ar render` (None = the style's or the built-in default).
 pub struct RenderOptions {
     pub model: String,
+    /// Largest side of the model, in marker sides (the camera distance scales with it).
+    pub model_size: f32,
     pub style: String,
     pub shading: Option<crate::style::Shading>,
     pub silhouette: Option<f32>,
@@ -143,7 +145,7 @@ pub fn draw_params(
         shading: o.shading.unwrap_or(style.object.shading),
         silhouette: o.silhouette.unwrap_or(style.object.silhouette),
         force_fallback: o.fallback_outline,
-        view: camera::orbit(o.yaw, o.pitch, o.distance, target),
+        view: camera::orbit(o.yaw, o.pitch, o.distance * o.model_size, target),
         proj: camera::perspective(40.0, width as f32 / height as f32, 0.05, 100.0),
         light_eye: camera::light_in_eye_space(o.light_azimuth, o.light_elevation, 10.0),
         color1: style.color1,
@@ -188,7 +190,7 @@ fn background_frame(spec: &str, size: Option<(u32, u32)>) -> Result<Frame> {
 /// `npr-ar render`: the model over a stylized background, then post-filters.
 pub fn render(gpu: &ContextOptions, o: &RenderOptions) -> Result<String> {
     let style = Style::load(&o.style)?;
-    let loaded = crate::scene::models::load(&o.model, 1.0)?;
+    let loaded = crate::scene::models::load(&o.model, o.model_size)?;
     for w in &loaded.warnings {
         eprintln!("npr-ar: warning: {}: {w}", o.model);
     }

@@ -105,7 +105,11 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
         bail!("--frames must be at least 1");
     }
     let ctx = Context::new(gpu).context("starting Vulkan")?;
-    let result = if o.objects { measure_objects(&ctx, o, &sizes) } else { measure(&ctx, o, &sizes) };
+    let result = if o.objects {
+        measure_objects(&ctx, o, &sizes)
+    } else {
+        measure(&ctx, o, &sizes)
+    };
     let finished = crate::app::finish_context(ctx);
     result?;
     finished
@@ -314,8 +318,14 @@ fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Res
     if !info.timestamps {
         bail!("{} has no timestamp queries; bench needs them", info.name);
     }
-    println!("device: {} ({}, Vulkan {})", info.name, info.device_type, info.api_version);
-    println!("{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10} {:>10}", "size", "model", "tris", "shade", "sil", "outline", "gpu ms", "p95 ms");
+    println!(
+        "device: {} ({}, Vulkan {})",
+        info.name, info.device_type, info.api_version
+    );
+    println!(
+        "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10} {:>10}",
+        "size", "model", "tris", "shade", "sil", "outline", "gpu ms", "p95 ms"
+    );
     let mut rows = Vec::new();
     for &(w, h) in sizes {
         let background = demo::scene(w, h, 0.0, 1);
@@ -374,7 +384,14 @@ fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Res
                     };
                     println!(
                         "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10.3} {:>10.3}",
-                        row.size, row.model, row.triangles, row.shading, row.silhouette_px, row.outline, row.gpu_ms_objects, row.gpu_ms_objects_p95
+                        row.size,
+                        row.model,
+                        row.triangles,
+                        row.shading,
+                        row.silhouette_px,
+                        row.outline,
+                        row.gpu_ms_objects,
+                        row.gpu_ms_objects_p95
                     );
                     rows.push(row);
                 }
@@ -386,7 +403,8 @@ fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Res
     }
     if let Some(path) = &o.json {
         let doc = serde_json::json!({ "device": info, "objects": rows });
-        std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("writing {path}"))?;
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("writing {path}"))?;
         println!("wrote {path}");
     }
     Ok(())

@@ -73,6 +73,9 @@ enum Command {
         /// Bundled model (see `npr-ar models`) or a .gltf/.glb file.
         #[arg(long, default_value = "teapot")]
         model: String,
+        /// Largest side of the model on the marker, in marker sides.
+        #[arg(long, default_value_t = 1.0)]
+        model_size: f32,
         #[arg(long, default_value = style::DEFAULT_STYLE)]
         style: String,
         /// Override the style's [object] shading.
@@ -219,6 +222,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Render {
             model,
+            model_size,
             style,
             shading,
             silhouette,
@@ -238,6 +242,9 @@ fn run(cli: Cli) -> Result<()> {
                 Some(s) => Some(parse_size(&s)?),
                 None => None,
             };
+            if model_size.is_nan() || model_size <= 0.0 {
+                anyhow::bail!("--model-size must be positive");
+            }
             if distance.is_nan() || distance <= 0.0 {
                 anyhow::bail!("--distance must be positive");
             }
@@ -248,6 +255,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             let o = app::RenderOptions {
                 model,
+                model_size,
                 style,
                 shading: shading.as_deref().and_then(style::Shading::parse),
                 silhouette,
