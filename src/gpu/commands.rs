@@ -458,48 +458,23 @@ impl Recorder<'_> {
         unsafe { self.ctx.device.cmd_dispatch(self.cb, x, y, 1) };
     }
 
-    /// Draws a full-screen triangle into `target` (COLOR_ATTACHMENT layout).
+    /// Draws a full-screen triangle into `target` (COLOR_ATTACHMENT layout);
+    /// every pixel is overwritten, so the old contents are not loaded.
     pub fn draw_fullscreen(&mut self, target: &Image) {
-        let extent = vk::Extent2D {
-            width: target.width,
-            height: target.height,
-        };
-        let area = vk::Rect2D {
-            offset: vk::Offset2D { x: 0, y: 0 },
-            extent,
-        };
-        let attachments = [vk::RenderingAttachmentInfo::default()
-            .image_view(target.view)
-            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
-            // Every pixel is overwritten, so the old contents need not be loaded.
-            .load_op(vk::AttachmentLoadOp::DONT_CARE)
-            .store_op(vk::AttachmentStoreOp::STORE)];
-        let info = vk::RenderingInfo::default()
-            .render_area(area)
-            .layer_count(1)
-            .color_attachments(&attachments);
-        let viewport = [vk::Viewport {
-            x: 0.0,
-            y: 0.0,
-            width: target.width as f32,
-            height: target.height as f32,
-            min_depth: 0.0,
-            max_depth: 1.0,
-        }];
+        self.begin_rendering(target, None, vk::AttachmentLoadOp::DONT_CARE);
         // SAFETY: a graphics pipeline for this format is bound by the caller.
-        unsafe {
-            let d = &self.ctx.device;
-            d.cmd_begin_rendering(self.cb, &info);
-            d.cmd_set_viewport(self.cb, 0, &viewport);
-            d.cmd_set_scissor(self.cb, 0, &[area]);
-            d.cmd_draw(self.cb, 3, 1, 0, 0);
-            d.cmd_end_rendering(self.cb);
-        }
+        unsafe { self.ctx.device.cmd_draw(self.cb, 3, 1, 0, 0) };
+        self.end_rendering();
     }
 
-    /// Begins rendering into `color` (contents kept) and `depth` (cleared to 1),
-    /// with viewport and scissor covering `color`.
-    pub fn begin_rendering(&mut self, color: &Image, depth: &Image) {
+    /// Begins rendering into `color` (with `load`) and `depth` (cleared to
+    /// 1), with viewport and scissor covering `color`.
+    pub fn begin_rendering(
+        &mut self,
+        color: &Image,
+        depth: Option<&Image>,
+        load: vk::AttachmentLoadOp,
+    ) {
         let extent = vk::Extent2D {
             width: color.width,
             height: color.height,
@@ -511,10 +486,10 @@ impl Recorder<'_> {
         let colors = [vk::RenderingAttachmentInfo::default()
             .image_view(color.view)
             .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
-            .load_op(vk::AttachmentLoadOp::LOAD)
+            .load_op(load)
             .store_op(vk::AttachmentStoreOp::STORE)];
         let depth_att = vk::RenderingAttachmentInfo::default()
-            .image_view(depth.view)
+            .image_view(depth.map_or(vk::ImageView::null(), |d| d.view))
             .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::DONT_CARE)
@@ -524,11 +499,13 @@ impl Recorder<'_> {
                     stencil: 0,
                 },
             });
-        let info = vk::RenderingInfo::default()
+        let mut info = vk::RenderingInfo::default()
             .render_area(area)
             .layer_count(1)
-            .color_attachments(&colors)
-            .depth_attachment(&depth_att);
+            .color_attachments(&colors);
+        if depth.is_some() {
+            info = info.depth_attachment(&depth_att);
+        }
         let viewport = [vk::Viewport {
             x: 0.0,
             y: 0.0,

@@ -27,7 +27,9 @@ pub use context::{
     list_devices, Context, ContextOptions, DeviceInfo, ListedDevice, ValidationReport,
 };
 pub use gpu_allocator::MemoryLocation;
-pub use pipeline::{Binding, DescriptorPool, MeshPipelineDesc, Pipeline, PipelineLayout};
+pub use pipeline::{
+    Binding, DepthTest, DescriptorPool, GraphicsPipelineDesc, Pipeline, PipelineLayout,
+};
 pub use resources::{Buffer, BufferView, Image};
 
 /// Errors of the Vulkan layer.

@@ -29,9 +29,10 @@ pub enum Binding<'a> {
     Uniform(&'a Buffer),
 }
 
-/// A graphics pipeline for meshes: interleaved float vertex attributes,
-/// one colour attachment and a depth attachment (dynamic rendering).
-pub struct MeshPipelineDesc<'a> {
+/// A graphics pipeline: interleaved float vertex attributes (none for a
+/// full-screen triangle), one colour attachment and optionally a depth
+/// attachment (dynamic rendering); viewport and scissor are dynamic.
+pub struct GraphicsPipelineDesc<'a> {
     pub name: &'a str,
     pub vertex_spirv: &'a [u8],
     pub fragment_spirv: &'a [u8],
@@ -40,11 +41,16 @@ pub struct MeshPipelineDesc<'a> {
     pub attributes: &'a [u32],
     pub cull: vk::CullModeFlags,
     pub polygon_mode: vk::PolygonMode,
-    pub depth_compare: vk::CompareOp,
-    pub depth_write: bool,
+    pub depth: Option<DepthTest>,
     pub dynamic_line_width: bool,
     pub color_format: vk::Format,
-    pub depth_format: vk::Format,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct DepthTest {
+    pub format: vk::Format,
+    pub compare: vk::CompareOp,
+    pub write: bool,
 }
 
 impl Context {
@@ -147,9 +153,8 @@ impl Context {
         })
     }
 
-    /// A full-screen-triangle pipeline (no vertex input) drawing into one
-    /// colour attachment of `format` with dynamic rendering; viewport and
-    /// scissor are dynamic.
+    /// A full-screen-triangle pipeline (no vertex input, no depth) drawing
+    /// into one colour attachment of `format` with dynamic rendering.
     pub fn create_fullscreen_pipeline(
         &self,
         name: &str,
@@ -158,80 +163,25 @@ impl Context {
         fragment_spirv: &[u8],
         format: vk::Format,
     ) -> Result<Pipeline> {
-        let vs = self.shader_module(&format!("{name} vs"), vertex_spirv)?;
-        let fs = match self.shader_module(&format!("{name} fs"), fragment_spirv) {
-            Ok(m) => m,
-            Err(e) => {
-                // SAFETY: unused.
-                unsafe { self.device.destroy_shader_module(vs, None) };
-                return Err(e);
-            }
+        let desc = GraphicsPipelineDesc {
+            name,
+            vertex_spirv,
+            fragment_spirv,
+            stride: 0,
+            attributes: &[],
+            cull: vk::CullModeFlags::NONE,
+            polygon_mode: vk::PolygonMode::FILL,
+            depth: None,
+            dynamic_line_width: false,
+            color_format: format,
         };
-        let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vs)
-                .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(fs)
-                .name(c"main"),
-        ];
-        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
-        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-        let viewport = vk::PipelineViewportStateCreateInfo::default()
-            .viewport_count(1)
-            .scissor_count(1);
-        let raster = vk::PipelineRasterizationStateCreateInfo::default()
-            .polygon_mode(vk::PolygonMode::FILL)
-            .cull_mode(vk::CullModeFlags::NONE)
-            .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
-            .color_write_mask(vk::ColorComponentFlags::RGBA)];
-        let blend =
-            vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
-        let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
-        let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
-        let formats = [format];
-        let mut rendering =
-            vk::PipelineRenderingCreateInfo::default().color_attachment_formats(&formats);
-        let ci = [vk::GraphicsPipelineCreateInfo::default()
-            .stages(&stages)
-            .vertex_input_state(&vertex_input)
-            .input_assembly_state(&assembly)
-            .viewport_state(&viewport)
-            .rasterization_state(&raster)
-            .multisample_state(&multisample)
-            .color_blend_state(&blend)
-            .dynamic_state(&dynamic)
-            .layout(layout.raw)
-            .push_next(&mut rendering)];
-        // SAFETY: every referenced state lives until the call returns.
-        let r = unsafe {
-            self.device
-                .create_graphics_pipelines(vk::PipelineCache::null(), &ci, None)
-        };
-        // SAFETY: modules are no longer needed.
-        unsafe {
-            self.device.destroy_shader_module(vs, None);
-            self.device.destroy_shader_module(fs, None);
-        }
-        let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
-        self.name(raw, name);
-        Ok(Pipeline {
-            raw,
-            bind_point: vk::PipelineBindPoint::GRAPHICS,
-            layout: layout.raw,
-        })
+        self.create_graphics_pipeline(layout, &desc)
     }
 
-    pub fn create_mesh_pipeline(
+    pub fn create_graphics_pipeline(
         &self,
         layout: &PipelineLayout,
-        d: &MeshPipelineDesc<'_>,
+        d: &GraphicsPipelineDesc<'_>,
     ) -> Result<Pipeline> {
         let vs = self.shader_module(&format!("{} vs", d.name), d.vertex_spirv)?;
         let fs = match self.shader_module(&format!("{} fs", d.name), d.fragment_spirv) {
@@ -279,8 +229,13 @@ impl Context {
                 a
             })
             .collect();
+        let bindings: &[_] = if attributes.is_empty() {
+            &[]
+        } else {
+            &bindings
+        };
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
-            .vertex_binding_descriptions(&bindings)
+            .vertex_binding_descriptions(bindings)
             .vertex_attribute_descriptions(&attributes);
         let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
             .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
@@ -296,10 +251,14 @@ impl Context {
             .line_width(1.0);
         let multisample = vk::PipelineMultisampleStateCreateInfo::default()
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let depth = vk::PipelineDepthStencilStateCreateInfo::default()
-            .depth_test_enable(true)
-            .depth_write_enable(d.depth_write)
-            .depth_compare_op(d.depth_compare);
+        let depth = d
+            .depth
+            .map_or(vk::PipelineDepthStencilStateCreateInfo::default(), |t| {
+                vk::PipelineDepthStencilStateCreateInfo::default()
+                    .depth_test_enable(true)
+                    .depth_write_enable(t.write)
+                    .depth_compare_op(t.compare)
+            });
         let blend_attachments = [vk::PipelineColorBlendAttachmentState::default()
             .color_write_mask(vk::ColorComponentFlags::RGBA)];
         let blend =
@@ -312,7 +271,7 @@ impl Context {
         let formats = [d.color_format];
         let mut rendering = vk::PipelineRenderingCreateInfo::default()
             .color_attachment_formats(&formats)
-            .depth_attachment_format(d.depth_format);
+            .depth_attachment_format(d.depth.map_or(vk::Format::UNDEFINED, |t| t.format));
         let ci = [vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
             .vertex_input_state(&vertex_input)

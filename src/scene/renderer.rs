@@ -10,8 +10,8 @@
 use super::mesh::Mesh;
 use crate::frame::Frame;
 use crate::gpu::{
-    self, vk, Access, Barrier, Binding, Buffer, CommandStream, Context, DescriptorPool, Image,
-    MemoryLocation, MeshPipelineDesc, Pipeline, PipelineLayout, TimestampPool,
+    self, vk, Access, Barrier, Binding, Buffer, CommandStream, Context, DepthTest, DescriptorPool,
+    GraphicsPipelineDesc, Image, MemoryLocation, Pipeline, PipelineLayout, TimestampPool,
 };
 use crate::shaders;
 use glam::{Mat4, Vec3};
@@ -123,7 +123,7 @@ impl ObjectRenderer {
         let vs = spirv("object.vert")?;
         let desc =
             |name, fs, cull, polygon_mode, depth_compare, depth_write, dynamic_line_width| {
-                MeshPipelineDesc {
+                GraphicsPipelineDesc {
                     name,
                     vertex_spirv: vs,
                     fragment_spirv: fs,
@@ -131,11 +131,13 @@ impl ObjectRenderer {
                     attributes: &[3, 3, 3],
                     cull,
                     polygon_mode,
-                    depth_compare,
-                    depth_write,
+                    depth: Some(DepthTest {
+                        format: DEPTH_FORMAT,
+                        compare: depth_compare,
+                        write: depth_write,
+                    }),
                     dynamic_line_width,
                     color_format: COLOR_FORMAT,
-                    depth_format: DEPTH_FORMAT,
                 }
             };
         for (name, fs) in [
@@ -152,7 +154,9 @@ impl ObjectRenderer {
                 true,
                 false,
             );
-            parts.pipelines.push(ctx.create_mesh_pipeline(layout, &d)?);
+            parts
+                .pipelines
+                .push(ctx.create_graphics_pipeline(layout, &d)?);
         }
         let outline = spirv("outline.frag")?;
         let info = ctx.info();
@@ -168,7 +172,7 @@ impl ObjectRenderer {
                 false,
                 true,
             );
-            parts.outline_lines = Some(ctx.create_mesh_pipeline(layout, &d)?);
+            parts.outline_lines = Some(ctx.create_graphics_pipeline(layout, &d)?);
         }
         let d = desc(
             "outline (offset back faces)",
@@ -179,7 +183,7 @@ impl ObjectRenderer {
             false,
             false,
         );
-        parts.outline_offset = Some(ctx.create_mesh_pipeline(layout, &d)?);
+        parts.outline_offset = Some(ctx.create_graphics_pipeline(layout, &d)?);
         parts.ubo = Some(ctx.create_buffer(
             "object uniforms",
             UBO_BYTES,
@@ -283,7 +287,7 @@ impl ObjectRenderer {
                 to: &[Access::ColorAttachmentLoad],
             }]);
             rec.timestamp(&t.timestamps, 1);
-            rec.begin_rendering(&t.color, &t.depth);
+            rec.begin_rendering(&t.color, Some(&t.depth), vk::AttachmentLoadOp::LOAD);
             let fill = match params.shading {
                 Shading::Toon => &this.fill[0],
                 Shading::Gooch => &this.fill[1],
