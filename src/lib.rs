@@ -12,3 +12,4 @@ pub mod io;
 pub mod scene;
 pub mod shaders;
 pub mod style;
+pub mod tracking;
