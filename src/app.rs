@@ -236,3 +236,209 @@ fn run_steps(
     r?;
     Ok(out)
 }
+
+pub struct TrackOptions {
+    pub input: String,
+    pub families: Vec<String>,
+    pub marker_size: f64,
+    pub intrinsics: Option<String>,
+    pub json: Option<String>,
+    pub filter: bool,
+    pub force: bool,
+}
+
+/// `npr-ar track`: markers and poses per frame, as JSON.
+pub fn track(o: &TrackOptions) -> Result<String> {
+    use crate::tracking::{
+        apriltag::AprilTagDetector, filter, intrinsics::Intrinsics, pose, Gray, MarkerDetector,
+    };
+    if o.marker_size.is_nan() || o.marker_size <= 0.0 {
+        bail!("--marker-size must be positive (metres)");
+    }
+    let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
+    let mut detector = AprilTagDetector::new(&families)?;
+    let mut source = io::open_input(&o.input)?;
+    if let Some(j) = &o.json {
+        if j != "-" && std::path::Path::new(j).exists() && !o.force {
+            bail!("{j} already exists (use --force to overwrite)");
+        }
+    }
+    let fps = source.fps();
+    let dt = fps.1 as f64 / fps.0 as f64;
+    let mut intrinsics: Option<Intrinsics> = None;
+    let mut previous: std::collections::HashMap<
+        (String, u32),
+        (pose::MarkerPose, filter::PoseFilter, usize),
+    > = Default::default();
+    let mut frames = Vec::new();
+    let (mut index, mut seen, mut times) = (0usize, 0usize, Vec::new());
+    while let Some(frame) = source.next_frame()? {
+        let k = match &intrinsics {
+            Some(k) if (k.width, k.height) == (frame.width, frame.height) => k.clone(),
+            _ => {
+                let k = match &o.intrinsics {
+                    Some(p) => {
+                        Intrinsics::load(std::path::Path::new(p), frame.width, frame.height)?
+                    }
+                    None => Intrinsics::from_fov(
+                        frame.width,
+                        frame.height,
+                        crate::tracking::intrinsics::DEFAULT_HFOV_DEG,
+                    ),
+                };
+                intrinsics = Some(k.clone());
+                k
+            }
+        };
+        let t0 = std::time::Instant::now();
+        let gray = Gray::from_rgba(frame.width as usize, frame.height as usize, &frame.rgba);
+        let found = detector.detect(&gray)?;
+        let mut markers = Vec::new();
+        for d in found {
+            let key = (d.family.clone(), d.id);
+            // Undistorted corners for the pose, reported corners as detected.
+            let prev = previous.get(&key).filter(|p| p.2 + 1 == index).map(|p| p.0);
+            let Some(raw) = pose::solve(&k, o.marker_size, &d.corners, prev.as_ref()) else {
+                continue;
+            };
+            let entry = previous.entry(key).or_insert_with(|| {
+                (
+                    raw,
+                    filter::PoseFilter::new(Default::default(), o.filter),
+                    index,
+                )
+            });
+            if entry.2 + 1 != index {
+                entry.1.reset();
+            }
+            let smooth = entry.1.update(&raw, dt);
+            entry.0 = raw;
+            entry.2 = index;
+            // Row-major: the columns of the transpose are the rows.
+            let r = smooth.rotation.transpose();
+            let rows: Vec<f64> = [
+                r.x_axis.to_array(),
+                r.y_axis.to_array(),
+                r.z_axis.to_array(),
+            ]
+            .concat();
+            markers.push(serde_json::json!({
+                "id": d.id,
+                "family": d.family,
+                "corners": d.corners,
+                "decision_margin": d.margin,
+                "rotation": rows,
+                "translation": smooth.translation.to_array(),
+                "reprojection_error_px": raw.reprojection_error_px,
+            }));
+        }
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+        seen += (!markers.is_empty()) as usize;
+        frames.push(serde_json::json!({ "frame": index, "markers": markers }));
+        index += 1;
+    }
+    if index == 0 {
+        bail!("{}: no frames", o.input);
+    }
+    times.sort_by(|a, b| a.total_cmp(b));
+    let summary = format!(
+        "{index} frames, markers in {seen}, median {:.2} ms per frame (detection + pose)",
+        times[times.len() / 2]
+    );
+    let text = serde_json::to_string_pretty(&frames)?;
+    match o.json.as_deref() {
+        Some("-") | None => println!("{text}"),
+        Some(path) => {
+            let tmp = format!("{path}.partial");
+            std::fs::write(&tmp, text).with_context(|| format!("writing {path}"))?;
+            std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
+        }
+    }
+    Ok(summary)
+}
+
+pub struct MarkerSheetOptions {
+    pub family: String,
+    pub ids: String,
+    pub size_mm: f64,
+    pub output: String,
+    pub dpi: f64,
+    pub force: bool,
+}
+
+/// Parses `0-3,7,9-10`.
+pub fn parse_ids(s: &str) -> Result<Vec<usize>> {
+    let mut ids = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let (a, b): (usize, usize) = (
+            a.trim()
+                .parse()
+                .with_context(|| format!("--ids: '{part}'"))?,
+            b.trim()
+                .parse()
+                .with_context(|| format!("--ids: '{part}'"))?,
+        );
+        if b < a || b - a > 10_000 {
+            bail!("--ids: '{part}' is not a range");
+        }
+        ids.extend(a..=b);
+    }
+    if ids.is_empty() {
+        bail!("--ids: no ids");
+    }
+    Ok(ids)
+}
+
+/// `npr-ar markers generate`.
+pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
+    use crate::tracking::{apriltag, print};
+    if o.size_mm.is_nan() || o.size_mm <= 0.0 {
+        bail!("--size-mm must be positive");
+    }
+    let fam = apriltag::family(&o.family)?;
+    let name = apriltag::FAMILIES
+        .iter()
+        .find(|(n, k)| n.eq_ignore_ascii_case(&o.family) || k.eq_ignore_ascii_case(&o.family))
+        .map_or(o.family.as_str(), |f| f.0);
+    let markers = parse_ids(&o.ids)?
+        .into_iter()
+        .map(|id| {
+            Ok(print::PrintMarker {
+                modules: apriltag::tag_modules(&fam, id)?,
+                n: fam.total_width,
+                black_modules: fam.width_at_border,
+                label: format!("{name} id {id}"),
+            })
+        })
+        .collect::<Result<Vec<_>, crate::tracking::TrackingError>>()?;
+    let path = std::path::Path::new(&o.output);
+    if path.exists() && !o.force {
+        bail!("{} already exists (use --force to overwrite)", o.output);
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    let bytes = match ext.as_deref() {
+        Some("pdf") => print::pdf(&markers, o.size_mm)?,
+        Some("svg") => print::svg(&markers, o.size_mm)?.into_bytes(),
+        Some("png") => {
+            let (w, h, rgba) = print::png_pixels(&markers, o.size_mm, o.dpi);
+            let img = image::RgbaImage::from_raw(w, h, rgba).expect("sheet size");
+            let mut out = std::io::Cursor::new(Vec::new());
+            img.write_to(&mut out, image::ImageFormat::Png)?;
+            out.into_inner()
+        }
+        _ => bail!("{}: expected a .pdf, .svg or .png output", o.output),
+    };
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", o.output))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", o.output))?;
+    Ok(format!(
+        "{} markers, {} mm black square, -> {}",
+        markers.len(),
+        o.size_mm,
+        o.output
+    ))
+}

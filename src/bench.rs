@@ -21,6 +21,8 @@ pub enum PathSel {
 pub struct BenchOptions {
     /// Measure the object passes of the bundled models instead of filters.
     pub objects: bool,
+    /// Measure marker tracking (CPU only) on synthetic frames instead.
+    pub tracking: bool,
     pub sizes: Vec<String>,
     pub filters: Vec<String>,
     pub iterations: Vec<u32>,
@@ -88,6 +90,9 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
+    if o.tracking {
+        return measure_tracking(o);
+    }
     let sizes: Vec<(u32, u32)> = o
         .sizes
         .iter()
@@ -407,5 +412,94 @@ fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Res
             .with_context(|| format!("writing {path}"))?;
         println!("wrote {path}");
     }
+    Ok(())
+}
+
+/// Detection rate, accuracy and time of marker tracking on synthetic
+/// 640x480 frames with exact ground truth (markers 16-200 px, tilt up to
+/// 65 degrees, blur, noise, lighting, JPEG), plus marker-free frames.
+fn measure_tracking(o: &BenchOptions) -> Result<()> {
+    use crate::tracking::{apriltag, intrinsics::Intrinsics, pose, synth, Gray, MarkerDetector};
+    // The detector parallelises with rayon; the figure asked for is one
+    // core, so pin its pool to one thread unless the user chose otherwise.
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        std::env::set_var("RAYON_NUM_THREADS", "1");
+    }
+    let threads = std::env::var("RAYON_NUM_THREADS").unwrap_or_default();
+    let k = Intrinsics::from_fov(640, 480, 60.0);
+    let fam = apriltag::family("tag36h11")?;
+    let mut det = apriltag::AprilTagDetector::new(&["tag36h11"])?;
+    let n = o.frames.max(1) as u64;
+    let size = 0.08;
+    let (mut found, mut times, mut corner, mut rot, mut trans) =
+        (0, Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for seed in 0..n {
+        let s = synth::random_frame(
+            &k,
+            &fam,
+            (seed % 100) as usize,
+            size,
+            (16.0, 200.0),
+            65.0,
+            1000 + seed,
+        )?;
+        let gray = Gray::from_rgba(640, 480, &s.frame.rgba);
+        let t0 = Instant::now();
+        let dets = det.detect(&gray)?;
+        let p = dets
+            .first()
+            .and_then(|d| pose::solve(&k, size, &d.corners, None));
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+        if let (Some(d), Some(truth)) = (dets.first(), s.corners) {
+            found += 1;
+            corner.push(
+                (0..4)
+                    .map(|i| {
+                        ((d.corners[i][0] - truth[i][0]).powi(2)
+                            + (d.corners[i][1] - truth[i][1]).powi(2))
+                        .sqrt()
+                    })
+                    .sum::<f64>()
+                    / 4.0,
+            );
+            if let Some(p) = p {
+                rot.push(pose::rotation_angle(&p.rotation, &s.rotation).to_degrees());
+                trans.push(
+                    (p.translation - s.translation).length() / s.translation.length() * 100.0,
+                );
+            }
+        }
+    }
+    let mut false_pos = 0;
+    for seed in 0..(n / 2).max(1) {
+        let f = synth::distractor_frame(640, 480, 5000 + seed);
+        false_pos += det.detect(&Gray::from_rgba(640, 480, &f.rgba))?.len();
+    }
+    println!(
+        "marker tracking, tag36h11, 640x480, RAYON_NUM_THREADS={threads}, {n} synthetic frames + {} marker-free",
+        (n / 2).max(1)
+    );
+    println!(
+        "  detected:              {found}/{n} ({:.1}%)",
+        found as f64 / n as f64 * 100.0
+    );
+    println!("  false positives:       {false_pos}");
+    println!(
+        "  ms per frame:          median {:.2}, p95 {:.2} (detection + pose)",
+        percentile(&mut times.clone(), 0.5),
+        percentile(&mut times, 0.95)
+    );
+    println!(
+        "  corner error px:       median {:.3}",
+        percentile(&mut corner, 0.5)
+    );
+    println!(
+        "  rotation error deg:    median {:.3}",
+        percentile(&mut rot, 0.5)
+    );
+    println!(
+        "  translation error %:   median {:.3} of distance",
+        percentile(&mut trans, 0.5)
+    );
     Ok(())
 }

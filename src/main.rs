@@ -113,6 +113,33 @@ enum Command {
         #[arg(long, value_enum, default_value = "auto")]
         path: PathArg,
     },
+    /// Find markers and camera poses in images, sequences or Y4M video; JSON out.
+    Track {
+        /// Same inputs as stylize (demo, image, directory, pattern, .y4m, -).
+        input: String,
+        /// AprilTag families (repeat or comma-separate).
+        #[arg(long, value_delimiter = ',', default_value = "tag36h11")]
+        family: Vec<String>,
+        /// Side of the marker's black square, metres.
+        #[arg(long, default_value_t = 0.08)]
+        marker_size: f64,
+        /// OpenCV calibration file (YAML or JSON); default: 60 degree horizontal FOV.
+        #[arg(long)]
+        intrinsics: Option<String>,
+        /// Write the per-frame JSON here (`-` or none: stdout).
+        #[arg(long)]
+        json: Option<String>,
+        /// Report raw poses, without the One-Euro filter.
+        #[arg(long)]
+        no_filter: bool,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Printable markers.
+    Markers {
+        #[command(subcommand)]
+        command: MarkersCommand,
+    },
     /// List the bundled models.
     Models,
     /// List the built-in styles.
@@ -126,6 +153,10 @@ enum Command {
         /// --sizes applies (default there: 640x480,1280x720).
         #[arg(long)]
         objects: bool,
+        /// Measure marker tracking (detection rate, accuracy, ms per frame) on
+        /// synthetic 640x480 frames; --frames sets how many.
+        #[arg(long)]
+        tracking: bool,
         /// Frame sizes, WxH.
         #[arg(long, value_delimiter = ',', default_value = "320x240,640x480")]
         sizes: Vec<String>,
@@ -143,6 +174,28 @@ enum Command {
         /// Also write the results as JSON.
         #[arg(long)]
         json: Option<String>,
+    },
+}
+
+#[derive(Subcommand)]
+enum MarkersCommand {
+    /// A sheet of AprilTags at exact physical size (PDF, SVG or PNG).
+    Generate {
+        #[arg(long, default_value = "tag36h11")]
+        family: String,
+        /// Ids: `0-3`, `0,5,7-9`.
+        #[arg(long, default_value = "0-3")]
+        ids: String,
+        /// Side of the black square in millimetres.
+        #[arg(long, default_value_t = 80.0)]
+        size_mm: f64,
+        /// PNG resolution.
+        #[arg(long, default_value_t = 300.0)]
+        dpi: f64,
+        #[arg(short, long)]
+        output: String,
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -275,6 +328,50 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("npr-ar: rendered {} -> {dest}", o.model);
             Ok(())
         }
+        Command::Track {
+            input,
+            family,
+            marker_size,
+            intrinsics,
+            json,
+            no_filter,
+            force,
+        } => {
+            let o = app::TrackOptions {
+                input,
+                families: family,
+                marker_size,
+                intrinsics,
+                json,
+                filter: !no_filter,
+                force,
+            };
+            let summary = app::track(&o)?;
+            eprintln!("npr-ar: {summary}");
+            Ok(())
+        }
+        Command::Markers {
+            command:
+                MarkersCommand::Generate {
+                    family,
+                    ids,
+                    size_mm,
+                    dpi,
+                    output,
+                    force,
+                },
+        } => {
+            let o = app::MarkerSheetOptions {
+                family,
+                ids,
+                size_mm,
+                output,
+                dpi,
+                force,
+            };
+            eprintln!("npr-ar: {}", app::marker_sheet(&o)?);
+            Ok(())
+        }
         Command::Models => {
             for name in npr_ar::scene::models::NAMES {
                 let m = npr_ar::scene::models::load(name, 1.0)?;
@@ -332,6 +429,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Bench {
             objects,
+            tracking,
             sizes,
             filters,
             iterations,
@@ -359,6 +457,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let o = BenchOptions {
                 objects,
+                tracking,
                 sizes,
                 filters,
                 iterations,

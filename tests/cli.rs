@@ -555,3 +555,144 @@ fn render_models_and_bad_models() {
     let o = npr(&["models"], None);
     assert!(String::from_utf8_lossy(&o.stdout).contains("teapot"));
 }
+
+#[test]
+fn markers_generate_and_track_them_back() {
+    let d = tmp("markers");
+    let png = d.join("tags.png");
+    let o = npr(
+        &[
+            "markers",
+            "generate",
+            "--ids",
+            "2-4",
+            "--size-mm",
+            "40",
+            "--dpi",
+            "150",
+            "-o",
+            png.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let json = d.join("track.json");
+    let o = npr(
+        &[
+            "track",
+            png.to_str().unwrap(),
+            "--marker-size",
+            "0.04",
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let mut ids: Vec<u64> = v[0]["markers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["id"].as_u64().unwrap())
+        .collect();
+    ids.sort();
+    assert_eq!(ids, [2, 3, 4]);
+    let m = &v[0]["markers"][0];
+    assert_eq!(m["rotation"].as_array().unwrap().len(), 9);
+    assert_eq!(m["corners"].as_array().unwrap().len(), 4);
+    assert!(m["reprojection_error_px"].as_f64().unwrap() < 0.5);
+    // PDF and SVG at physical size; refuse to overwrite; bad ids.
+    let pdf = d.join("tags.pdf");
+    assert_eq!(
+        npr(
+            &[
+                "markers",
+                "generate",
+                "--ids",
+                "0-20",
+                "-o",
+                pdf.to_str().unwrap()
+            ],
+            None
+        )
+        .code,
+        0
+    );
+    let bytes = std::fs::read(&pdf).unwrap();
+    assert!(bytes.starts_with(b"%PDF-1.4") && bytes.ends_with(b"%%EOF\n"));
+    // 80 mm squares with their white ring and quiet zone: two per A4 page.
+    assert!(
+        String::from_utf8_lossy(&bytes).contains("/Count 11"),
+        "21 markers take 11 pages"
+    );
+    let svg = d.join("tags.svg");
+    assert_eq!(
+        npr(
+            &[
+                "markers",
+                "generate",
+                "--ids",
+                "0",
+                "--size-mm",
+                "80",
+                "-o",
+                svg.to_str().unwrap()
+            ],
+            None
+        )
+        .code,
+        0
+    );
+    assert!(
+        std::fs::read_to_string(&svg)
+            .unwrap()
+            .contains("width=\"80.0000\" height=\"10.0000\""),
+        "top border: 8 modules of 10 mm"
+    );
+    fails_with(
+        &npr(&["markers", "generate", "-o", svg.to_str().unwrap()], None),
+        "already exists",
+    );
+    fails_with(
+        &npr(
+            &[
+                "markers",
+                "generate",
+                "--ids",
+                "999",
+                "-o",
+                d.join("x.svg").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "ids 0..",
+    );
+    fails_with(
+        &npr(
+            &[
+                "markers",
+                "generate",
+                "--family",
+                "tag7",
+                "-o",
+                d.join("y.svg").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "unknown tag family",
+    );
+    fails_with(
+        &npr(
+            &[
+                "track",
+                png.to_str().unwrap(),
+                "--intrinsics",
+                d.join("none.yml").to_str().unwrap(),
+            ],
+            None,
+        ),
+        "none.yml",
+    );
+}

@@ -17,6 +17,7 @@ pub mod apriltag;
 pub mod filter;
 pub mod intrinsics;
 pub mod pose;
+pub mod print;
 pub mod synth;
 
 /// A marker found in a frame.
