@@ -240,6 +240,8 @@ fn run_steps(
 pub struct TrackOptions {
     pub input: String,
     pub families: Vec<String>,
+    /// ARToolKit template patterns to look for as well.
+    pub patt: Vec<String>,
     pub marker_size: f64,
     pub intrinsics: Option<String>,
     pub json: Option<String>,
@@ -257,6 +259,15 @@ pub fn track(o: &TrackOptions) -> Result<String> {
     }
     let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
     let mut detector = AprilTagDetector::new(&families)?;
+    let patterns = o
+        .patt
+        .iter()
+        .map(|p| crate::tracking::template::Pattern::load(std::path::Path::new(p)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let templates = crate::tracking::template::TemplateDetector {
+        patterns,
+        threshold: 0.8,
+    };
     let mut source = io::open_input(&o.input)?;
     if let Some(j) = &o.json {
         if j != "-" && std::path::Path::new(j).exists() && !o.force {
@@ -292,7 +303,10 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         };
         let t0 = std::time::Instant::now();
         let gray = Gray::from_rgba(frame.width as usize, frame.height as usize, &frame.rgba);
-        let found = detector.detect(&gray)?;
+        let mut found = detector.detect(&gray)?;
+        if !templates.patterns.is_empty() {
+            found.extend(templates.detect(&frame));
+        }
         let mut markers = Vec::new();
         for d in found {
             let key = (d.family.clone(), d.id);
@@ -358,6 +372,8 @@ pub fn track(o: &TrackOptions) -> Result<String> {
 }
 
 pub struct MarkerSheetOptions {
+    /// Template patterns to print instead of AprilTags.
+    pub patt: Vec<String>,
     pub family: String,
     pub ids: String,
     pub size_mm: f64,
@@ -392,10 +408,36 @@ pub fn parse_ids(s: &str) -> Result<Vec<usize>> {
 
 /// `npr-ar markers generate`.
 pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
-    use crate::tracking::{apriltag, print};
     if o.size_mm.is_nan() || o.size_mm <= 0.0 {
         bail!("--size-mm must be positive");
     }
+    let markers = if o.patt.is_empty() {
+        apriltag_sheet(o)?
+    } else {
+        template_sheet(&o.patt)?
+    };
+    write_sheet(o, &markers)
+}
+
+fn template_sheet(files: &[String]) -> Result<Vec<crate::tracking::print::PrintMarker>> {
+    use crate::tracking::{print, template};
+    files
+        .iter()
+        .map(|f| {
+            let p = template::Pattern::load(std::path::Path::new(f))?;
+            let (cells, n, black) = template::print_cells(&p);
+            Ok(print::PrintMarker {
+                cells,
+                n,
+                black_modules: black,
+                label: format!("pattern {}", p.name),
+            })
+        })
+        .collect()
+}
+
+fn apriltag_sheet(o: &MarkerSheetOptions) -> Result<Vec<crate::tracking::print::PrintMarker>> {
+    use crate::tracking::{apriltag, print};
     let fam = apriltag::family(&o.family)?;
     let name = apriltag::FAMILIES
         .iter()
@@ -404,14 +446,22 @@ pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
     let markers = parse_ids(&o.ids)?
         .into_iter()
         .map(|id| {
-            Ok(print::PrintMarker {
-                modules: apriltag::tag_modules(&fam, id)?,
-                n: fam.total_width,
-                black_modules: fam.width_at_border,
-                label: format!("{name} id {id}"),
-            })
+            Ok(print::PrintMarker::from_modules(
+                &apriltag::tag_modules(&fam, id)?,
+                fam.total_width,
+                fam.width_at_border,
+                format!("{name} id {id}"),
+            ))
         })
         .collect::<Result<Vec<_>, crate::tracking::TrackingError>>()?;
+    Ok(markers)
+}
+
+fn write_sheet(
+    o: &MarkerSheetOptions,
+    markers: &[crate::tracking::print::PrintMarker],
+) -> Result<String> {
+    use crate::tracking::print;
     let path = std::path::Path::new(&o.output);
     if path.exists() && !o.force {
         bail!("{} already exists (use --force to overwrite)", o.output);
@@ -421,10 +471,10 @@ pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
     let bytes = match ext.as_deref() {
-        Some("pdf") => print::pdf(&markers, o.size_mm)?,
-        Some("svg") => print::svg(&markers, o.size_mm)?.into_bytes(),
+        Some("pdf") => print::pdf(markers, o.size_mm)?,
+        Some("svg") => print::svg(markers, o.size_mm)?.into_bytes(),
         Some("png") => {
-            let (w, h, rgba) = print::png_pixels(&markers, o.size_mm, o.dpi);
+            let (w, h, rgba) = print::png_pixels(markers, o.size_mm, o.dpi);
             let img = image::RgbaImage::from_raw(w, h, rgba).expect("sheet size");
             let mut out = std::io::Cursor::new(Vec::new());
             img.write_to(&mut out, image::ImageFormat::Png)?;
@@ -441,4 +491,28 @@ pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
         o.size_mm,
         o.output
     ))
+}
+
+/// `npr-ar markers train`: a .patt from an image showing the marker.
+pub fn train_pattern(image: &str, output: &str, force: bool) -> Result<String> {
+    let mut src = io::open_input(image)?;
+    let frame = src
+        .next_frame()?
+        .with_context(|| format!("{image}: no frame"))?;
+    let path = std::path::Path::new(output);
+    if path.exists() && !force {
+        bail!("{output} already exists (use --force to overwrite)");
+    }
+    let name = path
+        .file_stem()
+        .map_or("pattern".into(), |s| s.to_string_lossy().into_owned());
+    let p = crate::tracking::template::train(&frame, image)?;
+    let tmp = path.with_extension("partial");
+    std::fs::write(
+        &tmp,
+        crate::tracking::template::Pattern { name, ..p }.to_patt(),
+    )
+    .with_context(|| format!("writing {output}"))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {output}"))?;
+    Ok(output.to_string())
 }

@@ -129,6 +129,9 @@ enum Command {
         /// Write the per-frame JSON here (`-` or none: stdout).
         #[arg(long)]
         json: Option<String>,
+        /// ARToolKit/AR.js template pattern(s) to find as well (repeatable).
+        #[arg(long)]
+        patt: Vec<String>,
         /// Report raw poses, without the One-Euro filter.
         #[arg(long)]
         no_filter: bool,
@@ -179,10 +182,13 @@ enum Command {
 
 #[derive(Subcommand)]
 enum MarkersCommand {
-    /// A sheet of AprilTags at exact physical size (PDF, SVG or PNG).
+    /// A sheet of AprilTags (or template markers) at exact physical size (PDF, SVG or PNG).
     Generate {
         #[arg(long, default_value = "tag36h11")]
         family: String,
+        /// Print these template patterns (.patt) instead of AprilTags.
+        #[arg(long)]
+        patt: Vec<String>,
         /// Ids: `0-3`, `0,5,7-9`.
         #[arg(long, default_value = "0-3")]
         ids: String,
@@ -192,6 +198,15 @@ enum MarkersCommand {
         /// PNG resolution.
         #[arg(long, default_value_t = 300.0)]
         dpi: f64,
+        #[arg(short, long)]
+        output: String,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Make an ARToolKit .patt from an image showing the marker (black
+    /// border of 25% of its side around the picture, on a light background).
+    Train {
+        image: String,
         #[arg(short, long)]
         output: String,
         #[arg(long)]
@@ -331,6 +346,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Track {
             input,
             family,
+            patt,
             marker_size,
             intrinsics,
             json,
@@ -340,6 +356,7 @@ fn run(cli: Cli) -> Result<()> {
             let o = app::TrackOptions {
                 input,
                 families: family,
+                patt,
                 marker_size,
                 intrinsics,
                 json,
@@ -354,6 +371,7 @@ fn run(cli: Cli) -> Result<()> {
             command:
                 MarkersCommand::Generate {
                     family,
+                    patt,
                     ids,
                     size_mm,
                     dpi,
@@ -362,6 +380,7 @@ fn run(cli: Cli) -> Result<()> {
                 },
         } => {
             let o = app::MarkerSheetOptions {
+                patt,
                 family,
                 ids,
                 size_mm,
@@ -370,6 +389,20 @@ fn run(cli: Cli) -> Result<()> {
                 force,
             };
             eprintln!("npr-ar: {}", app::marker_sheet(&o)?);
+            Ok(())
+        }
+        Command::Markers {
+            command:
+                MarkersCommand::Train {
+                    image,
+                    output,
+                    force,
+                },
+        } => {
+            eprintln!(
+                "npr-ar: trained {}",
+                app::train_pattern(&image, &output, force)?
+            );
             Ok(())
         }
         Command::Models => {

@@ -696,3 +696,106 @@ fn markers_generate_and_track_them_back() {
         "none.yml",
     );
 }
+
+#[test]
+fn template_markers_train_print_and_track() {
+    use npr_ar::tracking::template::{marker_image, Pattern, PATT_SIZE};
+    let d = tmp("patt");
+    // A project-made picture: an L of blue on white with a red dot.
+    let mut px = vec![255.0f32; PATT_SIZE * PATT_SIZE * 3];
+    for i in 2..14 {
+        for c in [(3, i), (4, i), (i, 12), (i, 13)] {
+            px[(c.1 * PATT_SIZE + c.0) * 3..][..3].copy_from_slice(&[30.0, 60.0, 170.0]);
+        }
+    }
+    px[(4 * PATT_SIZE + 11) * 3..][..3].copy_from_slice(&[210.0, 20.0, 20.0]);
+    let img = marker_image(&Pattern::from_sample("l", px), 200, 50);
+    let picture = d.join("l.png");
+    image::RgbaImage::from_raw(img.width, img.height, img.rgba.clone())
+        .unwrap()
+        .save(&picture)
+        .unwrap();
+    let patt = d.join("l.patt");
+    let o = npr(
+        &[
+            "markers",
+            "train",
+            picture.to_str().unwrap(),
+            "-o",
+            patt.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(Pattern::load(&patt).is_ok());
+    let sheet = d.join("sheet.png");
+    let o = npr(
+        &[
+            "markers",
+            "generate",
+            "--patt",
+            patt.to_str().unwrap(),
+            "--size-mm",
+            "60",
+            "--dpi",
+            "120",
+            "-o",
+            sheet.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let pdf = d.join("sheet.pdf");
+    assert_eq!(
+        npr(
+            &[
+                "markers",
+                "generate",
+                "--patt",
+                patt.to_str().unwrap(),
+                "-o",
+                pdf.to_str().unwrap()
+            ],
+            None
+        )
+        .code,
+        0
+    );
+    let json = d.join("t.json");
+    let o = npr(
+        &[
+            "track",
+            sheet.to_str().unwrap(),
+            "--patt",
+            patt.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        None,
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let m = &v[0]["markers"][0];
+    assert_eq!(m["family"], "patt:l", "{v}");
+    // Upright on the sheet: TL is the top-left corner.
+    let c = m["corners"].as_array().unwrap();
+    assert!(
+        c[0][0].as_f64().unwrap() < c[1][0].as_f64().unwrap()
+            && c[0][1].as_f64().unwrap() < c[3][1].as_f64().unwrap()
+    );
+    let bad = d.join("bad.patt");
+    std::fs::write(&bad, "1 2 3\n").unwrap();
+    fails_with(
+        &npr(
+            &[
+                "track",
+                sheet.to_str().unwrap(),
+                "--patt",
+                bad.to_str().unwrap(),
+            ],
+            None,
+        ),
+        "bad.patt",
+    );
+}

@@ -19,6 +19,7 @@ pub mod intrinsics;
 pub mod pose;
 pub mod print;
 pub mod synth;
+pub mod template;
 
 /// A marker found in a frame.
 #[derive(Clone, Debug, serde::Serialize)]

@@ -6,9 +6,9 @@
 
 use super::TrackingError;
 
-/// One marker to print: its modules (true = white), `n` x `n`, and a label.
+/// One marker to print: its cells (RGB), `n` x `n`, and a label.
 pub struct PrintMarker {
-    pub modules: Vec<bool>,
+    pub cells: Vec<[u8; 3]>,
     pub n: usize,
     /// Modules of the black square's side (where `size_mm` is measured).
     pub black_modules: usize,
@@ -49,24 +49,47 @@ fn layout(markers: &[PrintMarker], size_mm: f64) -> Result<(Vec<Placed>, f64), T
     Ok((placed, module))
 }
 
-/// Black rectangles of one marker, merged along rows: (x, y, w) in modules.
-fn black_runs(m: &PrintMarker) -> Vec<(usize, usize, usize)> {
-    let mut runs = Vec::new();
+impl PrintMarker {
+    /// An AprilTag from its modules (true = white).
+    pub fn from_modules(
+        modules: &[bool],
+        n: usize,
+        black_modules: usize,
+        label: String,
+    ) -> PrintMarker {
+        let cells = modules
+            .iter()
+            .map(|w| if *w { [255; 3] } else { [0; 3] })
+            .collect();
+        PrintMarker {
+            cells,
+            n,
+            black_modules,
+            label,
+        }
+    }
+}
+
+const WHITE: [u8; 3] = [255; 3];
+
+/// Non-white rectangles of one marker, merged along rows: (x, y, w, colour)
+/// in cells.
+fn runs(m: &PrintMarker) -> Vec<(usize, usize, usize, [u8; 3])> {
+    let mut out = Vec::new();
     for y in 0..m.n {
         let mut x = 0;
         while x < m.n {
-            if !m.modules[y * m.n + x] {
-                let start = x;
-                while x < m.n && !m.modules[y * m.n + x] {
-                    x += 1;
-                }
-                runs.push((start, y, x - start));
-            } else {
+            let c = m.cells[y * m.n + x];
+            let start = x;
+            while x < m.n && m.cells[y * m.n + x] == c {
                 x += 1;
+            }
+            if c != WHITE {
+                out.push((start, y, x - start, c));
             }
         }
     }
-    runs
+    out
 }
 
 pub fn svg(markers: &[PrintMarker], size_mm: f64) -> Result<String, TrackingError> {
@@ -79,13 +102,16 @@ pub fn svg(markers: &[PrintMarker], size_mm: f64) -> Result<String, TrackingErro
     );
     for (m, p) in markers.iter().zip(&placed) {
         let oy = p.y_mm + p.page as f64 * A4.1;
-        for (x, y, w) in black_runs(m) {
+        for (x, y, w, c) in runs(m) {
             s += &format!(
-                "<rect x=\"{:.4}\" y=\"{:.4}\" width=\"{:.4}\" height=\"{:.4}\" fill=\"black\"/>\n",
+                "<rect x=\"{:.4}\" y=\"{:.4}\" width=\"{:.4}\" height=\"{:.4}\" fill=\"#{:02x}{:02x}{:02x}\"/>\n",
                 p.x_mm + x as f64 * module,
                 oy + y as f64 * module,
                 w as f64 * module,
-                module
+                module,
+                c[0],
+                c[1],
+                c[2]
             );
         }
         s += &format!(
@@ -107,15 +133,17 @@ pub fn pdf(markers: &[PrintMarker], size_mm: f64) -> Result<Vec<u8>, TrackingErr
     for (m, p) in markers.iter().zip(&placed) {
         let c = &mut contents[p.page];
         // PDF's origin is the bottom-left.
-        for (x, y, w) in black_runs(m) {
+        for (x, y, w, col) in runs(m) {
             let x0 = (p.x_mm + x as f64 * module) * pt;
             let y0 = (A4.1 - (p.y_mm + (y + 1) as f64 * module)) * pt;
+            let [r, g, b] = col.map(|v| v as f64 / 255.0);
             c.push_str(&format!(
-                "{x0:.3} {y0:.3} {:.3} {:.3} re f\n",
+                "{r:.3} {g:.3} {b:.3} rg {x0:.3} {y0:.3} {:.3} {:.3} re f\n",
                 w as f64 * module * pt,
                 module * pt
             ));
         }
+        c.push_str("0 0 0 rg\n");
         let ty = (A4.1 - (p.y_mm + (m.n as f64 + 1.0) * module + 4.0)) * pt;
         let label = format!("{} ({size_mm} mm)", m.label)
             .replace('\\', "\\\\")
@@ -179,14 +207,13 @@ pub fn png_pixels(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (u32, u32,
     for (i, m) in markers.iter().enumerate() {
         for y in 0..n {
             for x in 0..n {
-                if !m.modules[y * n + x] {
-                    for dy in 0..px_per_module {
-                        for dx in 0..px_per_module {
-                            let px = i * cell + (x + 1) * px_per_module + dx;
-                            let py = (y + 1) * px_per_module + dy;
-                            let o = (py * w + px) * 4;
-                            rgba[o..o + 3].fill(0);
-                        }
+                let c = m.cells[y * n + x];
+                for dy in 0..px_per_module {
+                    for dx in 0..px_per_module {
+                        let px = i * cell + (x + 1) * px_per_module + dx;
+                        let py = (y + 1) * px_per_module + dy;
+                        let o = (py * w + px) * 4;
+                        rgba[o..o + 3].copy_from_slice(&c);
                     }
                 }
             }

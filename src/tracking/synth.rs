@@ -45,7 +45,7 @@ fn invert3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 
 /// Warps tag `id` of `fam` into `frame` so that the outer corners of its
 /// black border land on `corners` (TL, TR, BR, BL, pixel centres at
-/// integers), with `quiet` white modules around it and 4x4 supersampling.
+/// integers), with `quiet` white modules around it.
 pub fn warp_tag(
     frame: &mut Frame,
     fam: &TagFamily,
@@ -54,14 +54,34 @@ pub fn warp_tag(
     quiet: f64,
 ) -> Result<(), super::TrackingError> {
     let modules = super::apriltag::tag_modules(fam, id)?;
-    let tw = fam.total_width as f64;
-    let border = fam.width_at_border as f64;
-    let start = (tw - border) / 2.0;
+    let tw = fam.total_width;
+    // One pixel per module, white quiet zone around.
+    let q = quiet.ceil() as usize;
+    let n = tw + 2 * q;
+    let mut img = Frame::new(n as u32, n as u32);
+    img.rgba.fill(255);
+    for y in 0..tw {
+        for x in 0..tw {
+            if !modules[y * tw + x] {
+                img.set_pixel((x + q) as u32, (y + q) as u32, [0, 0, 0, 255]);
+            }
+        }
+    }
+    let start = ((tw - fam.width_at_border) / 2 + q) as f64;
+    let end = start + fam.width_at_border as f64;
+    warp_image(frame, &img, [start, end], corners);
+    Ok(())
+}
+
+/// Warps `src` (a marker picture, sampled nearest, as printed on paper:
+/// white 235, black 20) into `frame`, mapping the square `[lo, hi]^2` of
+/// `src` pixel edges onto `corners`; 4x4 supersampling gives the edges
+/// their anti-aliasing.
+pub fn warp_image(frame: &mut Frame, src: &Frame, square: [f64; 2], corners: &[[f64; 2]; 4]) {
     let h = square_to_quad(corners);
     let hi = invert3(&h);
-    // The marker's extent in unit-square coordinates, quiet zone included.
-    let lo = (-start - quiet) / border;
-    let hi_u = (tw - start + quiet) / border;
+    let side = square[1] - square[0];
+    let (lo_u, hi_u) = (-square[0] / side, (src.width as f64 - square[0]) / side);
     let map = |u: f64, v: f64| {
         let w = h[2][0] * u + h[2][1] * v + h[2][2];
         [
@@ -69,7 +89,12 @@ pub fn warp_tag(
             (h[1][0] * u + h[1][1] * v + h[1][2]) / w,
         ]
     };
-    let ext = [map(lo, lo), map(hi_u, lo), map(hi_u, hi_u), map(lo, hi_u)];
+    let ext = [
+        map(lo_u, lo_u),
+        map(hi_u, lo_u),
+        map(hi_u, hi_u),
+        map(lo_u, hi_u),
+    ];
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for p in ext {
         x0 = x0.min(p[0]);
@@ -83,7 +108,7 @@ pub fn warp_tag(
     const S: usize = 4;
     for y in ys {
         for x in xs.clone() {
-            let (mut cover, mut white) = (0.0, 0.0);
+            let (mut cover, mut acc) = (0.0, [0.0f64; 3]);
             for sy in 0..S {
                 for sx in 0..S {
                     let px = x as f64 + (sx as f64 + 0.5) / S as f64 - 0.5;
@@ -91,14 +116,15 @@ pub fn warp_tag(
                     let wz = hi[2][0] * px + hi[2][1] * py + hi[2][2];
                     let u = (hi[0][0] * px + hi[0][1] * py + hi[0][2]) / wz;
                     let v = (hi[1][0] * px + hi[1][1] * py + hi[1][2]) / wz;
-                    if u < lo || u >= hi_u || v < lo || v >= hi_u {
+                    let (mx, my) = (square[0] + u * side, square[0] + v * side);
+                    if mx < 0.0 || my < 0.0 || mx >= src.width as f64 || my >= src.height as f64 {
                         continue;
                     }
                     cover += 1.0;
-                    let (mx, my) = (u * border + start, v * border + start);
-                    let inside = mx >= 0.0 && my >= 0.0 && mx < tw && my < tw;
-                    if !inside || modules[my as usize * fam.total_width + mx as usize] {
-                        white += 1.0;
+                    let p = src.pixel(mx as u32, my as u32);
+                    for k in 0..3 {
+                        // Printed paper is not pure white nor the ink pure black.
+                        acc[k] += 20.0 + p[k] as f64 * (215.0 / 255.0);
                     }
                 }
             }
@@ -106,18 +132,63 @@ pub fn warp_tag(
                 continue;
             }
             let n = (S * S) as f64;
-            // Printed paper is not pure white nor the ink pure black.
-            let paper = 235.0 * white / n + 20.0 * (cover - white) / n;
             let keep = 1.0 - cover / n;
             let i = (y as usize * frame.width as usize + x as usize) * 4;
-            for k in 0..3 {
-                frame.rgba[i + k] = (frame.rgba[i + k] as f64 * keep + paper)
-                    .round()
-                    .clamp(0.0, 255.0) as u8;
+            for (dst, a) in frame.rgba[i..i + 3].iter_mut().zip(acc) {
+                *dst = (*dst as f64 * keep + a / n).round().clamp(0.0, 255.0) as u8;
             }
         }
     }
-    Ok(())
+}
+
+/// Corners of a random pose for a square of side `size` with its image side
+/// within `side_px` and tilt up to `max_tilt_deg`, fully inside the frame.
+pub fn random_pose(
+    k: &Intrinsics,
+    size: f64,
+    side_px: (f64, f64),
+    max_tilt_deg: f64,
+    rng: &mut Rng,
+) -> Option<(DMat3, DVec3, [[f64; 2]; 4], f64)> {
+    for _ in 0..200 {
+        let side = side_px.0 + (side_px.1 - side_px.0) * rng.unit() as f64;
+        let z = k.fx * size / side;
+        let tilt = (max_tilt_deg * rng.unit() as f64).to_radians();
+        let tilt_axis = rng.unit() as f64 * std::f64::consts::TAU;
+        let spin = rng.unit() as f64 * std::f64::consts::TAU;
+        // Facing the camera: marker z towards the camera (camera -z).
+        let facing = DMat3::from_rotation_x(std::f64::consts::PI);
+        let r = DMat3::from_axis_angle(DVec3::new(tilt_axis.cos(), tilt_axis.sin(), 0.0), tilt)
+            * facing
+            * DMat3::from_rotation_z(spin);
+        let margin = 0.6 * side + 4.0;
+        if k.width as f64 <= 2.0 * margin || k.height as f64 <= 2.0 * margin {
+            continue;
+        }
+        let u = margin + (k.width as f64 - 2.0 * margin) * rng.unit() as f64;
+        let v = margin + (k.height as f64 - 2.0 * margin) * rng.unit() as f64;
+        let t = DVec3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+        let pts = marker_corners(size).map(|p| r * p + t);
+        if pts.iter().any(|p| p.z <= 0.1 * z) {
+            continue;
+        }
+        let corners = pts.map(|p| k.project(p));
+        let fits = corners.iter().all(|c| {
+            c[0] > 2.0 && c[1] > 2.0 && c[0] < k.width as f64 - 3.0 && c[1] < k.height as f64 - 3.0
+        });
+        if fits {
+            return Some((r, t, corners, tilt.to_degrees()));
+        }
+    }
+    None
+}
+
+/// Blur, noise, lighting and JPEG as a webcam would add them.
+pub fn webcam_artefacts(frame: &mut Frame, rng: &mut Rng) {
+    let blur_r = [0, 0, 0, 1, 1, 2][(rng.unit() * 6.0) as usize % 6];
+    blur(frame, blur_r);
+    noise_and_light(frame, 2.0 + 4.0 * rng.unit(), 0.3 * rng.unit(), rng);
+    jpeg(frame, 60 + (rng.unit() * 35.0) as u8);
 }
 
 /// Separable box blur of `radius` pixels (0 = none), a motion/defocus stand-in.
@@ -226,46 +297,9 @@ pub fn random_frame(
 ) -> Result<SynthFrame, super::TrackingError> {
     let mut rng = Rng::new(seed);
     let mut frame = crate::demo::scene(k.width, k.height, seed as f32 * 0.37, seed);
-    // Choose a pose whose projection fits, retrying a few times.
-    for _ in 0..200 {
-        let side = side_px.0 + (side_px.1 - side_px.0) * rng.unit() as f64;
-        let z = k.fx * size / side;
-        let tilt = (max_tilt_deg * rng.unit() as f64).to_radians();
-        let tilt_axis = rng.unit() as f64 * std::f64::consts::TAU;
-        let spin = rng.unit() as f64 * std::f64::consts::TAU;
-        // Facing the camera: marker z towards the camera (camera -z).
-        let facing = DMat3::from_rotation_x(std::f64::consts::PI);
-        let r = DMat3::from_axis_angle(DVec3::new(tilt_axis.cos(), tilt_axis.sin(), 0.0), tilt)
-            * facing
-            * DMat3::from_rotation_z(spin);
-        let margin = 0.6 * side + 4.0;
-        let u = margin + (k.width as f64 - 2.0 * margin) * rng.unit() as f64;
-        let v = margin + (k.height as f64 - 2.0 * margin) * rng.unit() as f64;
-        if k.width as f64 <= 2.0 * margin || k.height as f64 <= 2.0 * margin {
-            continue;
-        }
-        let t = DVec3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
-        let pts = marker_corners(size).map(|p| r * p + t);
-        if pts.iter().any(|p| p.z <= 0.1 * z) {
-            continue;
-        }
-        let corners = pts.map(|p| k.project(p));
-        let fits = corners.iter().all(|c| {
-            c[0] > 2.0 && c[1] > 2.0 && c[0] < k.width as f64 - 3.0 && c[1] < k.height as f64 - 3.0
-        });
-        if !fits {
-            continue;
-        }
+    if let Some((r, t, corners, tilt)) = random_pose(k, size, side_px, max_tilt_deg, &mut rng) {
         warp_tag(&mut frame, fam, id, &corners, 1.0)?;
-        let blur_r = [0, 0, 0, 1, 1, 2][(rng.unit() * 6.0) as usize % 6];
-        blur(&mut frame, blur_r);
-        noise_and_light(
-            &mut frame,
-            2.0 + 4.0 * rng.unit(),
-            0.3 * rng.unit(),
-            &mut rng,
-        );
-        jpeg(&mut frame, 60 + (rng.unit() * 35.0) as u8);
+        webcam_artefacts(&mut frame, &mut rng);
         let avg_side = (0..4)
             .map(|i| DVec2::from(corners[i]).distance(DVec2::from(corners[(i + 1) % 4])))
             .sum::<f64>()
@@ -276,7 +310,7 @@ pub fn random_frame(
             rotation: r,
             translation: t,
             side_px: avg_side,
-            tilt_deg: tilt.to_degrees(),
+            tilt_deg: tilt,
         });
     }
     Err(super::TrackingError::Invalid(

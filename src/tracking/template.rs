@@ -1,0 +1,607 @@
+//! ARToolKit template markers: a black square whose inner half carries a
+//! picture, matched by normalised correlation against a trained `.patt`
+//! (the format of ARToolKit and AR.js: 4 orientations x 3 colour matrices
+//! B, G, R of 16x16 values 0..255; orientation k is the pattern turned k
+//! quarter turns clockwise).
+//!
+//! Squares are found here, not by the AprilTag decoder: adaptive threshold,
+//! dark connected components, a quadrilateral from each component's convex
+//! hull, and sub-pixel corners from lines fitted to the intensity edges.
+#![forbid(unsafe_code)]
+
+use super::{Detection, TrackingError};
+use crate::frame::Frame;
+
+pub const PATT_SIZE: usize = 16;
+const N: usize = PATT_SIZE * PATT_SIZE * 3;
+
+/// A trained pattern in its 4 orientations, each 16x16 RGB (row-major).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pattern {
+    pub name: String,
+    pub orientations: [Vec<f32>; 4],
+}
+
+fn rotate_cw(p: &[f32]) -> Vec<f32> {
+    let s = PATT_SIZE;
+    let mut out = vec![0.0; N];
+    for y in 0..s {
+        for x in 0..s {
+            // (x, y) of the rotated image comes from (y, s-1-x) of the source.
+            for c in 0..3 {
+                out[(y * s + x) * 3 + c] = p[((s - 1 - x) * s + y) * 3 + c];
+            }
+        }
+    }
+    out
+}
+
+impl Pattern {
+    /// From one 16x16 RGB sample (orientation 0).
+    pub fn from_sample(name: &str, rgb: Vec<f32>) -> Pattern {
+        let r1 = rotate_cw(&rgb);
+        let r2 = rotate_cw(&r1);
+        let r3 = rotate_cw(&r2);
+        Pattern {
+            name: name.into(),
+            orientations: [rgb, r1, r2, r3],
+        }
+    }
+
+    pub fn parse(text: &str, name: &str) -> Result<Pattern, TrackingError> {
+        let bad = |m: String| TrackingError::Invalid(format!("{name}: {m}"));
+        let mut values = Vec::with_capacity(4 * N);
+        for (line_no, line) in text.lines().enumerate() {
+            for tok in line.split_whitespace() {
+                let v: i64 = tok
+                    .parse()
+                    .map_err(|_| bad(format!("line {}: '{tok}' is not an integer", line_no + 1)))?;
+                if !(0..=255).contains(&v) {
+                    return Err(bad(format!("line {}: {v} is outside 0..255", line_no + 1)));
+                }
+                values.push(v as f32);
+            }
+        }
+        if values.len() != 4 * N {
+            return Err(bad(format!(
+                "has {} values; a .patt holds 4 orientations x 3 colours x 16 x 16 = {}",
+                values.len(),
+                4 * N
+            )));
+        }
+        let mut orientations: [Vec<f32>; 4] = Default::default();
+        for (k, o) in orientations.iter_mut().enumerate() {
+            let block = &values[k * N..(k + 1) * N];
+            *o = vec![0.0; N];
+            // File order: B, G, R matrices; ours: interleaved R, G, B.
+            for c in 0..3 {
+                for i in 0..PATT_SIZE * PATT_SIZE {
+                    o[i * 3 + (2 - c)] = block[c * PATT_SIZE * PATT_SIZE + i];
+                }
+            }
+        }
+        Ok(Pattern {
+            name: name.into(),
+            orientations,
+        })
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<Pattern, TrackingError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| TrackingError::Invalid(format!("cannot read {name}: {e}")))?;
+        let stem = path
+            .file_stem()
+            .map_or("patt".into(), |s| s.to_string_lossy().into_owned());
+        let mut p = Pattern::parse(&text, &name)?;
+        p.name = stem;
+        Ok(p)
+    }
+
+    pub fn to_patt(&self) -> String {
+        let mut s = String::new();
+        for o in &self.orientations {
+            for c in [2, 1, 0] {
+                for y in 0..PATT_SIZE {
+                    let row: Vec<String> = (0..PATT_SIZE)
+                        .map(|x| format!("{:3}", o[(y * PATT_SIZE + x) * 3 + c].round() as i32))
+                        .collect();
+                    s += &row.join(" ");
+                    s.push('\n');
+                }
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// Normalised correlation of two samples (mean removed).
+fn correlation(a: &[f32], b: &[f32]) -> f32 {
+    let (ma, mb) = (
+        a.iter().sum::<f32>() / N as f32,
+        b.iter().sum::<f32>() / N as f32,
+    );
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        let (x, y) = (x - ma, y - mb);
+        ab += x * y;
+        aa += x * x;
+        bb += y * y;
+    }
+    if aa <= 1e-6 || bb <= 1e-6 {
+        return 0.0;
+    }
+    ab / (aa * bb).sqrt()
+}
+
+/// A square found in the frame: corners clockwise from an arbitrary one.
+#[derive(Clone, Debug)]
+pub struct Square {
+    pub corners: [[f64; 2]; 4],
+}
+
+struct GrayF {
+    w: usize,
+    h: usize,
+    v: Vec<f32>,
+}
+
+impl GrayF {
+    fn at(&self, x: f64, y: f64) -> f32 {
+        let x = x.clamp(0.0, self.w as f64 - 1.001);
+        let y = y.clamp(0.0, self.h as f64 - 1.001);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let i = y0 * self.w + x0;
+        let a = self.v[i] + (self.v[i + 1] - self.v[i]) * fx;
+        let b = self.v[i + self.w] + (self.v[i + self.w + 1] - self.v[i + self.w]) * fx;
+        a + (b - a) * fy
+    }
+}
+
+fn luma(f: &Frame) -> GrayF {
+    let v = f
+        .rgba
+        .chunks_exact(4)
+        .map(|p| 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32)
+        .collect();
+    GrayF {
+        w: f.width as usize,
+        h: f.height as usize,
+        v,
+    }
+}
+
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        parent[i as usize] = parent[parent[i as usize] as usize];
+        i = parent[i as usize];
+    }
+    i
+}
+
+fn convex_hull(mut pts: Vec<(i32, i32)>) -> Vec<(i32, i32)> {
+    pts.sort();
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: (i32, i32), a: (i32, i32), b: (i32, i32)| -> i64 {
+        (a.0 - o.0) as i64 * (b.1 - o.1) as i64 - (a.1 - o.1) as i64 * (b.0 - o.0) as i64
+    };
+    let mut hull: Vec<(i32, i32)> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &(i32, i32)>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Finds dark square outlines (the black border of template markers).
+pub fn find_squares(frame: &Frame) -> Vec<Square> {
+    let g = luma(frame);
+    let (w, h) = (g.w, g.h);
+    if w < 16 || h < 16 {
+        return Vec::new();
+    }
+    // Adaptive threshold against the local mean (integral image).
+    let mut integral = vec![0f64; (w + 1) * (h + 1)];
+    for y in 0..h {
+        let mut row = 0.0;
+        for x in 0..w {
+            row += g.v[y * w + x] as f64;
+            integral[(y + 1) * (w + 1) + x + 1] = integral[y * (w + 1) + x + 1] + row;
+        }
+    }
+    let r = (w.max(h) / 24).max(4);
+    let mut dark = vec![false; w * h];
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        for x in 0..w {
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let s = integral[y1 * (w + 1) + x1]
+                - integral[y0 * (w + 1) + x1]
+                - integral[y1 * (w + 1) + x0]
+                + integral[y0 * (w + 1) + x0];
+            let mean = s / ((y1 - y0) * (x1 - x0)) as f64;
+            dark[y * w + x] = (g.v[y * w + x] as f64) < mean * 0.8 - 4.0;
+        }
+    }
+    // Connected components (4-connectivity) of dark pixels.
+    let mut parent: Vec<u32> = (0..(w * h) as u32).collect();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if !dark[i] {
+                continue;
+            }
+            for j in [(x > 0).then(|| i - 1), (y > 0).then(|| i - w)]
+                .into_iter()
+                .flatten()
+            {
+                if dark[j] {
+                    let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j as u32));
+                    if a != b {
+                        parent[a.max(b) as usize] = a.min(b);
+                    }
+                }
+            }
+        }
+    }
+    let mut comps: std::collections::HashMap<u32, Vec<(i32, i32)>> = Default::default();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if !dark[i] {
+                continue;
+            }
+            // Boundary pixels only: enough for the hull, far fewer points.
+            let edge = x == 0
+                || y == 0
+                || x == w - 1
+                || y == h - 1
+                || !dark[i - 1]
+                || !dark[i + 1]
+                || !dark[i - w]
+                || !dark[i + w];
+            if edge {
+                let root = find(&mut parent, i as u32);
+                comps.entry(root).or_default().push((x as i32, y as i32));
+            }
+        }
+    }
+    let mut squares = Vec::new();
+    for pts in comps.into_values() {
+        if pts.len() < 40 {
+            continue;
+        }
+        let (minx, maxx) = (
+            pts.iter().map(|p| p.0).min().unwrap(),
+            pts.iter().map(|p| p.0).max().unwrap(),
+        );
+        let (miny, maxy) = (
+            pts.iter().map(|p| p.1).min().unwrap(),
+            pts.iter().map(|p| p.1).max().unwrap(),
+        );
+        if maxx - minx < 14
+            || maxy - miny < 14
+            || minx <= 1
+            || miny <= 1
+            || maxx >= w as i32 - 2
+            || maxy >= h as i32 - 2
+        {
+            continue;
+        }
+        let hull = convex_hull(pts);
+        if hull.len() < 4 {
+            continue;
+        }
+        let Some(quad) = quad_from_hull(&hull) else {
+            continue;
+        };
+        if let Some(corners) = refine_quad(&g, &quad) {
+            squares.push(Square { corners });
+        }
+    }
+    squares
+}
+
+fn quad_from_hull(hull: &[(i32, i32)]) -> Option<[[f64; 2]; 4]> {
+    let p: Vec<[f64; 2]> = hull.iter().map(|&(x, y)| [x as f64, y as f64]).collect();
+    let d2 = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
+    let cx = p.iter().map(|q| q[0]).sum::<f64>() / p.len() as f64;
+    let cy = p.iter().map(|q| q[1]).sum::<f64>() / p.len() as f64;
+    let i0 = (0..p.len()).max_by(|&a, &b| d2(p[a], [cx, cy]).total_cmp(&d2(p[b], [cx, cy])))?;
+    let i2 = (0..p.len()).max_by(|&a, &b| d2(p[a], p[i0]).total_cmp(&d2(p[b], p[i0])))?;
+    let side = |q: [f64; 2]| {
+        (p[i2][0] - p[i0][0]) * (q[1] - p[i0][1]) - (p[i2][1] - p[i0][1]) * (q[0] - p[i0][0])
+    };
+    let i1 = (0..p.len()).max_by(|&a, &b| side(p[a]).total_cmp(&side(p[b])))?;
+    let i3 = (0..p.len()).min_by(|&a, &b| side(p[a]).total_cmp(&side(p[b])))?;
+    let quad = [p[i0], p[i1], p[i2], p[i3]];
+    // Area of the quad against the hull: a square's hull is the quad.
+    let area = |poly: &[[f64; 2]]| {
+        (0..poly.len())
+            .map(|i| {
+                poly[i][0] * poly[(i + 1) % poly.len()][1]
+                    - poly[(i + 1) % poly.len()][0] * poly[i][1]
+            })
+            .sum::<f64>()
+            .abs()
+            / 2.0
+    };
+    let (aq, ah) = (area(&quad), area(&p));
+    if ah < 150.0 || aq < 0.93 * ah {
+        return None;
+    }
+    // Sides of comparable length (not a sliver).
+    let sides: Vec<f64> = (0..4)
+        .map(|i| d2(quad[i], quad[(i + 1) % 4]).sqrt())
+        .collect();
+    let (smin, smax) = (
+        sides.iter().cloned().fold(f64::MAX, f64::min),
+        sides.iter().cloned().fold(0.0, f64::max),
+    );
+    if smin < 0.25 * smax {
+        return None;
+    }
+    // Clockwise in image coordinates (y down) from quad[0].
+    let signed = (0..4)
+        .map(|i| quad[i][0] * quad[(i + 1) % 4][1] - quad[(i + 1) % 4][0] * quad[i][1])
+        .sum::<f64>();
+    Some(if signed > 0.0 {
+        quad
+    } else {
+        [quad[0], quad[3], quad[2], quad[1]]
+    })
+}
+
+/// Sub-pixel corners: fit a line to the strongest edge along each side,
+/// intersect neighbours. Hull points lie on dark pixel centres, half a
+/// pixel inside the true edge, so each side is searched across a few pixels.
+fn refine_quad(g: &GrayF, q: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
+    let mut lines = Vec::new();
+    let (cx, cy) = ((q[0][0] + q[2][0]) / 2.0, (q[0][1] + q[2][1]) / 2.0);
+    for i in 0..4 {
+        let (a, b) = (q[i], q[(i + 1) % 4]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        let (mut nx, mut ny) = (-dy / len, dx / len);
+        // Outward normal.
+        let mid = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+        if (mid[0] - cx) * nx + (mid[1] - cy) * ny < 0.0 {
+            nx = -nx;
+            ny = -ny;
+        }
+        let mut pts = Vec::new();
+        let samples = (len / 2.0).clamp(6.0, 40.0) as usize;
+        for k in 0..samples {
+            let t = 0.12 + 0.76 * k as f64 / (samples - 1) as f64;
+            let p = [a[0] + dx * t, a[1] + dy * t];
+            // Edge = steepest rise from dark (inside) to bright (outside).
+            let (mut best, mut best_s) = (0.0f32, None);
+            let mut s = -2.5;
+            while s <= 3.0 {
+                let lo = g.at(p[0] + (s - 0.5) * nx, p[1] + (s - 0.5) * ny);
+                let hi = g.at(p[0] + (s + 0.5) * nx, p[1] + (s + 0.5) * ny);
+                if hi - lo > best {
+                    best = hi - lo;
+                    best_s = Some(s);
+                }
+                s += 0.25;
+            }
+            if let (Some(s), true) = (best_s, best > 12.0) {
+                pts.push([p[0] + s * nx, p[1] + s * ny]);
+            }
+        }
+        if pts.len() < 4 {
+            return None;
+        }
+        // Total least squares line through the points.
+        let n = pts.len() as f64;
+        let (mx, my) = (
+            pts.iter().map(|p| p[0]).sum::<f64>() / n,
+            pts.iter().map(|p| p[1]).sum::<f64>() / n,
+        );
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for p in &pts {
+            sxx += (p[0] - mx).powi(2);
+            sxy += (p[0] - mx) * (p[1] - my);
+            syy += (p[1] - my).powi(2);
+        }
+        let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        lines.push(([mx, my], [angle.cos(), angle.sin()]));
+    }
+    let mut out = [[0.0; 2]; 4];
+    for i in 0..4 {
+        // Corner i is where side i-1 meets side i.
+        let (p1, d1) = lines[(i + 3) % 4];
+        let (p2, d2) = lines[i];
+        let den = d1[0] * d2[1] - d1[1] * d2[0];
+        if den.abs() < 1e-6 {
+            return None;
+        }
+        let t = ((p2[0] - p1[0]) * d2[1] - (p2[1] - p1[1]) * d2[0]) / den;
+        out[i] = [p1[0] + t * d1[0], p1[1] + t * d1[1]];
+        if (out[i][0] - q[i][0]).abs() > 4.0 || (out[i][1] - q[i][1]).abs() > 4.0 {
+            return None;
+        }
+    }
+    Some(out)
+}
+
+/// The inner half of a square (ARToolKit: 25% border each side) sampled as
+/// 16x16 RGB, row 0 along corners[0] -> corners[1].
+pub fn sample_pattern(frame: &Frame, corners: &[[f64; 2]; 4]) -> Vec<f32> {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    let px = |x: f64, y: f64, c: usize| -> f32 {
+        let x = x.round().clamp(0.0, w as f64 - 1.0) as usize;
+        let y = y.round().clamp(0.0, h as f64 - 1.0) as usize;
+        frame.rgba[(y * w + x) * 4 + c] as f32
+    };
+    let hmat = super_square(corners);
+    let mut out = vec![0.0; N];
+    const SUB: usize = 3;
+    for y in 0..PATT_SIZE {
+        for x in 0..PATT_SIZE {
+            let mut acc = [0.0f32; 3];
+            for sy in 0..SUB {
+                for sx in 0..SUB {
+                    let u =
+                        0.25 + 0.5 * (x as f64 + (sx as f64 + 0.5) / SUB as f64) / PATT_SIZE as f64;
+                    let v =
+                        0.25 + 0.5 * (y as f64 + (sy as f64 + 0.5) / SUB as f64) / PATT_SIZE as f64;
+                    let (ix, iy) = hmat(u, v);
+                    for (c, a) in acc.iter_mut().enumerate() {
+                        *a += px(ix, iy, c);
+                    }
+                }
+            }
+            for c in 0..3 {
+                out[(y * PATT_SIZE + x) * 3 + c] = acc[c] / (SUB * SUB) as f32;
+            }
+        }
+    }
+    out
+}
+
+/// Maps the unit square to the quad (bilinear-exact projective map).
+fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
+    let (x0, y0, x1, y1, x2, y2, x3, y3) = (
+        q[0][0], q[0][1], q[1][0], q[1][1], q[2][0], q[2][1], q[3][0], q[3][1],
+    );
+    let (dx1, dx2, dx3) = (x1 - x2, x3 - x2, x0 - x1 + x2 - x3);
+    let (dy1, dy2, dy3) = (y1 - y2, y3 - y2, y0 - y1 + y2 - y3);
+    let den = dx1 * dy2 - dx2 * dy1;
+    let g = (dx3 * dy2 - dx2 * dy3) / den;
+    let hh = (dx1 * dy3 - dx3 * dy1) / den;
+    let (a, b, c) = (x1 - x0 + g * x1, x3 - x0 + hh * x3, x0);
+    let (d, e, f) = (y1 - y0 + g * y1, y3 - y0 + hh * y3, y0);
+    move |u, v| {
+        let z = g * u + hh * v + 1.0;
+        ((a * u + b * v + c) / z, (d * u + e * v + f) / z)
+    }
+}
+
+/// Template-marker detector over a set of trained patterns.
+pub struct TemplateDetector {
+    pub patterns: Vec<Pattern>,
+    /// Minimum correlation for a match (false positives stay near zero above 0.8).
+    pub threshold: f32,
+}
+
+impl TemplateDetector {
+    pub fn detect(&self, frame: &Frame) -> Vec<Detection> {
+        let mut out = Vec::new();
+        for sq in find_squares(frame) {
+            let sample = sample_pattern(frame, &sq.corners);
+            let mut best = (0.0f32, 0usize, 0usize);
+            for (pi, p) in self.patterns.iter().enumerate() {
+                for (k, o) in p.orientations.iter().enumerate() {
+                    let c = correlation(&sample, o);
+                    if c > best.0 {
+                        best = (c, pi, k);
+                    }
+                }
+            }
+            if best.0 >= self.threshold {
+                let (_, pi, k) = best;
+                // Sampled = canonical turned k quarter turns clockwise, so the
+                // canonical top-left is at sampled corner k.
+                let corners = std::array::from_fn(|i| sq.corners[(i + k) % 4]);
+                out.push(Detection {
+                    id: pi as u32,
+                    family: format!("patt:{}", self.patterns[pi].name),
+                    corners,
+                    margin: best.0,
+                });
+            }
+        }
+        // One detection per pattern: the best.
+        out.sort_by(|a, b| b.margin.total_cmp(&a.margin));
+        let mut seen = std::collections::HashSet::new();
+        out.retain(|d| seen.insert(d.id));
+        out
+    }
+}
+
+/// Trains a pattern from an image showing the marker (the largest square).
+pub fn train(frame: &Frame, name: &str) -> Result<Pattern, TrackingError> {
+    let squares = find_squares(frame);
+    let area = |s: &Square| {
+        let c = &s.corners;
+        ((c[2][0] - c[0][0]) * (c[3][1] - c[1][1]) - (c[3][0] - c[1][0]) * (c[2][1] - c[0][1]))
+            .abs()
+    };
+    let sq = squares.iter().max_by(|a, b| area(a).total_cmp(&area(b))).ok_or_else(|| {
+        TrackingError::Invalid(format!("{name}: no black square found (the marker needs a dark border of 25% of its side on a light background)"))
+    })?;
+    // Start from the corner nearest the image's top-left, so an upright
+    // marker picture trains as orientation 0.
+    let k = (0..4)
+        .min_by(|&a, &b| {
+            (sq.corners[a][0] + sq.corners[a][1]).total_cmp(&(sq.corners[b][0] + sq.corners[b][1]))
+        })
+        .unwrap();
+    let corners = std::array::from_fn(|i| sq.corners[(i + k) % 4]);
+    Ok(Pattern::from_sample(name, sample_pattern(frame, &corners)))
+}
+
+/// An ARToolKit-style marker image: black border (25% each side) around the
+/// pattern, on a white quiet zone; `side` pixels for the black square.
+pub fn marker_image(p: &Pattern, side: u32, quiet: u32) -> Frame {
+    let total = side + 2 * quiet;
+    let mut f = Frame::new(total, total);
+    f.rgba.fill(255);
+    for y in 0..side {
+        for x in 0..side {
+            let (u, v) = (x as f64 / side as f64, y as f64 / side as f64);
+            let px = if (0.25..0.75).contains(&u) && (0.25..0.75).contains(&v) {
+                let (ix, iy) = (
+                    ((u - 0.25) * 2.0 * PATT_SIZE as f64) as usize,
+                    ((v - 0.25) * 2.0 * PATT_SIZE as f64) as usize,
+                );
+                let o = &p.orientations[0][(iy * PATT_SIZE + ix) * 3..];
+                [o[0] as u8, o[1] as u8, o[2] as u8, 255]
+            } else {
+                [0, 0, 0, 255]
+            };
+            f.set_pixel(x + quiet, y + quiet, px);
+        }
+    }
+    f
+}
+
+/// The marker as print cells: a 4-cell white margin, an 8-cell black
+/// border and the 16x16 pattern (orientation 0), 40 x 40 cells.
+pub fn print_cells(p: &Pattern) -> (Vec<[u8; 3]>, usize, usize) {
+    let n = 40;
+    let mut cells = vec![[255u8; 3]; n * n];
+    for y in 4..36 {
+        for x in 4..36 {
+            cells[y * n + x] = [0, 0, 0];
+        }
+    }
+    for y in 0..PATT_SIZE {
+        for x in 0..PATT_SIZE {
+            let o = &p.orientations[0][(y * PATT_SIZE + x) * 3..];
+            cells[(y + 12) * n + x + 12] =
+                [o[0].round() as u8, o[1].round() as u8, o[2].round() as u8];
+        }
+    }
+    (cells, n, 32)
+}

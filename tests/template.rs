@@ -1,0 +1,165 @@
+//! ARToolKit template markers: .patt round trip, training, detection with
+//! the right orientation, and no false positives.
+use npr_ar::demo::Rng;
+use npr_ar::frame::Frame;
+use npr_ar::tracking::intrinsics::Intrinsics;
+use npr_ar::tracking::template::{self, Pattern, TemplateDetector, PATT_SIZE};
+use npr_ar::tracking::{apriltag, synth};
+
+/// A project-made pattern: an asymmetric glyph (an "F" with a dot) in two
+/// colours, so all four orientations differ.
+fn glyph(seed: u32) -> Vec<f32> {
+    let s = PATT_SIZE;
+    let mut p = vec![255.0f32; s * s * 3];
+    let mut set = |x: usize, y: usize, c: [f32; 3]| {
+        p[(y * s + x) * 3..(y * s + x) * 3 + 3].copy_from_slice(&c)
+    };
+    let ink = [20.0, 40.0 + 10.0 * seed as f32, 160.0];
+    for y in 2..14 {
+        set(3, y, ink);
+        set(4, y, ink);
+    }
+    for x in 3..13 {
+        set(x, 2, ink);
+        set(x, 3, ink);
+    }
+    for x in 3..10 {
+        set(x, 7 + seed as usize % 3, ink);
+        set(x, 8 + seed as usize % 3, ink);
+    }
+    for (x, y) in [(11, 11), (12, 11), (11, 12), (12, 12)] {
+        set(x, y, [200.0, 30.0, 30.0]);
+    }
+    p
+}
+
+fn marker(p: &Pattern) -> Frame {
+    template::marker_image(p, 160, 40)
+}
+
+#[test]
+fn patt_round_trip_and_bad_files() {
+    let p = Pattern::from_sample("glyph", glyph(0));
+    let text = p.to_patt();
+    assert_eq!(text.split_whitespace().count(), 4 * 3 * 16 * 16);
+    let q = Pattern::parse(&text, "glyph.patt").unwrap();
+    assert_eq!(q.orientations, p.orientations);
+    // Orientation 1 is orientation 0 turned a quarter clockwise.
+    let s = PATT_SIZE;
+    assert_eq!(
+        &p.orientations[1][0..3],
+        &p.orientations[0][((s - 1) * s) * 3..((s - 1) * s) * 3 + 3]
+    );
+    let e = Pattern::parse("1 2 3", "short.patt")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("short.patt") && e.contains("3072"), "{e}");
+    let e = Pattern::parse(&text.replacen("255", "256", 1), "big.patt")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("big.patt") && e.contains("256"), "{e}");
+    let e = Pattern::parse(&text.replacen("255", "x", 1), "word.patt")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("line 1") || e.contains("line"), "{e}");
+}
+
+#[test]
+fn training_from_an_image_recovers_the_pattern() {
+    let p = Pattern::from_sample("glyph", glyph(1));
+    let trained = template::train(&marker(&p), "trained").unwrap();
+    let diff: f32 = trained.orientations[0]
+        .iter()
+        .zip(&p.orientations[0])
+        .map(|(a, b)| (a - b).abs())
+        .sum::<f32>()
+        / (16 * 16 * 3) as f32;
+    assert!(diff < 6.0, "mean difference {diff}");
+    let mut blank = Frame::new(100, 100);
+    blank.rgba.fill(255);
+    assert!(template::train(&blank, "blank.png")
+        .unwrap_err()
+        .to_string()
+        .contains("no black square"));
+}
+
+#[test]
+fn detects_template_markers_in_synthetic_frames_with_orientation() {
+    let k = Intrinsics::from_fov(640, 480, 60.0);
+    let patterns = vec![
+        Pattern::from_sample("a", glyph(0)),
+        Pattern::from_sample("b", glyph(2)),
+    ];
+    let det = TemplateDetector {
+        patterns: patterns.clone(),
+        threshold: 0.8,
+    };
+    let (mut found, mut right, n) = (0, 0, 60);
+    let mut worst: f64 = 0.0;
+    for seed in 0..n {
+        let mut rng = Rng::new(seed);
+        let which = (seed % 2) as usize;
+        let mut f = npr_ar::demo::scene(640, 480, seed as f32, seed);
+        let (_, _, corners, _) =
+            synth::random_pose(&k, 0.08, (60.0, 220.0), 45.0, &mut rng).unwrap();
+        let img = marker(&patterns[which]);
+        synth::warp_image(&mut f, &img, [40.0, 200.0], &corners);
+        synth::webcam_artefacts(&mut f, &mut rng);
+        let dets = det.detect(&f);
+        if let Some(d) = dets.iter().find(|d| d.id == which as u32) {
+            found += 1;
+            let err = (0..4)
+                .map(|i| {
+                    ((d.corners[i][0] - corners[i][0]).powi(2)
+                        + (d.corners[i][1] - corners[i][1]).powi(2))
+                    .sqrt()
+                })
+                .fold(0.0, f64::max);
+            if err < 1.5 {
+                right += 1;
+                worst = worst.max(err);
+            }
+        }
+        assert!(
+            dets.iter().all(|d| d.id == which as u32),
+            "seed {seed}: wrong pattern"
+        );
+    }
+    eprintln!("template markers: found {found}/{n}, corners right (< 1.5 px, TL first) in {right}, worst {worst:.2} px");
+    assert!(found as f64 >= 0.85 * n as f64, "found {found}/{n}");
+    assert_eq!(
+        right,
+        found,
+        "orientation or corners wrong in {} frames",
+        found - right
+    );
+}
+
+#[test]
+fn no_false_template_matches_on_marker_free_or_apriltag_frames() {
+    let patterns = vec![
+        Pattern::from_sample("a", glyph(0)),
+        Pattern::from_sample("b", glyph(2)),
+    ];
+    let det = TemplateDetector {
+        patterns,
+        threshold: 0.8,
+    };
+    let k = Intrinsics::from_fov(640, 480, 60.0);
+    let fam = apriltag::family("tag36h11").unwrap();
+    for seed in 0..30 {
+        let f = synth::distractor_frame(640, 480, 100 + seed);
+        assert!(det.detect(&f).is_empty(), "distractor frame {seed}");
+        let s = synth::random_frame(
+            &k,
+            &fam,
+            seed as usize,
+            0.08,
+            (60.0, 200.0),
+            40.0,
+            300 + seed,
+        )
+        .unwrap();
+        assert!(det.detect(&s.frame).is_empty(), "AprilTag frame {seed}");
+    }
+}
