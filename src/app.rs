@@ -246,6 +246,7 @@ pub struct TrackOptions {
     pub intrinsics: Option<String>,
     pub json: Option<String>,
     pub filter: bool,
+    pub filter_config: crate::tracking::filter::OneEuroConfig,
     pub force: bool,
 }
 
@@ -318,7 +319,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
             let entry = previous.entry(key).or_insert_with(|| {
                 (
                     raw,
-                    filter::PoseFilter::new(Default::default(), o.filter),
+                    filter::PoseFilter::new(o.filter_config, o.filter),
                     index,
                 )
             });

@@ -23,6 +23,9 @@ pub struct BenchOptions {
     pub objects: bool,
     /// Measure marker tracking (CPU only) on synthetic frames instead.
     pub tracking: bool,
+    /// With `tracking`: also write the frames and their truth here, for
+    /// comparing other detectors on the same frames (scripts/compare-opencv.py).
+    pub export: Option<String>,
     pub sizes: Vec<String>,
     pub filters: Vec<String>,
     pub iterations: Vec<u32>,
@@ -433,6 +436,17 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
     let size = 0.08;
     let (mut found, mut times, mut corner, mut rot, mut trans) =
         (0, Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut truth = Vec::new();
+    if let Some(dir) = &o.export {
+        std::fs::create_dir_all(std::path::Path::new(dir).join("free"))
+            .with_context(|| format!("creating {dir}"))?;
+    }
+    let save = |path: std::path::PathBuf, f: &Frame| -> Result<()> {
+        image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone())
+            .expect("frame size")
+            .save(&path)
+            .with_context(|| format!("writing {}", path.display()))
+    };
     for seed in 0..n {
         let s = synth::random_frame(
             &k,
@@ -443,6 +457,19 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
             65.0,
             1000 + seed,
         )?;
+        if let Some(dir) = &o.export {
+            save(
+                std::path::Path::new(dir).join(format!("{seed:05}.png")),
+                &s.frame,
+            )?;
+            truth.push(serde_json::json!({
+                "frame": format!("{seed:05}.png"),
+                "id": seed % 100,
+                "corners": s.corners,
+                "side_px": s.side_px,
+                "tilt_deg": s.tilt_deg,
+            }));
+        }
         let gray = Gray::from_rgba(640, 480, &s.frame.rgba);
         let t0 = Instant::now();
         let dets = det.detect(&gray)?;
@@ -473,6 +500,14 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
     let mut false_pos = 0;
     for seed in 0..(n / 2).max(1) {
         let f = synth::distractor_frame(640, 480, 5000 + seed);
+        if let Some(dir) = &o.export {
+            save(
+                std::path::Path::new(dir)
+                    .join("free")
+                    .join(format!("{seed:05}.png")),
+                &f,
+            )?;
+        }
         false_pos += det.detect(&Gray::from_rgba(640, 480, &f.rgba))?.len();
     }
     println!(
@@ -501,5 +536,11 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
         "  translation error %:   median {:.3} of distance",
         percentile(&mut trans, 0.5)
     );
+    if let Some(dir) = &o.export {
+        let path = std::path::Path::new(dir).join("truth.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&truth)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("  frames and truth written to {dir}");
+    }
     Ok(())
 }

@@ -135,6 +135,12 @@ enum Command {
         /// Report raw poses, without the One-Euro filter.
         #[arg(long)]
         no_filter: bool,
+        /// One-Euro cut-off at rest, Hz (lower: less jitter, more lag).
+        #[arg(long, default_value_t = 1.0)]
+        filter_min_cutoff: f64,
+        /// One-Euro speed coefficient (higher: less lag when moving).
+        #[arg(long, default_value_t = 4.0)]
+        filter_beta: f64,
         #[arg(long)]
         force: bool,
     },
@@ -160,6 +166,10 @@ enum Command {
         /// synthetic 640x480 frames; --frames sets how many.
         #[arg(long)]
         tracking: bool,
+        /// With --tracking: also write the frames and their ground truth to this
+        /// folder (for scripts/compare-opencv.py).
+        #[arg(long)]
+        export: Option<String>,
         /// Frame sizes, WxH.
         #[arg(long, value_delimiter = ',', default_value = "320x240,640x480")]
         sizes: Vec<String>,
@@ -351,9 +361,25 @@ fn run(cli: Cli) -> Result<()> {
             intrinsics,
             json,
             no_filter,
+            filter_min_cutoff,
+            filter_beta,
             force,
         } => {
+            if filter_min_cutoff.is_nan()
+                || filter_min_cutoff <= 0.0
+                || filter_beta.is_nan()
+                || filter_beta < 0.0
+            {
+                anyhow::bail!(
+                    "--filter-min-cutoff must be positive and --filter-beta not negative"
+                );
+            }
             let o = app::TrackOptions {
+                filter_config: npr_ar::tracking::filter::OneEuroConfig {
+                    min_cutoff: filter_min_cutoff,
+                    beta: filter_beta,
+                    d_cutoff: 1.0,
+                },
                 input,
                 families: family,
                 patt,
@@ -463,6 +489,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             objects,
             tracking,
+            export,
             sizes,
             filters,
             iterations,
@@ -491,6 +518,7 @@ fn run(cli: Cli) -> Result<()> {
             let o = BenchOptions {
                 objects,
                 tracking,
+                export,
                 sizes,
                 filters,
                 iterations,
