@@ -12,7 +12,7 @@ use kornia_apriltag::family::TagFamily;
 
 /// Homography (as rows) mapping the unit square corners (0,0),(1,0),(1,1),(0,1)
 /// to `q` (TL, TR, BR, BL).
-fn square_to_quad(q: &[[f64; 2]; 4]) -> [[f64; 3]; 3] {
+pub(crate) fn square_to_quad(q: &[[f64; 2]; 4]) -> [[f64; 3]; 3] {
     // Heckbert's closed form.
     let (x0, y0, x1, y1, x2, y2, x3, y3) = (
         q[0][0], q[0][1], q[1][0], q[1][1], q[2][0], q[2][1], q[3][0], q[3][1],

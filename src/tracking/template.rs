@@ -479,21 +479,15 @@ pub fn sample_pattern(frame: &Frame, corners: &[[f64; 2]; 4]) -> Vec<f32> {
     out
 }
 
-/// Maps the unit square to the quad (bilinear-exact projective map).
+/// Maps the unit square to the quad (the projective map of its corners).
 fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
-    let (x0, y0, x1, y1, x2, y2, x3, y3) = (
-        q[0][0], q[0][1], q[1][0], q[1][1], q[2][0], q[2][1], q[3][0], q[3][1],
-    );
-    let (dx1, dx2, dx3) = (x1 - x2, x3 - x2, x0 - x1 + x2 - x3);
-    let (dy1, dy2, dy3) = (y1 - y2, y3 - y2, y0 - y1 + y2 - y3);
-    let den = dx1 * dy2 - dx2 * dy1;
-    let g = (dx3 * dy2 - dx2 * dy3) / den;
-    let hh = (dx1 * dy3 - dx3 * dy1) / den;
-    let (a, b, c) = (x1 - x0 + g * x1, x3 - x0 + hh * x3, x0);
-    let (d, e, f) = (y1 - y0 + g * y1, y3 - y0 + hh * y3, y0);
+    let h = super::synth::square_to_quad(q);
     move |u, v| {
-        let z = g * u + hh * v + 1.0;
-        ((a * u + b * v + c) / z, (d * u + e * v + f) / z)
+        let z = h[2][0] * u + h[2][1] * v + h[2][2];
+        (
+            (h[0][0] * u + h[0][1] * v + h[0][2]) / z,
+            (h[1][0] * u + h[1][1] * v + h[1][2]) / z,
+        )
     }
 }
 
