@@ -324,15 +324,18 @@ impl FilterChain {
 
     fn create_targets(&self, ctx: &Context, width: u32, height: u32) -> Result<Targets> {
         let stride = match self.path {
-            // Rows padded to whole 8-pixel blocks (two uvec4 stores).
-            ExecPath::ComputeBuffer => width.div_ceil(8) * 8,
+            // Rows padded to whole workgroups, so no invocation needs a
+            // bounds check before its stores.
+            ExecPath::ComputeBuffer => width.div_ceil(BUFFER_BLOCK.0) * BUFFER_BLOCK.0,
             _ => width,
         };
         let bytes = stride as u64 * height as u64 * 4;
         if self.path == ExecPath::ComputeBuffer {
             let info = ctx.info();
-            if stride as u64 * height as u64 > info.max_texel_buffer_elements as u64
-                || bytes > info.max_storage_buffer_range as u64
+            let padded =
+                stride as u64 * height.div_ceil(BUFFER_BLOCK.1) as u64 * BUFFER_BLOCK.1 as u64;
+            if padded / 4 > info.max_texel_buffer_elements as u64
+                || padded * 4 > info.max_storage_buffer_range as u64
             {
                 return Err(FilterError::Unsupported(format!(
                     "{width}x{height} exceeds the texel/storage buffer limits of {}; use --path compute-image",
@@ -393,10 +396,13 @@ impl FilterChain {
                 let usage = vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER
                     | vk::BufferUsageFlags::STORAGE_BUFFER
                     | usage_t;
+                // Whole workgroups of rows too: the last ones store padding.
+                let padded_rows = height.div_ceil(BUFFER_BLOCK.1) * BUFFER_BLOCK.1;
+                let ping_bytes = stride as u64 * padded_rows as u64 * 4;
                 for k in 0..2 {
                     let b = ctx.create_buffer(
                         &format!("ping-pong buffer {k}"),
-                        bytes,
+                        ping_bytes,
                         usage,
                         MemoryLocation::GpuOnly,
                     )?;
@@ -404,7 +410,7 @@ impl FilterChain {
                     let view = ctx.create_texel_view(
                         &format!("ping-pong buffer {k} texels"),
                         made.buffers.last().unwrap(),
-                        vk::Format::R32_UINT,
+                        vk::Format::R32G32B32A32_UINT,
                     )?;
                     made.views.push(view);
                 }
