@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 const PATHS: &[(&str, shaderc::ShaderKind)] = &[
     ("compute_image", shaderc::ShaderKind::Compute),
     ("compute_buffer", shaderc::ShaderKind::Compute),
+    ("compute_buffer2", shaderc::ShaderKind::Compute),
     ("fragment", shaderc::ShaderKind::Fragment),
 ];
 

@@ -68,6 +68,15 @@ type Result<T> = std::result::Result<T, FilterError>;
 pub struct Pass {
     pub step: Step,
     pub iteration: u32,
+}
+
+/// One dispatch or draw: `count` consecutive passes (2 where the
+/// compute-buffer path fuses two iterations of a step in registers).
+#[derive(Clone, Copy, Debug)]
+struct Dispatch {
+    /// Index of the first pass.
+    pass: usize,
+    count: u32,
     /// Index of the pipeline in the chain's list.
     pipeline: usize,
 }
@@ -119,6 +128,7 @@ pub struct FilterChain {
     layout: PipelineLayout,
     pipelines: Vec<Pipeline>,
     passes: Vec<Pass>,
+    dispatches: Vec<Dispatch>,
     targets: Option<Targets>,
     timed: bool,
 }
@@ -206,38 +216,63 @@ impl FilterChain {
             layout,
             pipelines: Vec::new(),
             passes: Vec::new(),
+            dispatches: Vec::new(),
             targets: None,
             timed: info.timestamps,
         };
-        let mut names: Vec<&str> = Vec::new();
+        // Pipelines by (filter, fused), built once each.
+        let mut built: Vec<(&str, bool)> = Vec::new();
         for step in steps {
-            let index = match names.iter().position(|n| *n == step.filter.name) {
-                Some(i) => i,
-                None => match chain.build_pipeline(ctx, step.filter.name, format) {
-                    Ok(p) => {
-                        chain.pipelines.push(p);
-                        names.push(step.filter.name);
-                        names.len() - 1
-                    }
-                    Err(e) => {
-                        chain.destroy(ctx);
-                        return Err(e);
-                    }
-                },
-            };
-            for iteration in 0..step.iterations {
-                chain.passes.push(Pass {
-                    step: step.clone(),
-                    iteration,
-                    pipeline: index,
+            let mut left = step.iterations;
+            while left > 0 {
+                let fused = path == ExecPath::ComputeBuffer && left >= 2;
+                let key = (step.filter.name, fused);
+                let pipeline = match built.iter().position(|k| *k == key) {
+                    Some(i) => i,
+                    None => match chain.build_pipeline(ctx, step.filter.name, format, fused) {
+                        Ok(p) => {
+                            chain.pipelines.push(p);
+                            built.push(key);
+                            built.len() - 1
+                        }
+                        Err(e) => {
+                            chain.destroy(ctx);
+                            return Err(e);
+                        }
+                    },
+                };
+                let count = if fused { 2 } else { 1 };
+                chain.dispatches.push(Dispatch {
+                    pass: chain.passes.len(),
+                    count,
+                    pipeline,
                 });
+                for _ in 0..count {
+                    let iteration = step.iterations - left;
+                    chain.passes.push(Pass {
+                        step: step.clone(),
+                        iteration,
+                    });
+                    left -= 1;
+                }
             }
         }
         Ok(chain)
     }
 
-    fn build_pipeline(&self, ctx: &Context, filter: &str, format: vk::Format) -> Result<Pipeline> {
-        let module = format!("{filter}.{}", self.path.shader_suffix());
+    fn build_pipeline(
+        &self,
+        ctx: &Context,
+        filter: &str,
+        format: vk::Format,
+        fused: bool,
+    ) -> Result<Pipeline> {
+        let suffix = if fused {
+            "compute_buffer2"
+        } else {
+            self.path.shader_suffix()
+        };
+        let module = format!("{filter}.{suffix}");
         let spirv =
             shaders::spirv(&module).ok_or_else(|| gpu::GpuError::MissingShader(module.clone()))?;
         let name = format!("{filter} ({})", self.path.name());
@@ -291,11 +326,20 @@ impl FilterChain {
         if !self.timed {
             return Ok(None);
         }
-        let n = self.passes.len();
+        let n = self.dispatches.len();
         let ts = ctx.read_timestamps_ms(&t.timestamps, n as u32 + 3)?;
+        // A fused dispatch counts as its passes, each half of its time.
+        let pass_ms = self
+            .dispatches
+            .iter()
+            .enumerate()
+            .flat_map(|(i, d)| {
+                std::iter::repeat_n((ts[i + 2] - ts[i + 1]) / d.count as f64, d.count as usize)
+            })
+            .collect();
         Ok(Some(FrameTiming {
             upload_ms: ts[1] - ts[0],
-            pass_ms: (0..n).map(|i| ts[i + 2] - ts[i + 1]).collect(),
+            pass_ms,
             readback_ms: ts[n + 2] - ts[n + 1],
             total_ms: ts[n + 2] - ts[0],
         }))
@@ -493,7 +537,7 @@ impl FilterChain {
         };
         made.stream = Some(ctx.create_stream("filter frame")?);
         made.timestamps =
-            Some(ctx.create_timestamps("filter timestamps", self.passes.len() as u32 + 3)?);
+            Some(ctx.create_timestamps("filter timestamps", self.dispatches.len() as u32 + 3)?);
 
         let mut buffers = std::mem::take(&mut made.buffers).into_iter();
         let staging = buffers.next().unwrap();
@@ -568,7 +612,8 @@ impl FilterChain {
                     rec.timestamp(&t.timestamps, 1);
                     let mut last = Access::TransferWrite;
                     let mut cur = 0;
-                    for (i, pass) in self.passes.iter().enumerate() {
+                    for (i, d) in self.dispatches.iter().enumerate() {
+                        let pass = &self.passes[d.pass];
                         // One global barrier orders the previous pass' write
                         // before this pass' reads (RAW) and its reads before
                         // this pass' writes (WAR).
@@ -581,7 +626,7 @@ impl FilterChain {
                             from,
                             to: &[Access::ComputeRead, Access::ComputeWrite],
                         }]);
-                        rec.bind(&self.pipelines[pass.pipeline], t.sets[cur]);
+                        rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
                         rec.push_constants(&self.layout, &self.push_block(t, pass));
                         rec.dispatch(
                             t.width.div_ceil(BUFFER_BLOCK.0),
@@ -636,7 +681,8 @@ impl FilterChain {
                     }
                     rec.timestamp(&t.timestamps, 1);
                     let mut cur = 0;
-                    for (i, pass) in self.passes.iter().enumerate() {
+                    for (i, d) in self.dispatches.iter().enumerate() {
+                        let pass = &self.passes[d.pass];
                         let other = 1 - cur;
                         let mut barriers = Vec::with_capacity(2);
                         if last[cur] != read {
@@ -654,7 +700,7 @@ impl FilterChain {
                             to: std::slice::from_ref(&write),
                         });
                         rec.barrier(&barriers);
-                        rec.bind(&self.pipelines[pass.pipeline], t.sets[cur]);
+                        rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
                         rec.push_constants(&self.layout, &self.push_block(t, pass));
                         if fragment {
                             rec.draw_fullscreen(&ping[other]);
@@ -697,7 +743,7 @@ impl FilterChain {
                 from: &[Access::TransferWrite],
                 to: &[Access::HostRead],
             }]);
-            rec.timestamp(&t.timestamps, self.passes.len() as u32 + 2);
+            rec.timestamp(&t.timestamps, self.dispatches.len() as u32 + 2);
             Ok(())
         });
         self.targets = Some(targets);
