@@ -4,12 +4,12 @@
 // buffer, four packed pixels per fetch, unpacked in the shader; writes are
 // four pixels per store; the rows in flight stay in registers. Buffers are
 // padded to whole workgroups, so no invocation exits early or masks stores.
-layout(local_size_x = 8, local_size_y = 4) in;
+layout(local_size_x = 8, local_size_y = 2) in;
 layout(set = 0, binding = 0) uniform usamplerBuffer src; // R32G32B32A32_UINT: 4 pixels per texel
 layout(set = 0, binding = 1, std430) writeonly buffer Dst { uvec4 dst[]; };
 
 const int BW = 8; // pixels per invocation in x (BW/4 uvec4 stores)
-const int BH = 8; // rows per invocation
+const int BH = 16; // rows per invocation
 
 // Loads the BW + 2 pixels x0 - 1 .. x0 + BW of row y (clamped to the
 // image), four pixels per fetch: x0 is a multiple of BW, so the row is

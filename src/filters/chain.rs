@@ -90,9 +90,9 @@ pub struct FrameTiming {
     pub total_ms: f64,
 }
 
-/// Pixels per workgroup of the buffer path: (BW x local_size_x, BH x local_size_y)
-/// of glsl/paths/compute_buffer.glsl.
-const BUFFER_BLOCK: (u32, u32) = (8 * 8, 8 * 4);
+/// Pixels per workgroup of the buffer paths: (BW x local_size_x, BH x local_size_y)
+/// of glsl/include/buffer_io.glsl.
+const BUFFER_BLOCK: (u32, u32) = (8 * 8, 16 * 2);
 const IMAGE_BLOCK: (u32, u32) = (16, 16);
 const PUSH_BYTES: u32 = 96;
 
