@@ -1,0 +1,137 @@
+//! Camera pixel formats to RGBA8 on the CPU (the reference for GPU
+//! conversion, and the fallback): YUYV, NV12 (BT.601 limited range), RGB24,
+//! BGR24, and MJPEG through the image crate's JPEG decoder.
+#![forbid(unsafe_code)]
+
+use crate::frame::Frame;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelFormat {
+    Yuyv,
+    Nv12,
+    Rgb24,
+    Bgr24,
+    Mjpeg,
+}
+
+impl PixelFormat {
+    /// From a V4L2 fourcc.
+    pub fn from_fourcc(f: &[u8; 4]) -> Option<PixelFormat> {
+        Some(match f {
+            b"YUYV" => PixelFormat::Yuyv,
+            b"NV12" => PixelFormat::Nv12,
+            b"RGB3" => PixelFormat::Rgb24,
+            b"BGR3" => PixelFormat::Bgr24,
+            b"MJPG" | b"JPEG" => PixelFormat::Mjpeg,
+            _ => return None,
+        })
+    }
+
+    /// Bytes of a frame, where fixed.
+    pub fn frame_bytes(self, w: usize, h: usize) -> Option<usize> {
+        match self {
+            PixelFormat::Yuyv => Some(w.div_ceil(2) * 2 * h * 2),
+            PixelFormat::Nv12 => Some(w * h + w.div_ceil(2) * 2 * h.div_ceil(2)),
+            PixelFormat::Rgb24 | PixelFormat::Bgr24 => Some(w * h * 3),
+            PixelFormat::Mjpeg => None,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConvertError {
+    #[error("unsupported camera pixel format {0} (supported: YUYV, NV12, RGB3, BGR3, MJPG)")]
+    Unsupported(String),
+    #[error("{format:?} frame of {got} bytes, expected {expected} for {width}x{height}")]
+    Size {
+        format: PixelFormat,
+        got: usize,
+        expected: usize,
+        width: usize,
+        height: usize,
+    },
+    #[error("MJPEG frame: {0}")]
+    Jpeg(String),
+}
+
+/// BT.601 limited range YCbCr to RGB, as the Y4M reader.
+#[inline]
+pub fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
+    let yy = (y as f32 - 16.0) * (255.0 / 219.0);
+    let (u, v) = (
+        (u as f32 - 128.0) * (255.0 / 224.0),
+        (v as f32 - 128.0) * (255.0 / 224.0),
+    );
+    let q = |x: f32| x.round().clamp(0.0, 255.0) as u8;
+    [
+        q(yy + 1.402 * v),
+        q(yy - 0.344_136 * u - 0.714_136 * v),
+        q(yy + 1.772 * u),
+    ]
+}
+
+pub fn to_rgba(
+    format: PixelFormat,
+    data: &[u8],
+    width: usize,
+    height: usize,
+) -> Result<Frame, ConvertError> {
+    if let Some(expected) = format.frame_bytes(width, height) {
+        if data.len() < expected {
+            return Err(ConvertError::Size {
+                format,
+                got: data.len(),
+                expected,
+                width,
+                height,
+            });
+        }
+    }
+    let mut f = Frame::new(width as u32, height as u32);
+    let out = &mut f.rgba;
+    match format {
+        PixelFormat::Rgb24 | PixelFormat::Bgr24 => {
+            let bgr = format == PixelFormat::Bgr24;
+            for (o, p) in out.chunks_exact_mut(4).zip(data.chunks_exact(3)) {
+                let [a, b, c] = [p[0], p[1], p[2]];
+                o.copy_from_slice(&if bgr { [c, b, a, 255] } else { [a, b, c, 255] });
+            }
+        }
+        PixelFormat::Yuyv => {
+            let row = width.div_ceil(2) * 4;
+            for y in 0..height {
+                for x in 0..width {
+                    let m = y * row + (x / 2) * 4;
+                    let (yy, u, v) = (data[m + (x % 2) * 2], data[m + 1], data[m + 3]);
+                    let rgb = yuv_to_rgb(yy, u, v);
+                    out[(y * width + x) * 4..][..4].copy_from_slice(&[rgb[0], rgb[1], rgb[2], 255]);
+                }
+            }
+        }
+        PixelFormat::Nv12 => {
+            let cw = width.div_ceil(2) * 2;
+            let uv = &data[width * height..];
+            for y in 0..height {
+                for x in 0..width {
+                    let c = (y / 2) * cw + (x / 2) * 2;
+                    let rgb = yuv_to_rgb(data[y * width + x], uv[c], uv[c + 1]);
+                    out[(y * width + x) * 4..][..4].copy_from_slice(&[rgb[0], rgb[1], rgb[2], 255]);
+                }
+            }
+        }
+        PixelFormat::Mjpeg => {
+            let img = image::load_from_memory_with_format(data, image::ImageFormat::Jpeg)
+                .map_err(|e| ConvertError::Jpeg(e.to_string()))?;
+            let rgba = img.to_rgba8();
+            if (rgba.width() as usize, rgba.height() as usize) != (width, height) {
+                return Err(ConvertError::Jpeg(format!(
+                    "decoded {}x{}, negotiated {width}x{height}",
+                    rgba.width(),
+                    rgba.height()
+                )));
+            }
+            f.rgba = rgba.into_raw();
+        }
+    }
+    Ok(f)
+}

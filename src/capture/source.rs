@@ -1,0 +1,134 @@
+//! Sources of live frames behind one trait, and the capture thread that
+//! feeds a ring from one: it never blocks on the renderer, reports a lost
+//! device, and keeps trying to reconnect.
+#![forbid(unsafe_code)]
+
+use super::ring::FrameRing;
+use crate::frame::Frame;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A frame with the time it was captured.
+#[derive(Clone, Debug)]
+pub struct CapturedFrame {
+    pub frame: Frame,
+    pub captured: Instant,
+    pub sequence: u64,
+}
+
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SourceError {
+    #[error("camera {0} is not available: {1}")]
+    Unavailable(String, String),
+    #[error("camera {0} disappeared: {1}")]
+    Lost(String, String),
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// Something that yields frames at its own pace (camera, demo scene, file).
+pub trait LiveSource: Send {
+    fn name(&self) -> String;
+    /// (Re)opens the device.
+    fn open(&mut self) -> Result<(), SourceError>;
+    /// The next frame; blocks until one is there (or the source fails).
+    fn next(&mut self) -> Result<CapturedFrame, SourceError>;
+}
+
+/// What the capture thread reports to the window and the log.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CaptureStatus {
+    Starting,
+    Running,
+    /// The device failed; the message says why; reconnecting.
+    Lost(String),
+    Stopped,
+}
+
+pub struct CaptureThread {
+    pub ring: Arc<FrameRing<CapturedFrame>>,
+    pub status: Arc<Mutex<CaptureStatus>>,
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl CaptureThread {
+    /// Starts capturing from `source` into a ring of `capacity` frames;
+    /// after a failure it retries opening every `retry`.
+    pub fn start(
+        mut source: Box<dyn LiveSource>,
+        capacity: usize,
+        retry: Duration,
+    ) -> CaptureThread {
+        let ring = Arc::new(FrameRing::new(capacity));
+        let status = Arc::new(Mutex::new(CaptureStatus::Starting));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (r, s, st) = (ring.clone(), status.clone(), stop.clone());
+        let set = move |v: CaptureStatus| *s.lock().unwrap_or_else(|e| e.into_inner()) = v;
+        let handle = std::thread::Builder::new()
+            .name("capture".into())
+            .spawn(move || {
+                let mut open = false;
+                while !st.load(Ordering::Relaxed) {
+                    if !open {
+                        match source.open() {
+                            Ok(()) => {
+                                open = true;
+                                set(CaptureStatus::Running);
+                            }
+                            Err(e) => {
+                                set(CaptureStatus::Lost(e.to_string()));
+                                std::thread::sleep(retry);
+                                continue;
+                            }
+                        }
+                    }
+                    match source.next() {
+                        Ok(f) => {
+                            r.push(f);
+                        }
+                        Err(e) => {
+                            open = false;
+                            set(CaptureStatus::Lost(e.to_string()));
+                            std::thread::sleep(retry);
+                        }
+                    }
+                }
+                set(CaptureStatus::Stopped);
+                r.close();
+            })
+            .expect("spawn capture thread");
+        CaptureThread {
+            ring,
+            status,
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    pub fn status(&self) -> CaptureStatus {
+        self.status
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Stops the thread and waits for it.
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl Drop for CaptureThread {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}

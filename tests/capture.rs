@@ -1,0 +1,258 @@
+//! Capture plumbing: the ring buffer, pixel-format conversion against CPU
+//! references, and device failure through the source trait with a fake camera.
+use npr_ar::capture::convert::{to_rgba, yuv_to_rgb, PixelFormat};
+use npr_ar::capture::ring::FrameRing;
+use npr_ar::capture::source::{
+    CaptureStatus, CaptureThread, CapturedFrame, LiveSource, SourceError,
+};
+use npr_ar::frame::Frame;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+#[test]
+fn ring_hands_out_the_newest_and_counts_drops() {
+    let ring = FrameRing::new(3);
+    assert_eq!(ring.take_newest(), None::<u32>);
+    for i in 0..10 {
+        ring.push(i);
+    }
+    // Capacity 3: 7 overwritten; taking the newest drops the other 2.
+    assert_eq!(ring.take_newest(), Some(9));
+    let s = ring.stats();
+    assert_eq!((s.pushed, s.taken, s.dropped), (10, 1, 9));
+    assert_eq!(ring.take_newest(), None);
+    // The producer never blocks, with nobody consuming.
+    let t0 = Instant::now();
+    for i in 0..100_000 {
+        ring.push(i);
+    }
+    assert!(t0.elapsed() < Duration::from_secs(2));
+    assert_eq!(ring.wait_newest(Duration::from_millis(1)), Some(99_999));
+    // An empty ring times out instead of hanging.
+    let t0 = Instant::now();
+    assert_eq!(ring.wait_newest(Duration::from_millis(50)), None);
+    assert!(t0.elapsed() >= Duration::from_millis(45));
+}
+
+fn test_rgb(w: usize, h: usize) -> Vec<[u8; 3]> {
+    (0..w * h)
+        .map(|i| {
+            [
+                (i * 7 % 256) as u8,
+                (i * 13 % 256) as u8,
+                (255 - i * 3 % 256) as u8,
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn rgb_and_bgr_convert_exactly() {
+    let (w, h) = (33, 7);
+    let px = test_rgb(w, h);
+    let rgb: Vec<u8> = px.iter().flatten().copied().collect();
+    let bgr: Vec<u8> = px.iter().flat_map(|p| [p[2], p[1], p[0]]).collect();
+    for (fmt, data) in [(PixelFormat::Rgb24, rgb), (PixelFormat::Bgr24, bgr)] {
+        let f = to_rgba(fmt, &data, w, h).unwrap();
+        for (i, p) in px.iter().enumerate() {
+            assert_eq!(
+                &f.rgba[i * 4..i * 4 + 4],
+                &[p[0], p[1], p[2], 255],
+                "{fmt:?} pixel {i}"
+            );
+        }
+    }
+}
+
+#[test]
+fn yuyv_and_nv12_match_the_bt601_reference() {
+    let (w, h): (usize, usize) = (17, 9); // odd sizes: chroma is shared by pixel pairs/quads
+    let ys: Vec<u8> = (0..w * h).map(|i| (16 + i * 5 % 220) as u8).collect();
+    let cw = w.div_ceil(2);
+    let us: Vec<u8> = (0..cw * h).map(|i| (30 + i * 11 % 190) as u8).collect();
+    let vs: Vec<u8> = (0..cw * h).map(|i| (40 + i * 17 % 180) as u8).collect();
+    // YUYV: per row, pairs Y0 U Y1 V.
+    let mut yuyv = Vec::new();
+    for y in 0..h {
+        for c in 0..cw {
+            let (x0, x1) = (2 * c, (2 * c + 1).min(w - 1));
+            yuyv.extend_from_slice(&[
+                ys[y * w + x0],
+                us[y * cw + c],
+                ys[y * w + x1],
+                vs[y * cw + c],
+            ]);
+        }
+    }
+    let f = to_rgba(PixelFormat::Yuyv, &yuyv, w, h).unwrap();
+    for y in 0..h {
+        for x in 0..w {
+            let e = yuv_to_rgb(ys[y * w + x], us[y * cw + x / 2], vs[y * cw + x / 2]);
+            assert_eq!(&f.rgba[(y * w + x) * 4..][..3], &e, "YUYV ({x}, {y})");
+        }
+    }
+    // NV12: Y plane, then interleaved UV at half resolution.
+    let ch = h.div_ceil(2);
+    let mut nv12 = ys.clone();
+    for cy in 0..ch {
+        for c in 0..cw {
+            nv12.extend_from_slice(&[us[cy * cw + c], vs[cy * cw + c]]);
+        }
+    }
+    let f = to_rgba(PixelFormat::Nv12, &nv12, w, h).unwrap();
+    for y in 0..h {
+        for x in 0..w {
+            let e = yuv_to_rgb(
+                ys[y * w + x],
+                us[(y / 2) * cw + x / 2],
+                vs[(y / 2) * cw + x / 2],
+            );
+            assert_eq!(&f.rgba[(y * w + x) * 4..][..3], &e, "NV12 ({x}, {y})");
+        }
+    }
+    // The reference itself: grey stays grey, limited range maps to full.
+    assert_eq!(yuv_to_rgb(16, 128, 128), [0, 0, 0]);
+    assert_eq!(yuv_to_rgb(235, 128, 128), [255, 255, 255]);
+}
+
+#[test]
+fn mjpeg_decodes_and_bad_frames_are_errors() {
+    let src = npr_ar::demo::scene(64, 48, 0.0, 2);
+    let rgb: Vec<u8> = src
+        .rgba
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 95)
+        .encode(&rgb, 64, 48, image::ExtendedColorType::Rgb8)
+        .unwrap();
+    let f = to_rgba(PixelFormat::Mjpeg, &jpeg, 64, 48).unwrap();
+    let err: f64 = f
+        .rgba
+        .iter()
+        .zip(&src.rgba)
+        .map(|(a, b)| a.abs_diff(*b) as f64)
+        .sum::<f64>()
+        / f.rgba.len() as f64;
+    assert!(err < 4.0, "mean abs error {err}");
+    // Not a JPEG at all (a truncated one decodes, padded, as webcams need).
+    assert!(to_rgba(PixelFormat::Mjpeg, &[0u8; 100], 64, 48).is_err());
+    assert!(to_rgba(PixelFormat::Mjpeg, &jpeg, 32, 48)
+        .unwrap_err()
+        .to_string()
+        .contains("negotiated"));
+    let e = to_rgba(PixelFormat::Yuyv, &[0; 10], 64, 48)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("6144"), "{e}");
+    assert_eq!(PixelFormat::from_fourcc(b"YUYV"), Some(PixelFormat::Yuyv));
+    assert_eq!(PixelFormat::from_fourcc(b"H264"), None);
+}
+
+/// A scripted camera: delivers frames, vanishes after `vanish_after`,
+/// refuses to open while `unplugged`, and can insist on a bad format.
+struct FakeCamera {
+    sent: u64,
+    vanish_after: u64,
+    unplugged: Arc<Mutex<bool>>,
+    bad_format: bool,
+}
+
+impl LiveSource for FakeCamera {
+    fn name(&self) -> String {
+        "/dev/fake0".into()
+    }
+    fn open(&mut self) -> Result<(), SourceError> {
+        if self.bad_format {
+            return Err(SourceError::Unsupported(
+                "/dev/fake0 offers only H264, which npr-ar cannot decode".into(),
+            ));
+        }
+        if *self.unplugged.lock().unwrap() {
+            return Err(SourceError::Unavailable(
+                self.name(),
+                "no such device".into(),
+            ));
+        }
+        Ok(())
+    }
+    fn next(&mut self) -> Result<CapturedFrame, SourceError> {
+        std::thread::sleep(Duration::from_millis(2));
+        if self.sent == self.vanish_after {
+            *self.unplugged.lock().unwrap() = true;
+            self.sent += 1;
+            return Err(SourceError::Lost(self.name(), "read failed: ENODEV".into()));
+        }
+        self.sent += 1;
+        Ok(CapturedFrame {
+            frame: Frame::new(8, 8),
+            captured: Instant::now(),
+            sequence: self.sent,
+        })
+    }
+}
+
+fn wait_for(t: &CaptureThread, want: impl Fn(&CaptureStatus) -> bool) -> CaptureStatus {
+    let t0 = Instant::now();
+    loop {
+        let s = t.status();
+        if want(&s) || t0.elapsed() > Duration::from_secs(5) {
+            return s;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_vanishing_camera_is_reported_and_reconnects() {
+    let unplugged = Arc::new(Mutex::new(false));
+    let cam = FakeCamera {
+        sent: 0,
+        vanish_after: 5,
+        unplugged: unplugged.clone(),
+        bad_format: false,
+    };
+    let t = CaptureThread::start(Box::new(cam), 4, Duration::from_millis(5));
+    let s = wait_for(&t, |s| matches!(s, CaptureStatus::Lost(_)));
+    match &s {
+        CaptureStatus::Lost(m) => assert!(
+            m.contains("disappeared") || m.contains("not available"),
+            "{m}"
+        ),
+        other => panic!("expected Lost, got {other:?}"),
+    }
+    let before = t.ring.stats().pushed;
+    assert_eq!(before, 5, "frames before the failure arrived");
+    *unplugged.lock().unwrap() = false; // plugged back in
+    assert_eq!(
+        wait_for(&t, |s| *s == CaptureStatus::Running),
+        CaptureStatus::Running
+    );
+    let t0 = Instant::now();
+    while t.ring.stats().pushed <= before && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(
+        t.ring.stats().pushed > before,
+        "frames flow again after reconnecting"
+    );
+    assert!(t.ring.wait_newest(Duration::from_secs(1)).is_some());
+    t.stop();
+}
+
+#[test]
+fn an_unsupported_format_is_a_clear_status() {
+    let cam = FakeCamera {
+        sent: 0,
+        vanish_after: u64::MAX,
+        unplugged: Arc::new(Mutex::new(false)),
+        bad_format: true,
+    };
+    let t = CaptureThread::start(Box::new(cam), 2, Duration::from_millis(5));
+    match wait_for(&t, |s| matches!(s, CaptureStatus::Lost(_))) {
+        CaptureStatus::Lost(m) => assert!(m.contains("H264"), "{m}"),
+        other => panic!("expected an error status, got {other:?}"),
+    }
+    t.stop();
+}
