@@ -11,37 +11,6 @@ layout(set = 0, binding = 1, std430) writeonly buffer Dst { uvec4 dst[]; };
 const int BW = 8; // pixels per invocation in x (BW/4 uvec4 stores)
 const int BH = 16; // rows per invocation
 
-// Loads the BW + 2 pixels x0 - 1 .. x0 + BW of row y (clamped to the
-// image), four pixels per fetch: x0 is a multiple of BW, so the row is
-// covered by the texels x0/4 - 1 .. x0/4 + BW/4.
-void load_row(int x0, int y, out vec4 row[BW + 2]) {
-    y = clamp(y, 0, pc.size.y - 1);
-    int base = (y * pc.stride + x0) / 4;
-    int first = y * pc.stride / 4;
-    uvec4 left = texelFetch(src, max(base - 1, first));
-    row[0] = unpackUnorm4x8(left.w);
-    [[unroll]] for (int k = 0; k < BW / 4; k++) {
-        uvec4 t = texelFetch(src, base + k);
-        row[1 + 4 * k] = unpackUnorm4x8(t.x);
-        row[2 + 4 * k] = unpackUnorm4x8(t.y);
-        row[3 + 4 * k] = unpackUnorm4x8(t.z);
-        row[4 + 4 * k] = unpackUnorm4x8(t.w);
-    }
-    // The texel after the block, kept inside the row (past the row's end
-    // it is replaced by the clamp below).
-    row[BW + 1] = unpackUnorm4x8(texelFetch(src, min(base + BW / 4, first + pc.stride / 4 - 1)).x);
-    // Clamp at the borders: the left neighbour of pixel 0 is itself, and
-    // everything past the last pixel repeats it.
-    if (x0 == 0) {
-        row[0] = row[1];
-    }
-    [[unroll]] for (int i = 1; i < BW + 2; i++) {
-        if (x0 - 1 + i > pc.size.x - 1) {
-            row[i] = row[i - 1];
-        }
-    }
-}
-
 // Stores BW packed pixels of row y starting at x0.
 void store_row(int x0, int y, vec4 v[BW]) {
     int base = (y * pc.stride + x0) / 4;
@@ -81,3 +50,14 @@ void load_wide(int x0, int y, out vec4 row[BW + 4]) {
         }
     }
 }
+
+// Loads the BW + 2 pixels x0 - 1 .. x0 + BW of row y (clamped); the unused
+// outermost pixels of the wide load cost nothing once compiled.
+void load_row(int x0, int y, out vec4 row[BW + 2]) {
+    vec4 wide[BW + 4];
+    load_wide(x0, y, wide);
+    [[unroll]] for (int i = 0; i < BW + 2; i++) {
+        row[i] = wide[i + 1];
+    }
+}
+

@@ -1,33 +1,9 @@
-// One filter pass per dispatch, 8x8 pixels per invocation.
+// One filter pass per dispatch, 8x16 pixels per invocation (see
+// include/buffer_io.glsl).
 #include "../include/buffer_io.glsl"
+#define SOURCE_ROW load_row
+#include "../include/buffer_block.glsl"
 
 void main() {
-    // Buffers are padded to whole workgroups in both directions, so every
-    // invocation reads clamped pixels and stores in bounds: no divergent
-    // exit, no masked stores (on CPU devices a masked store is a per-lane loop).
-    ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(BW, BH);
-    // Loops are unrolled so that the rows live in registers: on lavapipe a
-    // local array indexed at run time becomes per-lane memory traffic.
-    vec4 above[BW + 2];
-    vec4 mid[BW + 2];
-    vec4 below[BW + 2];
-    load_row(o.x, o.y - 1, above);
-    load_row(o.x, o.y, mid);
-    [[unroll]] for (int j = 0; j < BH; j++) {
-        int y = o.y + j;
-        load_row(o.x, y + 1, below);
-        vec4 out_row[BW];
-        [[unroll]] for (int i = 0; i < BW; i++) {
-            out_row[i] = filter_pixel(ivec2(o.x + i, y),
-                above[i], above[i + 1], above[i + 2],
-                mid[i], mid[i + 1], mid[i + 2],
-                below[i], below[i + 1], below[i + 2]);
-        }
-        // Padding pixels are written but never read (loads clamp to size).
-        store_row(o.x, y, out_row);
-        [[unroll]] for (int i = 0; i < BW + 2; i++) {
-            above[i] = mid[i];
-            mid[i] = below[i];
-        }
-    }
+    filter_block();
 }

@@ -30,27 +30,9 @@ void intermediate_row(int x0, int y, out vec4 m[BW + 2]) {
     }
 }
 
+#define SOURCE_ROW intermediate_row
+#include "../include/buffer_block.glsl"
+
 void main() {
-    ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(BW, BH);
-    vec4 above[BW + 2];
-    vec4 mid[BW + 2];
-    vec4 below[BW + 2];
-    intermediate_row(o.x, o.y - 1, above);
-    intermediate_row(o.x, o.y, mid);
-    [[unroll]] for (int j = 0; j < BH; j++) {
-        int y = o.y + j;
-        intermediate_row(o.x, y + 1, below);
-        vec4 out_row[BW];
-        [[unroll]] for (int i = 0; i < BW; i++) {
-            out_row[i] = filter_pixel(ivec2(o.x + i, y),
-                above[i], above[i + 1], above[i + 2],
-                mid[i], mid[i + 1], mid[i + 2],
-                below[i], below[i + 1], below[i + 2]);
-        }
-        store_row(o.x, y, out_row);
-        [[unroll]] for (int i = 0; i < BW + 2; i++) {
-            above[i] = mid[i];
-            mid[i] = below[i];
-        }
-    }
+    filter_block();
 }
