@@ -202,7 +202,9 @@ pub fn png_pixels(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (u32, u32,
         .max(1.0) as usize;
     let n = markers[0].n;
     let cell = (n + 2) * px_per_module;
-    let (w, h) = (cell * markers.len(), cell);
+    // A strip below each marker for its id in seven-segment digits.
+    let strip = (2 * px_per_module).max(16);
+    let (w, h) = (cell * markers.len(), cell + strip);
     let mut rgba = vec![255u8; w * h * 4];
     for (i, m) in markers.iter().enumerate() {
         for y in 0..n {
@@ -218,6 +220,59 @@ pub fn png_pixels(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (u32, u32,
                 }
             }
         }
+        let id: String = m
+            .label
+            .rsplit(' ')
+            .next()
+            .unwrap_or("")
+            .chars()
+            .filter(|c| c.is_ascii_digit())
+            .collect();
+        draw_digits(
+            &mut rgba,
+            w,
+            i * cell + px_per_module,
+            cell,
+            strip * 3 / 4,
+            &id,
+        );
     }
     (w as u32, h as u32, rgba)
+}
+
+/// Seven-segment digits, `height` pixels tall, top-left at (x, y).
+fn draw_digits(rgba: &mut [u8], w: usize, x: usize, y: usize, height: usize, digits: &str) {
+    // Segments a b c d e f g as bits 0..6.
+    const MASKS: [u8; 10] = [0x3f, 0x06, 0x5b, 0x4f, 0x66, 0x6d, 0x7d, 0x07, 0x7f, 0x6f];
+    let (dw, t) = (height / 2, (height / 8).max(1));
+    let mut rect = |x0: usize, y0: usize, rw: usize, rh: usize| {
+        for yy in y0..y0 + rh {
+            for xx in x0..x0 + rw {
+                let o = (yy * w + xx) * 4;
+                if o + 3 < rgba.len() && xx < w {
+                    rgba[o..o + 3].fill(0);
+                }
+            }
+        }
+    };
+    for (k, ch) in digits.chars().enumerate() {
+        let Some(d) = ch.to_digit(10) else { continue };
+        let m = MASKS[d as usize];
+        let ox = x + k * (dw + 2 * t);
+        let half = height / 2;
+        let segs = [
+            (ox, y, dw, t),
+            (ox + dw - t, y, t, half),
+            (ox + dw - t, y + half, t, half),
+            (ox, y + height - t, dw, t),
+            (ox, y + half, t, half),
+            (ox, y, t, half),
+            (ox, y + half - t / 2, dw, t),
+        ];
+        for (bit, &(sx, sy, sw, sh)) in segs.iter().enumerate() {
+            if m & (1 << bit) != 0 {
+                rect(sx, sy, sw, sh);
+            }
+        }
+    }
 }
