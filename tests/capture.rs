@@ -256,3 +256,44 @@ fn an_unsupported_format_is_a_clear_status() {
     }
     t.stop();
 }
+
+#[test]
+fn the_demo_camera_is_tracked_from_pixels() {
+    use npr_ar::capture::demo::{DemoCamera, MARKER_SIZE};
+    use npr_ar::tracking::{apriltag::AprilTagDetector, pose, Gray, MarkerDetector};
+    let cam = DemoCamera::new(640, 480, 30.0, false).unwrap();
+    let mut det = AprilTagDetector::new(&["tag36h11"]).unwrap();
+    let (mut found, mut worst_rot, mut worst_t) = (0, 0.0f64, 0.0f64);
+    let n = 40;
+    for i in 0..n {
+        let (frame, r, t) = cam.render(i * 7).unwrap();
+        if i == 3 {
+            let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("demo-camera.png");
+            image::RgbaImage::from_raw(640, 480, frame.rgba.clone())
+                .unwrap()
+                .save(path)
+                .unwrap();
+        }
+        let dets = det.detect(&Gray::from_rgba(640, 480, &frame.rgba)).unwrap();
+        if let Some(d) = dets.iter().find(|d| d.id == 0) {
+            found += 1;
+            let p = pose::solve(&cam.intrinsics, MARKER_SIZE, &d.corners, None).unwrap();
+            worst_rot = worst_rot.max(pose::rotation_angle(&p.rotation, &r).to_degrees());
+            worst_t = worst_t.max((p.translation - t).length());
+        }
+    }
+    eprintln!("demo camera: marker found in {found}/{n} frames, worst rotation error {worst_rot:.2} deg, worst translation error {:.1} mm", worst_t * 1000.0);
+    assert_eq!(found, n, "the marker is always in view and large");
+    assert!(
+        worst_rot < 2.0 && worst_t < 0.01,
+        "{worst_rot} deg, {worst_t} m"
+    );
+    // As a live source it delivers frames through the capture thread.
+    let t = CaptureThread::start(Box::new(cam), 2, Duration::from_millis(5));
+    let f = t
+        .ring
+        .wait_newest(Duration::from_secs(10))
+        .expect("a demo frame");
+    assert_eq!((f.frame.width, f.frame.height), (640, 480));
+    t.stop();
+}

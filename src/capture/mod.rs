@@ -4,5 +4,6 @@
 #![forbid(unsafe_code)]
 
 pub mod convert;
+pub mod demo;
 pub mod ring;
 pub mod source;
