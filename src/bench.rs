@@ -320,8 +320,8 @@ struct ObjectRow {
 
 /// Object pass cost (fill + silhouette, GPU timestamps) per bundled model.
 fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+    use crate::scene::models;
     use crate::scene::renderer::{ObjectRenderer, OutlineMethod};
-    use crate::scene::{camera, models};
     let info = ctx.info().clone();
     if !info.timestamps {
         bail!("{} has no timestamp queries; bench needs them", info.name);
@@ -348,18 +348,10 @@ fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Res
                     (crate::style::Shading::Gooch, 3.0, false),
                 ] {
                     let p = crate::scene::renderer::DrawParams {
-                        shading,
-                        silhouette,
                         force_fallback: fallback,
-                        view: camera::orbit(30.0, 25.0, 2.6, glam::Vec3::new(0.0, 0.0, 0.3)),
-                        proj: camera::perspective(40.0, w as f32 / h as f32, 0.05, 100.0),
-                        light_eye: camera::light_in_eye_space(-35.0, 35.0, 10.0),
-                        color1: [0.9, 0.6, 0.2],
-                        color2: [0.5, 0.3, 0.1],
-                        warm: [0.6, 0.6, 0.0],
-                        cool: [0.0, 0.0, 0.6],
-                        diffuse_warm: 0.45,
-                        diffuse_cool: 0.45,
+                        ..crate::scene::renderer::DrawParams::standard(
+                            shading, silhouette, w, h, 0.3,
+                        )
                     };
                     let mut ms = Vec::new();
                     for i in 0..o.frames + 3 {

@@ -7,28 +7,15 @@
 mod common;
 
 use npr_ar::frame::Frame;
+use npr_ar::scene::models;
 use npr_ar::scene::renderer::{DrawParams, ObjectRenderer, Shading};
-use npr_ar::scene::{camera, models};
 use std::path::Path;
 
 const W: u32 = 160;
 const H: u32 = 120;
 
 fn params(shading: Shading) -> DrawParams {
-    DrawParams {
-        shading,
-        silhouette: 2.0,
-        force_fallback: false,
-        view: camera::orbit(30.0, 25.0, 2.6, glam::Vec3::new(0.0, 0.0, 0.35)),
-        proj: camera::perspective(40.0, W as f32 / H as f32, 0.05, 100.0),
-        light_eye: camera::light_in_eye_space(-35.0, 35.0, 10.0),
-        color1: [0.9, 0.6, 0.2],
-        color2: [0.5, 0.3, 0.1],
-        warm: [0.6, 0.6, 0.0],
-        cool: [0.0, 0.0, 0.6],
-        diffuse_warm: 0.45,
-        diffuse_cool: 0.45,
-    }
+    DrawParams::standard(shading, 2.0, W, H, 0.35)
 }
 
 fn save(path: &Path, f: &Frame) {

@@ -45,6 +45,35 @@ pub struct DrawParams {
     pub diffuse_cool: f32,
 }
 
+impl DrawParams {
+    /// The default view of an object of size 1 on the marker (camera orbit
+    /// 30/25 degrees at 2.6, looking at height `target_z`; light from the
+    /// upper left; the thesis' colours), as `render` uses without flags.
+    pub fn standard(
+        shading: Shading,
+        silhouette: f32,
+        width: u32,
+        height: u32,
+        target_z: f32,
+    ) -> DrawParams {
+        use super::camera;
+        DrawParams {
+            shading,
+            silhouette,
+            force_fallback: false,
+            view: camera::orbit(30.0, 25.0, 2.6, Vec3::new(0.0, 0.0, target_z)),
+            proj: camera::perspective(40.0, width as f32 / height as f32, 0.05, 100.0),
+            light_eye: camera::light_in_eye_space(-35.0, 35.0, 10.0),
+            color1: [0.9, 0.6, 0.2],
+            color2: [0.5, 0.3, 0.1],
+            warm: [0.6, 0.6, 0.0],
+            cool: [0.0, 0.0, 0.6],
+            diffuse_warm: 0.45,
+            diffuse_cool: 0.45,
+        }
+    }
+}
+
 const COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
 const UBO_BYTES: u64 = 2 * 64 + 6 * 16;
