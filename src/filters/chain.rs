@@ -2,9 +2,11 @@
 //! GLSL body per filter (see `glsl/include/filter_api.glsl`):
 //! - `ComputeImage`: storage images, one pixel per invocation. The design for
 //!   GPUs, and the path for `rgba16f`.
-//! - `ComputeBuffer`: packed RGBA8 buffers, 8x4 pixels per invocation. On CPU
-//!   devices (lavapipe) this is 2-3x faster than anything image-based
-//!   because per-invocation and per-store costs dominate there.
+//! - `ComputeBuffer`: packed RGBA8 buffers, 8x16 pixels per invocation, two
+//!   iterations of a step fused per dispatch where a step has them. On CPU
+//!   devices (lavapipe) this measured 1.3-2x faster per pass than the
+//!   fragment path and faster than anything image-based, because
+//!   per-invocation and per-store costs dominate there.
 //! - `Fragment`: the thesis' approach, full-screen triangles into the other
 //!   image; kept for comparison in `bench` and as a reference.
 //!
