@@ -83,15 +83,6 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[i]
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .with_context(|| format!("size {s}: expected WxH"))?;
-    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
-    crate::frame::check_size(w as u64, h as u64).map_err(anyhow::Error::msg)?;
-    Ok((w, h))
-}
-
 pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     if o.tracking {
         return measure_tracking(o);
@@ -99,7 +90,7 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     let sizes: Vec<(u32, u32)> = o
         .sizes
         .iter()
-        .map(|s| parse_size(s))
+        .map(|s| crate::frame::parse_size(s).map_err(anyhow::Error::msg))
         .collect::<Result<_>>()?;
     for f in &o.filters {
         if f != "none" && crate::filters::registry::find(f).is_none() {
@@ -123,7 +114,8 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     finished
 }
 
-fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+/// The device, printed, if it can time passes (bench needs timestamps).
+fn timed_device(ctx: &Context) -> Result<crate::gpu::DeviceInfo> {
     let info = ctx.info().clone();
     if !info.timestamps {
         bail!("{} has no timestamp queries; bench needs them", info.name);
@@ -132,6 +124,11 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
         "device: {} ({}, Vulkan {})",
         info.name, info.device_type, info.api_version
     );
+    Ok(info)
+}
+
+fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+    let info = timed_device(ctx)?;
     println!(
         "{:>9} {:>7} {:>5} {:>14} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10}",
         "size",
@@ -322,14 +319,7 @@ struct ObjectRow {
 fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
     use crate::scene::models;
     use crate::scene::renderer::{ObjectRenderer, OutlineMethod};
-    let info = ctx.info().clone();
-    if !info.timestamps {
-        bail!("{} has no timestamp queries; bench needs them", info.name);
-    }
-    println!(
-        "device: {} ({}, Vulkan {})",
-        info.name, info.device_type, info.api_version
-    );
+    let info = timed_device(ctx)?;
     println!(
         "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10} {:>10}",
         "size", "model", "tris", "shade", "sil", "outline", "gpu ms", "p95 ms"

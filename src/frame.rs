@@ -49,3 +49,13 @@ pub fn check_size(width: u64, height: u64) -> Result<(), String> {
     }
     Ok(())
 }
+
+/// Parses a `WxH` size such as `640x480` and checks it.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("size {s}: expected WxH, such as 640x480");
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    check_size(w as u64, h as u64)?;
+    Ok((w, h))
+}

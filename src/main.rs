@@ -253,15 +253,6 @@ fn path_choice(p: PathArg) -> PathChoice {
     }
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .ok_or_else(|| anyhow::anyhow!("size {s}: expected WxH"))?;
-    let (w, h): (u32, u32) = (w.trim().parse()?, h.trim().parse()?);
-    npr_ar::frame::check_size(w as u64, h as u64).map_err(anyhow::Error::msg)?;
-    Ok((w, h))
-}
-
 fn run(cli: Cli) -> Result<()> {
     let gpu = ContextOptions {
         validate: cli.validate,
@@ -317,7 +308,7 @@ fn run(cli: Cli) -> Result<()> {
             path,
         } => {
             let size = match size {
-                Some(s) => Some(parse_size(&s)?),
+                Some(s) => Some(npr_ar::frame::parse_size(&s).map_err(anyhow::Error::msg)?),
                 None => None,
             };
             if model_size.is_nan() || model_size <= 0.0 {
