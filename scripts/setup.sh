@@ -10,6 +10,9 @@ packages=(
   libshaderc-dev          # shaderc (static) for build.rs
   glslang-dev             # glslang static archives that Debian's shaderc leaves out
   spirv-tools             # SPIRV-Tools static archives, same reason
+  libclang1-14            # bindgen, run by the v4l crate's build (V4L2 headers)
+  libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0  # winit's X11 (loaded at run time)
+  xvfb                    # a virtual X server: the window tests run in one
   ca-certificates
 )
 

@@ -10,6 +10,7 @@ pub mod filters;
 pub mod frame;
 pub mod gpu;
 pub mod io;
+pub mod live;
 pub mod scene;
 pub mod shaders;
 pub mod style;

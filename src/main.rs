@@ -37,6 +37,16 @@ enum PathArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum PresentArg {
+    /// Vertical sync, never tears (always available).
+    Fifo,
+    /// Newest frame at vertical sync, no waiting; FIFO where not offered.
+    Mailbox,
+    /// No sync, may tear; FIFO where not offered.
+    Immediate,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum PrecisionArg {
     Rgba8,
     Rgba16f,
@@ -149,6 +159,75 @@ enum Command {
         #[command(subcommand)]
         command: MarkersCommand,
     },
+    /// The live AR loop in a window: camera (or demo scene, or a file), stylized,
+    /// with a virtual object on the marker; F1 in the window lists the keys.
+    Live {
+        /// auto (the first camera, else the demo scene) | demo | camera |
+        /// an image, a sequence or a Y4M file (looped at its frame rate).
+        #[arg(long, default_value = "auto")]
+        source: String,
+        /// V4L2 device (default: the first capture device).
+        #[arg(long)]
+        camera: Option<String>,
+        /// Camera (and demo) frame size, WxH.
+        #[arg(long, default_value = "640x480")]
+        camera_size: String,
+        #[arg(long, default_value_t = 30)]
+        camera_fps: u32,
+        /// Start style: a built-in name or a style file (Tab cycles the built-ins).
+        #[arg(long, default_value = style::DEFAULT_STYLE)]
+        style: String,
+        /// Bundled model or a .gltf/.glb file (l cycles through the bundled ones).
+        #[arg(long, default_value = "teapot")]
+        model: String,
+        /// Largest side of the object, in marker sides.
+        #[arg(long, default_value_t = 1.5)]
+        model_size: f32,
+        /// OpenCV calibration file (YAML or JSON); default: the demo camera's,
+        /// else a 60 degree horizontal field of view.
+        #[arg(long)]
+        intrinsics: Option<String>,
+        /// AprilTag families (comma-separated).
+        #[arg(long, value_delimiter = ',', default_value = "tag36h11")]
+        family: Vec<String>,
+        /// Put the object on this marker id only (default: the lowest id seen).
+        #[arg(long)]
+        marker_id: Option<u32>,
+        /// Side of the marker's black square, metres.
+        #[arg(long, default_value_t = 0.08)]
+        marker_size: f64,
+        /// Frames the object stays after the marker is lost.
+        #[arg(long, default_value_t = 5)]
+        hold_frames: u32,
+        #[arg(long, value_enum, default_value = "fifo")]
+        present_mode: PresentArg,
+        /// Exit after N frames.
+        #[arg(long)]
+        frames: Option<u64>,
+        /// Save frame N (1-based) as a PNG: --screenshot-at N FILE.
+        #[arg(long, num_args = 2, value_names = ["N", "FILE"])]
+        screenshot_at: Option<Vec<String>>,
+        /// Folder for screenshots taken with F12 / Print.
+        #[arg(long, default_value = "screenshots")]
+        screenshots: String,
+        /// Write a Chrome trace (JSON, opens in Perfetto) of CPU and GPU spans.
+        #[arg(long)]
+        trace: Option<String>,
+        /// Write the exit summary (frame times, latency, drops, GPU per pass) as JSON.
+        #[arg(long)]
+        summary_json: Option<String>,
+        /// Start with the timing overlay shown (i toggles it).
+        #[arg(long)]
+        info: bool,
+        /// Test aid: resize the window every other frame, with fake minimizes.
+        #[arg(long, hide = true)]
+        resize_storm: bool,
+        #[arg(long, value_enum, default_value = "auto")]
+        path: PathArg,
+        /// Overwrite existing --trace, --summary-json and --screenshot-at files.
+        #[arg(long)]
+        force: bool,
+    },
     /// List the bundled models.
     Models,
     /// List the built-in styles.
@@ -257,6 +336,7 @@ fn run(cli: Cli) -> Result<()> {
     let gpu = ContextOptions {
         validate: cli.validate,
         device: cli.device.clone(),
+        presentation: None,
     };
     match cli.command {
         Command::Stylize {
@@ -452,6 +532,73 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Live {
+            source,
+            camera,
+            camera_size,
+            camera_fps,
+            style,
+            model,
+            model_size,
+            intrinsics,
+            family,
+            marker_id,
+            marker_size,
+            hold_frames,
+            present_mode,
+            frames,
+            screenshot_at,
+            screenshots,
+            trace,
+            summary_json,
+            info,
+            resize_storm,
+            path,
+            force,
+        } => {
+            let screenshot_at = match screenshot_at.as_deref() {
+                Some([n, file]) => {
+                    let n: u64 = n.parse().ok().filter(|n| *n > 0).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "--screenshot-at: frame number must be a positive integer, got {n:?}"
+                        )
+                    })?;
+                    Some((n, file.clone()))
+                }
+                _ => None,
+            };
+            let o = npr_ar::live::LiveOptions {
+                source,
+                camera,
+                camera_size: npr_ar::frame::parse_size(&camera_size).map_err(anyhow::Error::msg)?,
+                camera_fps,
+                style,
+                model,
+                model_size,
+                intrinsics,
+                families: family,
+                marker_id,
+                marker_size,
+                hold_frames,
+                present_mode: match present_mode {
+                    PresentArg::Fifo => npr_ar::gpu::PresentMode::Fifo,
+                    PresentArg::Mailbox => npr_ar::gpu::PresentMode::Mailbox,
+                    PresentArg::Immediate => npr_ar::gpu::PresentMode::Immediate,
+                },
+                frames,
+                screenshot_at,
+                screenshots,
+                trace,
+                summary_json,
+                info,
+                resize_storm,
+                path: path_choice(path),
+                force,
+            };
+            let summary = npr_ar::live::run(&gpu, &o)?;
+            eprintln!("npr-ar: {summary}");
+            Ok(())
+        }
         Command::Devices => {
             let devices = npr_ar::gpu::list_devices()?;
             if devices.is_empty() {
@@ -474,6 +621,16 @@ fn run(cli: Cli) -> Result<()> {
                     i.timestamps, i.timestamp_period_ns, i.wide_lines, i.line_width_range, i.fill_mode_non_solid,
                     i.storage_image_write_without_format, i.max_texel_buffer_elements, i.max_image_dimension_2d
                 );
+            }
+            let cameras = npr_ar::capture::v4l2::list_cameras();
+            if cameras.is_empty() {
+                println!("cameras: none (no V4L2 capture device; `npr-ar live --source demo` needs none)");
+            }
+            for c in cameras {
+                println!("camera {}: {}", c.path, c.name);
+                for f in c.formats {
+                    println!("   {f}");
+                }
             }
             Ok(())
         }

@@ -161,7 +161,7 @@ struct FakeCamera {
 
 impl LiveSource for FakeCamera {
     fn name(&self) -> String {
-        "/dev/fake0".into()
+        "camera /dev/fake0".into()
     }
     fn open(&mut self) -> Result<(), SourceError> {
         if self.bad_format {

@@ -5,9 +5,8 @@
 #![forbid(unsafe_code)]
 
 use super::source::{CapturedFrame, LiveSource, SourceError};
-use crate::demo::Rng;
+use crate::tracking::apriltag;
 use crate::tracking::intrinsics::Intrinsics;
-use crate::tracking::{apriltag, pose::marker_corners, synth};
 use glam::{DMat3, DVec3};
 use std::time::{Duration, Instant};
 
@@ -30,25 +29,185 @@ pub fn camera_pose(t: f64) -> (DMat3, DVec3) {
     (r, -(r * eye))
 }
 
+/// Half side of the table texture, metres (the table goes on beyond it,
+/// procedurally, without the clutter).
+const TABLE_HALF: f64 = 0.6;
+/// Texels per side: 0.625 mm each (16 per marker module, so module edges
+/// fall on texel edges), finer than a pixel at the path's distances.
+const TABLE_TEXELS: usize = 1920;
+
 pub struct DemoCamera {
     pub intrinsics: Intrinsics,
     pub fps: f64,
     /// Sleep to the frame rate (off for tests and benchmarks).
     pub paced: bool,
-    family: kornia_apriltag::family::TagFamily,
+    /// The tabletop seen from above, RGB, `TABLE_TEXELS` squared; made on
+    /// first use (on the capture thread, while the renderer starts up).
+    table: std::sync::OnceLock<Vec<u8>>,
+    tag: (Vec<bool>, usize, usize),
     frame: u64,
     start: Option<Instant>,
+}
+
+/// Wood: planks along y with grain, as a function of the table point (m).
+fn wood(x: f64, y: f64) -> [f32; 3] {
+    let plank = (x / 0.14).floor();
+    let px = x - plank * 0.14;
+    let seam = if px < 0.0015 { 0.55 } else { 1.0 };
+    let g = ((y * 23.0 + 2.0 * (x * 9.0 + plank * 1.7).sin() + plank * 3.1).sin() * 0.5 + 0.5)
+        * ((y * 71.0 + plank).sin() * 0.15 + 0.85);
+    let tone = (0.85 + 0.1 * (plank * 2.3).sin()) as f32 * seam as f32;
+    let g = g as f32;
+    [
+        (150.0 + 30.0 * g) * tone,
+        (98.0 + 22.0 * g) * tone,
+        (58.0 + 14.0 * g) * tone,
+    ]
+}
+
+/// Signed distance to a rotated box (centre, half sizes, angle in degrees).
+fn sd_box(p: (f64, f64), c: (f64, f64), half: (f64, f64), deg: f64) -> f64 {
+    let (s, co) = deg.to_radians().sin_cos();
+    let (dx, dy) = (p.0 - c.0, p.1 - c.1);
+    let (lx, ly) = (co * dx + s * dy, -s * dx + co * dy);
+    let (qx, qy) = (lx.abs() - half.0, ly.abs() - half.1);
+    (qx.max(0.0).hypot(qy.max(0.0))) + qx.max(qy).min(0.0)
+}
+
+fn sd_circle(p: (f64, f64), c: (f64, f64), r: f64) -> f64 {
+    (p.0 - c.0).hypot(p.1 - c.1) - r
+}
+
+fn sd_capsule(p: (f64, f64), a: (f64, f64), b: (f64, f64), r: f64) -> f64 {
+    let (pa, ba) = ((p.0 - a.0, p.1 - a.1), (b.0 - a.0, b.1 - a.1));
+    let h = ((pa.0 * ba.0 + pa.1 * ba.1) / (ba.0 * ba.0 + ba.1 * ba.1)).clamp(0.0, 1.0);
+    (pa.0 - ba.0 * h).hypot(pa.1 - ba.1 * h) - r
+}
+
+/// The tabletop texture: wood with everyday clutter seen from above (a
+/// printed sheet under the marker, a notebook, a mug, a pen, coins, a
+/// sticky note), each with a soft contact shadow.
+/// `tag`: the marker's modules (true = white), `tw` squared, its black
+/// border `border` modules wide, printed `MARKER_SIZE` across that border.
+fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u8> {
+    let n = TABLE_TEXELS;
+    let module = MARKER_SIZE / border as f64;
+    let start = (tw - border) / 2;
+    let texel = 2.0 * TABLE_HALF / n as f64;
+    type Sd = Box<dyn Fn((f64, f64)) -> f64 + Sync>;
+    let items: Vec<(Sd, [f32; 3])> = vec![
+        // The sheet the marker is printed on.
+        (
+            Box::new(|p| sd_box(p, (0.0, 0.0), (0.074, 0.074), 0.0)),
+            [236.0, 234.0, 228.0],
+        ),
+        (
+            Box::new(|p| sd_box(p, (-0.24, 0.16), (0.105, 0.148), 14.0)),
+            [228.0, 226.0, 214.0],
+        ),
+        (
+            Box::new(|p| sd_box(p, (0.26, -0.24), (0.085, 0.12), -9.0)),
+            [52.0, 104.0, 72.0],
+        ),
+        (
+            Box::new(|p| sd_box(p, (0.19, -0.24), (0.012, 0.118), -9.0)),
+            [40.0, 80.0, 56.0],
+        ),
+        (
+            Box::new(|p| sd_circle(p, (0.21, 0.17), 0.045)),
+            [150.0, 42.0, 40.0],
+        ),
+        (
+            Box::new(|p| sd_circle(p, (0.21, 0.17), 0.036)),
+            [70.0, 40.0, 30.0],
+        ),
+        (
+            Box::new(|p| sd_capsule(p, (0.09, -0.13), (0.22, -0.05), 0.005)),
+            [30.0, 50.0, 160.0],
+        ),
+        (
+            Box::new(|p| sd_circle(p, (-0.13, -0.16), 0.012)),
+            [196.0, 164.0, 84.0],
+        ),
+        (
+            Box::new(|p| sd_circle(p, (-0.10, -0.18), 0.010)),
+            [170.0, 150.0, 120.0],
+        ),
+        (
+            Box::new(|p| sd_box(p, (-0.3, -0.28), (0.038, 0.038), 24.0)),
+            [244.0, 222.0, 92.0],
+        ),
+    ];
+    let mut out = vec![0u8; n * n * 3];
+    let paint = |j: usize, row: &mut [u8]| {
+        let y = TABLE_HALF - (j as f64 + 0.5) * texel;
+        for i in 0..n {
+            let x = -TABLE_HALF + (i as f64 + 0.5) * texel;
+            let mut c = wood(x, y);
+            for (sd, colour) in &items {
+                // Contact shadow, offset away from the light (upper left).
+                let shadow = sd((x - 0.003, y + 0.003));
+                if shadow < 0.006 {
+                    let k = 1.0 - 0.35 * (1.0 - (shadow.max(0.0) / 0.006)) as f32;
+                    c = c.map(|v| v * k);
+                }
+                let cover = (0.5 - sd((x, y)) / texel).clamp(0.0, 1.0) as f32;
+                for k in 0..3 {
+                    c[k] = c[k] * (1.0 - cover) + colour[k] * cover;
+                }
+            }
+            // The marker, printed (paper 235, ink 20, as `synth::warp_tag`).
+            let (mx, my) = (
+                ((x + MARKER_SIZE / 2.0) / module + start as f64).floor(),
+                ((MARKER_SIZE / 2.0 - y) / module + start as f64).floor(),
+            );
+            if mx >= -1.0 && my >= -1.0 && mx <= tw as f64 && my <= tw as f64 {
+                let (mx, my) = (mx as i64, my as i64);
+                let inside = mx >= 0 && my >= 0 && mx < tw as i64 && my < tw as i64;
+                let white = !inside || tag[my as usize * tw + mx as usize];
+                c = if white { [235.0; 3] } else { [20.0; 3] };
+            }
+            // Ruled lines on the loose sheet.
+            if sd_box((x, y), (-0.24, 0.16), (0.095, 0.13), 14.0) < 0.0 {
+                let (s, co) = 14f64.to_radians().sin_cos();
+                let ly = -s * (x + 0.24) + co * (y - 0.16);
+                if (ly / 0.008).fract().abs() < 0.08 {
+                    c = [150.0, 170.0, 210.0];
+                }
+            }
+            for k in 0..3 {
+                row[i * 3 + k] = c[k].round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    };
+    // Once per run, all cores: bands of rows.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let band = n.div_ceil(threads);
+    std::thread::scope(|sc| {
+        for (b, chunk) in out.chunks_mut(band * n * 3).enumerate() {
+            let paint = &paint;
+            sc.spawn(move || {
+                for (r, row) in chunk.chunks_mut(n * 3).enumerate() {
+                    paint(b * band + r, row);
+                }
+            });
+        }
+    });
+    out
 }
 
 impl DemoCamera {
     pub fn new(width: u32, height: u32, fps: f64, paced: bool) -> Result<DemoCamera, SourceError> {
         let family =
             apriltag::family("tag36h11").map_err(|e| SourceError::Unsupported(e.to_string()))?;
+        let tag = apriltag::tag_modules(&family, MARKER_ID)
+            .map_err(|e| SourceError::Unsupported(e.to_string()))?;
         Ok(DemoCamera {
             intrinsics: Intrinsics::from_fov(width, height, 60.0),
             fps,
             paced,
-            family,
+            table: std::sync::OnceLock::new(),
+            tag: (tag, family.total_width, family.width_at_border),
             frame: 0,
             start: None,
         })
@@ -59,13 +218,112 @@ impl DemoCamera {
         let t = i as f64 / self.fps;
         let (r, tr) = camera_pose(t);
         let k = &self.intrinsics;
-        let mut frame = crate::demo::scene(k.width, k.height, i as f32, 1);
-        let corners = marker_corners(MARKER_SIZE).map(|p| k.project(r * p + tr));
-        synth::warp_tag(&mut frame, &self.family, MARKER_ID, &corners, 1.0)
-            .map_err(|e| SourceError::Unsupported(e.to_string()))?;
-        let mut rng = Rng::new(i.wrapping_mul(7919) + 3);
-        synth::webcam_artefacts(&mut frame, &mut rng);
+        let mut frame = crate::frame::Frame::new(k.width, k.height);
+        self.draw_table(&mut frame, &r, tr);
+        webcam(&mut frame, t, i);
         Ok((frame, r, tr))
+    }
+
+    /// Each pixel's ray meets the table plane (z = 0 of the marker frame);
+    /// the texture is sampled bilinearly there.
+    fn draw_table(&self, frame: &mut crate::frame::Frame, r: &DMat3, t: DVec3) {
+        let k = &self.intrinsics;
+        let rt = r.transpose();
+        let centre = (-(rt * t)).as_vec3();
+        let n = TABLE_TEXELS;
+        let scale = (n as f64 / (2.0 * TABLE_HALF)) as f32;
+        let half = TABLE_HALF as f32;
+        let w = frame.width as usize;
+        let tex = &self
+            .table
+            .get_or_init(|| make_table(&self.tag.0, self.tag.1, self.tag.2))[..];
+        // The ray direction is affine in u along a row: d = d0 + u du.
+        let du = (rt * DVec3::new(1.0 / k.fx, 0.0, 0.0)).as_vec3();
+        for (v, row) in frame.rgba.chunks_mut(w * 4).enumerate() {
+            let d0 = (rt * DVec3::new(-k.cx / k.fx, (v as f64 - k.cy) / k.fy, 1.0)).as_vec3();
+            for (u, p) in row.chunks_exact_mut(4).enumerate() {
+                let d = d0 + du * u as f32;
+                let c = if d.z >= -1e-6 {
+                    // Above the horizon: a dim wall.
+                    [120.0, 118.0, 110.0]
+                } else {
+                    let s = -centre.z / d.z;
+                    let (x, y) = (centre.x + s * d.x, centre.y + s * d.y);
+                    let (fx, fy) = ((x + half) * scale - 0.5, (half - y) * scale - 0.5);
+                    if fx >= 0.0 && fy >= 0.0 && fx < (n - 1) as f32 && fy < (n - 1) as f32 {
+                        let (ix, iy) = (fx as usize, fy as usize);
+                        let (ax, ay) = (fx - ix as f32, fy - iy as f32);
+                        let i0 = (iy * n + ix) * 3;
+                        let i1 = i0 + n * 3;
+                        let (a, b) = (&tex[i0..i0 + 6], &tex[i1..i1 + 6]);
+                        let mut c = [0.0f32; 3];
+                        for (k, ck) in c.iter_mut().enumerate() {
+                            let top = a[k] as f32 * (1.0 - ax) + a[k + 3] as f32 * ax;
+                            let bot = b[k] as f32 * (1.0 - ax) + b[k + 3] as f32 * ax;
+                            *ck = top * (1.0 - ay) + bot * ay;
+                        }
+                        c
+                    } else {
+                        wood(x as f64, y as f64)
+                    }
+                };
+                p.copy_from_slice(&[c[0] as u8, c[1] as u8, c[2] as u8, 255]);
+            }
+        }
+    }
+}
+
+/// Webcam realism, cheap enough for 30 fps on a CPU: a slight lens blur
+/// ([1 2 1] both ways), slowly drifting exposure with a vignette, and
+/// sensor noise (triangular, about 3 steps).
+fn webcam(frame: &mut crate::frame::Frame, t: f64, i: u64) {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    // Horizontal [1 2 1] into 16-bit rows, then vertical [1 2 1] fused
+    // with exposure, vignette and noise.
+    let mut tmp = vec![0u16; w * h * 3];
+    for (src, dst) in frame
+        .rgba
+        .chunks_exact(w * 4)
+        .zip(tmp.chunks_exact_mut(w * 3))
+    {
+        for x in 0..w {
+            let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
+            for k in 0..3 {
+                dst[x * 3 + k] =
+                    src[l * 4 + k] as u16 + 2 * src[x * 4 + k] as u16 + src[r * 4 + k] as u16;
+            }
+        }
+    }
+    let exposure = 1.0 + 0.12 * (0.4 * t).sin() as f32;
+    let mut state = i.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+    // Vignette as a product of row and column falloffs (1/16: the blur's norm).
+    let fall = |n: usize| -> Vec<f32> {
+        let c = n as f32 / 2.0;
+        (0..n)
+            .map(|k| 1.0 - 0.2 * ((k as f32 - c) / c).powi(2))
+            .collect()
+    };
+    let (gx, gy) = (fall(w), fall(h));
+    for (y, gyy) in gy.iter().enumerate() {
+        let (up, dn) = (y.saturating_sub(1) * w * 3, (y + 1).min(h - 1) * w * 3);
+        let mid = y * w * 3;
+        let row_gain = exposure * gyy / 16.0;
+        let out = &mut frame.rgba[y * w * 4..(y + 1) * w * 4];
+        for x in 0..w {
+            // xorshift: two uniform bytes make a triangular noise value
+            // (about 3 steps), a third gives each channel its own jitter.
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let noise = ((state & 0xff) + ((state >> 8) & 0xff)) as f32 * (4.0 / 255.0) - 4.0;
+            let gain = row_gain * gx[x];
+            for k in 0..3 {
+                let j = x * 3 + k;
+                let s = (tmp[up + j] + 2 * tmp[mid + j] + tmp[dn + j]) as f32;
+                let n = noise + ((state >> (16 + 4 * k)) & 0x3) as f32 - 1.5;
+                out[x * 4 + k] = (s * gain + n).clamp(0.0, 255.0) as u8;
+            }
+        }
     }
 }
 
@@ -74,6 +332,8 @@ impl LiveSource for DemoCamera {
         "demo camera".into()
     }
     fn open(&mut self) -> Result<(), SourceError> {
+        self.table
+            .get_or_init(|| make_table(&self.tag.0, self.tag.1, self.tag.2));
         self.start.get_or_insert_with(Instant::now);
         Ok(())
     }

@@ -5,5 +5,7 @@
 
 pub mod convert;
 pub mod demo;
+pub mod file;
 pub mod ring;
 pub mod source;
+pub mod v4l2;

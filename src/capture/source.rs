@@ -19,9 +19,10 @@ pub struct CapturedFrame {
 
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum SourceError {
-    #[error("camera {0} is not available: {1}")]
+    /// (source name, e.g. "camera /dev/video0", and why)
+    #[error("{0} is not available: {1}")]
     Unavailable(String, String),
-    #[error("camera {0} disappeared: {1}")]
+    #[error("{0} disappeared: {1}")]
     Lost(String, String),
     #[error("{0}")]
     Unsupported(String),
@@ -56,8 +57,23 @@ pub struct CaptureThread {
 impl CaptureThread {
     /// Starts capturing from `source` into a ring of `capacity` frames;
     /// after a failure it retries opening every `retry`.
-    pub fn start(
+    pub fn start(source: Box<dyn LiveSource>, capacity: usize, retry: Duration) -> CaptureThread {
+        Self::start_with(source, false, capacity, retry)
+    }
+
+    /// Like [`CaptureThread::start`] for a source the caller has already
+    /// opened (so that a missing device or file fails before anything else).
+    pub fn start_opened(
+        source: Box<dyn LiveSource>,
+        capacity: usize,
+        retry: Duration,
+    ) -> CaptureThread {
+        Self::start_with(source, true, capacity, retry)
+    }
+
+    fn start_with(
         mut source: Box<dyn LiveSource>,
+        opened: bool,
         capacity: usize,
         retry: Duration,
     ) -> CaptureThread {
@@ -69,7 +85,10 @@ impl CaptureThread {
         let handle = std::thread::Builder::new()
             .name("capture".into())
             .spawn(move || {
-                let mut open = false;
+                let mut open = opened;
+                if opened {
+                    set(CaptureStatus::Running);
+                }
                 while !st.load(Ordering::Relaxed) {
                     if !open {
                         match source.open() {

@@ -129,6 +129,8 @@ pub struct FilterChain {
     precision: Precision,
     layout: PipelineLayout,
     pipelines: Vec<Pipeline>,
+    /// (filter, fused) of each pipeline.
+    keys: Vec<(&'static str, bool)>,
     passes: Vec<Pass>,
     dispatches: Vec<Dispatch>,
     targets: Option<Targets>,
@@ -217,41 +219,70 @@ impl FilterChain {
             precision,
             layout,
             pipelines: Vec::new(),
+            keys: Vec::new(),
             passes: Vec::new(),
             dispatches: Vec::new(),
             targets: None,
             timed: info.timestamps,
         };
-        // Pipelines by (filter, fused), built once each.
-        let mut built: Vec<(&str, bool)> = Vec::new();
+        if let Err(e) = chain.plan(ctx, steps, Vec::new()) {
+            chain.destroy(ctx);
+            return Err(e);
+        }
+        Ok(chain)
+    }
+
+    /// The same chain with new steps (same precision and path), keeping the
+    /// pipelines it already has: a key press in `live` compiles at most the
+    /// filters that were not in the chain before.
+    pub fn rebuild(mut self, ctx: &Context, steps: &[Step]) -> Result<FilterChain> {
+        if let Some(t) = self.targets.take() {
+            destroy_targets(ctx, t);
+        }
+        let old: Vec<((&'static str, bool), Pipeline)> = std::mem::take(&mut self.keys)
+            .into_iter()
+            .zip(std::mem::take(&mut self.pipelines))
+            .collect();
+        self.passes.clear();
+        self.dispatches.clear();
+        if let Err(e) = self.plan(ctx, steps, old) {
+            self.destroy(ctx);
+            return Err(e);
+        }
+        Ok(self)
+    }
+
+    /// Lays out the dispatches for `steps` and builds the pipelines they
+    /// need (in parallel: pipeline compilation dominates start-up on
+    /// lavapipe), taking what it can from `reuse` and destroying the rest.
+    fn plan(
+        &mut self,
+        ctx: &Context,
+        steps: &[Step],
+        reuse: Vec<((&'static str, bool), Pipeline)>,
+    ) -> Result<()> {
+        let path = self.path;
         for step in steps {
             let mut left = step.iterations;
             while left > 0 {
                 let fused = path == ExecPath::ComputeBuffer && left >= 2;
                 let key = (step.filter.name, fused);
-                let pipeline = match built.iter().position(|k| *k == key) {
+                let pipeline = match self.keys.iter().position(|k| *k == key) {
                     Some(i) => i,
-                    None => match chain.build_pipeline(ctx, step.filter.name, format, fused) {
-                        Ok(p) => {
-                            chain.pipelines.push(p);
-                            built.push(key);
-                            built.len() - 1
-                        }
-                        Err(e) => {
-                            chain.destroy(ctx);
-                            return Err(e);
-                        }
-                    },
+                    None => {
+                        self.keys.push(key);
+                        self.keys.len() - 1
+                    }
                 };
                 let count = if fused { 2 } else { 1 };
-                chain.dispatches.push(Dispatch {
-                    pass: chain.passes.len(),
+                self.dispatches.push(Dispatch {
+                    pass: self.passes.len(),
                     count,
                     pipeline,
                 });
                 for _ in 0..count {
                     let iteration = step.iterations - left;
-                    chain.passes.push(Pass {
+                    self.passes.push(Pass {
                         step: step.clone(),
                         iteration,
                     });
@@ -259,33 +290,70 @@ impl FilterChain {
                 }
             }
         }
-        Ok(chain)
+        let mut reuse: Vec<Option<((&'static str, bool), Pipeline)>> =
+            reuse.into_iter().map(Some).collect();
+        let mut slots: Vec<Option<Pipeline>> = self
+            .keys
+            .iter()
+            .map(|k| {
+                reuse
+                    .iter_mut()
+                    .find(|r| r.as_ref().is_some_and(|(rk, _)| rk == k))
+                    .and_then(|r| r.take())
+                    .map(|(_, p)| p)
+            })
+            .collect();
+        for (_, p) in reuse.into_iter().flatten() {
+            ctx.destroy_pipeline(p);
+        }
+        let format = format_of(self.precision);
+        let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(missing.len().max(1));
+        let (layout, keys) = (&self.layout, &self.keys);
+        let built: Vec<(usize, Result<Pipeline>)> = std::thread::scope(|sc| {
+            let handles: Vec<_> = (0..threads)
+                .map(|t| {
+                    let mine: Vec<usize> =
+                        missing.iter().copied().skip(t).step_by(threads).collect();
+                    sc.spawn(move || {
+                        mine.into_iter()
+                            .map(|i| {
+                                let (name, fused) = keys[i];
+                                (i, build_pipeline(ctx, path, layout, name, format, fused))
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().expect("pipeline build thread"))
+                .collect()
+        });
+        let mut first_error = None;
+        for (i, r) in built {
+            match r {
+                Ok(p) => slots[i] = Some(p),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = first_error {
+            for p in slots.into_iter().flatten() {
+                ctx.destroy_pipeline(p);
+            }
+            self.keys.clear();
+            return Err(e);
+        }
+        self.pipelines = slots.into_iter().map(|p| p.expect("built")).collect();
+        Ok(())
     }
 
-    fn build_pipeline(
-        &self,
-        ctx: &Context,
-        filter: &str,
-        format: vk::Format,
-        fused: bool,
-    ) -> Result<Pipeline> {
-        let suffix = if fused {
-            "compute_buffer2"
-        } else {
-            self.path.shader_suffix()
-        };
-        let module = format!("{filter}.{suffix}");
-        let spirv =
-            shaders::spirv(&module).ok_or_else(|| gpu::GpuError::MissingShader(module.clone()))?;
-        let name = format!("{filter} ({})", self.path.name());
-        Ok(match self.path {
-            ExecPath::Fragment => {
-                let vs = shaders::spirv("fullscreen.vert")
-                    .ok_or_else(|| gpu::GpuError::MissingShader("fullscreen.vert".into()))?;
-                ctx.create_fullscreen_pipeline(&name, &self.layout, vs, spirv, format)?
-            }
-            _ => ctx.create_compute_pipeline(&name, &self.layout, spirv)?,
-        })
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     pub fn path(&self) -> ExecPath {
@@ -762,6 +830,33 @@ impl FilterChain {
         }
         ctx.destroy_pipeline_layout(self.layout);
     }
+}
+
+fn build_pipeline(
+    ctx: &Context,
+    path: ExecPath,
+    layout: &PipelineLayout,
+    filter: &str,
+    format: vk::Format,
+    fused: bool,
+) -> Result<Pipeline> {
+    let suffix = if fused {
+        "compute_buffer2"
+    } else {
+        path.shader_suffix()
+    };
+    let module = format!("{filter}.{suffix}");
+    let spirv =
+        shaders::spirv(&module).ok_or_else(|| gpu::GpuError::MissingShader(module.clone()))?;
+    let name = format!("{filter} ({})", path.name());
+    Ok(match path {
+        ExecPath::Fragment => {
+            let vs = shaders::spirv("fullscreen.vert")
+                .ok_or_else(|| gpu::GpuError::MissingShader("fullscreen.vert".into()))?;
+            ctx.create_fullscreen_pipeline(&name, layout, vs, spirv, format)?
+        }
+        _ => ctx.create_compute_pipeline(&name, layout, spirv)?,
+    })
 }
 
 fn destroy_targets(ctx: &Context, t: Targets) {

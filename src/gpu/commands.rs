@@ -287,6 +287,14 @@ impl Context {
     }
 }
 
+impl<'a> Recorder<'a> {
+    /// A recorder for a command buffer in the recording state that another
+    /// part of this layer owns (the presenter's).
+    pub(crate) fn wrap(ctx: &'a Context, cb: vk::CommandBuffer) -> Recorder<'a> {
+        Recorder { ctx, cb }
+    }
+}
+
 impl Recorder<'_> {
     pub fn barrier(&mut self, barriers: &[Barrier<'_>]) {
         let mut memory = Vec::new();

@@ -13,6 +13,9 @@ pub struct ContextOptions {
     /// Device by index (as listed by `devices`) or name substring; `None`
     /// prefers a real GPU and falls back to a CPU device such as lavapipe.
     pub device: Option<String>,
+    /// The display a window will present to: adds the surface extensions
+    /// to the instance and `VK_KHR_swapchain` to the device.
+    pub presentation: Option<raw_window_handle::RawDisplayHandle>,
 }
 
 /// What the program needs to know about the chosen device.
@@ -87,7 +90,7 @@ unsafe extern "system" fn debug_callback(
 
 /// Instance, device, queue and allocator: the root owner of all Vulkan state.
 pub struct Context {
-    _entry: ash::Entry,
+    pub(crate) entry: ash::Entry,
     pub(crate) instance: ash::Instance,
     messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub(crate) debug_device: Option<ash::ext::debug_utils::Device>,
@@ -289,6 +292,12 @@ impl Context {
         if validate {
             extensions.push(ash::ext::validation_features::NAME.as_ptr());
         }
+        if let Some(display) = options.presentation {
+            let needed = ash_window::enumerate_required_extensions(display).map_err(|e| {
+                GpuError::Unsupported(format!("no Vulkan surface for this display: {e}"))
+            })?;
+            extensions.extend_from_slice(needed);
+        }
         let enabled = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
         let mut features =
             vk::ValidationFeaturesEXT::default().enabled_validation_features(&enabled);
@@ -363,8 +372,14 @@ impl Context {
         let mut f2 = vk::PhysicalDeviceFeatures2::default()
             .features(base)
             .push_next(&mut f13);
+        let device_extensions = if options.presentation.is_some() {
+            vec![ash::khr::swapchain::NAME.as_ptr()]
+        } else {
+            vec![]
+        };
         let dci = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
+            .enabled_extension_names(&device_extensions)
             .push_next(&mut f2);
         // SAFETY: the physical device belongs to this instance; features were queried.
         let device = check("vkCreateDevice", unsafe {
@@ -408,7 +423,7 @@ impl Context {
         })?;
 
         let ctx = Context {
-            _entry: entry,
+            entry,
             instance: ctx_parts.instance.take().unwrap(),
             messenger: ctx_parts.messenger.take(),
             debug_device,

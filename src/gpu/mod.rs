@@ -19,6 +19,7 @@
 mod commands;
 mod context;
 mod pipeline;
+mod present;
 mod resources;
 
 pub use ash::vk;
@@ -30,6 +31,7 @@ pub use gpu_allocator::MemoryLocation;
 pub use pipeline::{
     Binding, DepthTest, DescriptorPool, GraphicsPipelineDesc, Pipeline, PipelineLayout,
 };
+pub use present::{fit_rect, PresentMode, PresentOutcome, Presenter};
 pub use resources::{Buffer, BufferView, Image};
 
 /// Errors of the Vulkan layer.

@@ -28,7 +28,7 @@ pub enum IoError {
 }
 
 /// A stream of frames.
-pub trait FrameSource {
+pub trait FrameSource: Send {
     /// Number of frames if known in advance.
     fn len_hint(&self) -> Option<usize>;
     fn fps(&self) -> (u32, u32) {
@@ -96,7 +96,7 @@ struct Y4mSource<R: std::io::BufRead> {
     stem: String,
 }
 
-impl<R: std::io::BufRead> FrameSource for Y4mSource<R> {
+impl<R: std::io::BufRead + Send> FrameSource for Y4mSource<R> {
     fn len_hint(&self) -> Option<usize> {
         None
     }

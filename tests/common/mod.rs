@@ -12,6 +12,7 @@ pub fn validating_context() -> Context {
     Context::new(&ContextOptions {
         validate: true,
         device: None,
+        presentation: None,
     })
     .expect("Vulkan context (lavapipe)")
 }

@@ -1,0 +1,694 @@
+//! Window presentation: surface, swapchain and frames in flight.
+//!
+//! Each frame is an RGBA8 picture made by the renderer; it is copied into a
+//! per-slot image and blitted (scaled to fit, letterboxed, any format
+//! conversion done by the blit) onto the swapchain image. Two frames in
+//! flight, each with its own command buffer, fence and acquire semaphore;
+//! one "rendered" semaphore per swapchain image, since the presentation
+//! engine holds it until that image comes back.
+use super::{check, Buffer, Context, GpuError, Image, MemoryLocation, Result};
+use ash::vk;
+use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
+
+const FRAMES_IN_FLIGHT: usize = 2;
+/// How long to wait for a swapchain image before calling the display lost.
+const ACQUIRE_TIMEOUT_NS: u64 = 2_000_000_000;
+
+/// `--present-mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PresentMode {
+    Fifo,
+    Mailbox,
+    Immediate,
+}
+
+impl PresentMode {
+    fn raw(self) -> vk::PresentModeKHR {
+        match self {
+            PresentMode::Fifo => vk::PresentModeKHR::FIFO,
+            PresentMode::Mailbox => vk::PresentModeKHR::MAILBOX,
+            PresentMode::Immediate => vk::PresentModeKHR::IMMEDIATE,
+        }
+    }
+}
+
+/// What [`Presenter::present`] did with a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PresentOutcome {
+    Presented,
+    /// The window has no area (minimized); nothing was drawn.
+    Minimized,
+    /// The swapchain was out of date; it has been rebuilt and the frame dropped.
+    Rebuilt,
+}
+
+struct Slot {
+    cb: vk::CommandBuffer,
+    fence: vk::Fence,
+    /// Whether the fence will be signalled by a submission.
+    submitted: bool,
+    acquired: vk::Semaphore,
+    staging: Option<Buffer>,
+    picture: Option<Image>,
+}
+
+struct Chain {
+    raw: vk::SwapchainKHR,
+    images: Vec<vk::Image>,
+    /// Signalled by the frame's commands, waited on by the present.
+    rendered: Vec<vk::Semaphore>,
+    format: vk::Format,
+    extent: vk::Extent2D,
+}
+
+pub struct Presenter {
+    surface_fn: ash::khr::surface::Instance,
+    swapchain_fn: ash::khr::swapchain::Device,
+    surface: vk::SurfaceKHR,
+    chain: Option<Chain>,
+    slots: Vec<Slot>,
+    next_slot: usize,
+    /// The window's size as last reported; 0 when minimized.
+    window_size: (u32, u32),
+    wanted_mode: PresentMode,
+    mode: vk::PresentModeKHR,
+    stale: bool,
+    rebuilds: u32,
+}
+
+/// Where a `src` picture lands inside a `dst` area, aspect kept.
+pub fn fit_rect(src: (u32, u32), dst: (u32, u32)) -> (i32, i32, i32, i32) {
+    let (sw, sh) = (src.0.max(1) as f64, src.1.max(1) as f64);
+    let (dw, dh) = (dst.0 as f64, dst.1 as f64);
+    let scale = (dw / sw).min(dh / sh);
+    let (w, h) = ((sw * scale).round(), (sh * scale).round());
+    let (x, y) = (((dw - w) / 2.0).floor(), ((dh - h) / 2.0).floor());
+    (x as i32, y as i32, (x + w) as i32, (y + h) as i32)
+}
+
+impl Context {
+    /// A presenter for a window; the context must have been created with
+    /// `presentation` set for the same display.
+    pub fn create_presenter(
+        &self,
+        display: RawDisplayHandle,
+        window: RawWindowHandle,
+        size: (u32, u32),
+        mode: PresentMode,
+    ) -> Result<Presenter> {
+        let surface_fn = ash::khr::surface::Instance::new(&self.entry, &self.instance);
+        // SAFETY: the handles come from a live winit window that outlives the
+        // presenter (the caller destroys the presenter first).
+        let surface = check("vkCreateSurfaceKHR", unsafe {
+            ash_window::create_surface(&self.entry, &self.instance, display, window, None)
+        })?;
+        // SAFETY: valid physical device and surface.
+        let supported = unsafe {
+            surface_fn.get_physical_device_surface_support(
+                self.physical,
+                self.queue_family,
+                surface,
+            )
+        };
+        if !matches!(supported, Ok(true)) {
+            // SAFETY: not used by anything yet.
+            unsafe { surface_fn.destroy_surface(surface, None) };
+            return Err(GpuError::Unsupported(format!(
+                "{} cannot present to this window",
+                self.info().name
+            )));
+        }
+        let swapchain_fn = ash::khr::swapchain::Device::new(&self.instance, &self.device);
+        let mut p = Presenter {
+            surface_fn,
+            swapchain_fn,
+            surface,
+            chain: None,
+            slots: Vec::new(),
+            next_slot: 0,
+            window_size: size,
+            wanted_mode: mode,
+            mode: vk::PresentModeKHR::FIFO,
+            stale: true,
+            rebuilds: 0,
+        };
+        for i in 0..FRAMES_IN_FLIGHT {
+            match self.create_slot(i) {
+                Ok(s) => p.slots.push(s),
+                Err(e) => {
+                    self.destroy_presenter(p);
+                    return Err(e);
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    fn create_slot(&self, i: usize) -> Result<Slot> {
+        let ai = vk::CommandBufferAllocateInfo::default()
+            .command_pool(self.command_pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: the pool is used from this thread only.
+        let cb = check("vkAllocateCommandBuffers", unsafe {
+            self.device.allocate_command_buffers(&ai)
+        })?[0];
+        // SAFETY: valid device; on failure the earlier objects are freed.
+        let fence = unsafe {
+            self.device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+        };
+        let fence = match fence {
+            Ok(f) => f,
+            Err(e) => {
+                unsafe { self.device.free_command_buffers(self.command_pool, &[cb]) };
+                return check("vkCreateFence", Err(e));
+            }
+        };
+        // SAFETY: as above.
+        let sem = unsafe {
+            self.device
+                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
+        };
+        let acquired = match sem {
+            Ok(s) => s,
+            Err(e) => {
+                unsafe {
+                    self.device.destroy_fence(fence, None);
+                    self.device.free_command_buffers(self.command_pool, &[cb]);
+                }
+                return check("vkCreateSemaphore", Err(e));
+            }
+        };
+        self.name(cb, &format!("present slot {i}"));
+        self.name(fence, &format!("present slot {i} fence"));
+        self.name(acquired, &format!("present slot {i} acquired"));
+        Ok(Slot {
+            cb,
+            fence,
+            submitted: false,
+            acquired,
+            staging: None,
+            picture: None,
+        })
+    }
+
+    /// Waits for the presenter's frames, then destroys it and its surface.
+    pub fn destroy_presenter(&self, mut p: Presenter) {
+        self.wait_slots(&mut p);
+        if let Some(c) = p.chain.take() {
+            self.destroy_chain(&p, c);
+        }
+        for s in p.slots.drain(..) {
+            // SAFETY: the slot's work is finished (waited above).
+            unsafe {
+                self.device.destroy_semaphore(s.acquired, None);
+                self.device.destroy_fence(s.fence, None);
+                self.device.free_command_buffers(self.command_pool, &[s.cb]);
+            }
+            if let Some(b) = s.staging {
+                self.destroy_buffer(b);
+            }
+            if let Some(i) = s.picture {
+                self.destroy_image(i);
+            }
+        }
+        // SAFETY: the swapchain using it is gone.
+        unsafe { p.surface_fn.destroy_surface(p.surface, None) };
+    }
+
+    fn wait_slots(&self, p: &mut Presenter) {
+        for s in &mut p.slots {
+            if s.submitted {
+                // SAFETY: fence of this device; a failure (device lost) leaves
+                // nothing better to do than go on destroying.
+                unsafe {
+                    let _ = self.device.wait_for_fences(&[s.fence], true, u64::MAX);
+                    let _ = self.device.reset_fences(&[s.fence]);
+                }
+                s.submitted = false;
+            }
+        }
+        // Presentation may still read the images; the queue going idle
+        // covers that (swapchain maintenance fences are not on lavapipe 22).
+        // SAFETY: valid queue.
+        unsafe {
+            let _ = self.device.queue_wait_idle(self.queue);
+        }
+    }
+
+    fn destroy_chain(&self, p: &Presenter, c: Chain) {
+        // SAFETY: no frame uses the chain (the caller waited).
+        unsafe {
+            for s in c.rendered {
+                self.device.destroy_semaphore(s, None);
+            }
+            p.swapchain_fn.destroy_swapchain(c.raw, None);
+        }
+    }
+
+    /// (Re)creates the swapchain for the current window size; `false` when
+    /// the window has no area.
+    fn rebuild(&self, p: &mut Presenter) -> Result<bool> {
+        self.wait_slots(p);
+        // SAFETY: valid physical device and surface.
+        let caps = check("vkGetPhysicalDeviceSurfaceCapabilitiesKHR", unsafe {
+            p.surface_fn
+                .get_physical_device_surface_capabilities(self.physical, p.surface)
+        })?;
+        let extent = if caps.current_extent.width != u32::MAX {
+            caps.current_extent
+        } else {
+            vk::Extent2D {
+                width: p
+                    .window_size
+                    .0
+                    .clamp(caps.min_image_extent.width, caps.max_image_extent.width),
+                height: p
+                    .window_size
+                    .1
+                    .clamp(caps.min_image_extent.height, caps.max_image_extent.height),
+            }
+        };
+        if extent.width == 0 || extent.height == 0 || p.window_size.0 == 0 || p.window_size.1 == 0 {
+            // Minimized: keep the old chain (if any) until the window returns.
+            return Ok(false);
+        }
+        // SAFETY: as above.
+        let formats = check("vkGetPhysicalDeviceSurfaceFormatsKHR", unsafe {
+            p.surface_fn
+                .get_physical_device_surface_formats(self.physical, p.surface)
+        })?;
+        // UNORM: our pixels are already display-encoded 8-bit values, as in
+        // the thesis; an sRGB target would encode them a second time.
+        let preferred = [vk::Format::B8G8R8A8_UNORM, vk::Format::R8G8B8A8_UNORM];
+        let format = preferred
+            .iter()
+            .find_map(|f| formats.iter().find(|s| s.format == *f))
+            .or(formats.first())
+            .copied()
+            .ok_or_else(|| GpuError::Unsupported("the surface lists no formats".into()))?;
+        if !self.format_supports(format.format, vk::FormatFeatureFlags::BLIT_DST) {
+            return Err(GpuError::Unsupported(format!(
+                "the surface format {:?} cannot be a blit target",
+                format.format
+            )));
+        }
+        // SAFETY: as above.
+        let modes = check("vkGetPhysicalDeviceSurfacePresentModesKHR", unsafe {
+            p.surface_fn
+                .get_physical_device_surface_present_modes(self.physical, p.surface)
+        })?;
+        let wanted = p.wanted_mode.raw();
+        let mode = if modes.contains(&wanted) {
+            wanted
+        } else {
+            if p.mode != vk::PresentModeKHR::FIFO || p.chain.is_none() {
+                eprintln!("npr-ar: present mode {wanted:?} not offered; using FIFO");
+            }
+            vk::PresentModeKHR::FIFO
+        };
+        let mut count = caps.min_image_count.max(FRAMES_IN_FLIGHT as u32 + 1);
+        if caps.max_image_count > 0 {
+            count = count.min(caps.max_image_count);
+        }
+        let old = p.chain.as_ref().map_or(vk::SwapchainKHR::null(), |c| c.raw);
+        let ci = vk::SwapchainCreateInfoKHR::default()
+            .surface(p.surface)
+            .min_image_count(count)
+            .image_format(format.format)
+            .image_color_space(format.color_space)
+            .image_extent(extent)
+            .image_array_layers(1)
+            .image_usage(vk::ImageUsageFlags::TRANSFER_DST)
+            .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .pre_transform(caps.current_transform)
+            .composite_alpha(vk::CompositeAlphaFlagsKHR::OPAQUE)
+            .present_mode(mode)
+            .clipped(true)
+            .old_swapchain(old);
+        // SAFETY: valid surface; the old chain is retired by this call.
+        let raw = check("vkCreateSwapchainKHR", unsafe {
+            p.swapchain_fn.create_swapchain(&ci, None)
+        })?;
+        if let Some(c) = p.chain.take() {
+            self.destroy_chain(p, c);
+        }
+        self.name(raw, "swapchain");
+        // SAFETY: just created.
+        let images = match unsafe { p.swapchain_fn.get_swapchain_images(raw) } {
+            Ok(i) => i,
+            Err(e) => {
+                unsafe { p.swapchain_fn.destroy_swapchain(raw, None) };
+                return check("vkGetSwapchainImagesKHR", Err(e));
+            }
+        };
+        let mut rendered = Vec::with_capacity(images.len());
+        for (i, img) in images.iter().enumerate() {
+            self.name(*img, &format!("swapchain image {i}"));
+            // SAFETY: valid device.
+            match unsafe {
+                self.device
+                    .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
+            } {
+                Ok(s) => {
+                    self.name(s, &format!("swapchain image {i} rendered"));
+                    rendered.push(s)
+                }
+                Err(e) => {
+                    let c = Chain {
+                        raw,
+                        images,
+                        rendered,
+                        format: format.format,
+                        extent,
+                    };
+                    self.destroy_chain(p, c);
+                    return check("vkCreateSemaphore", Err(e));
+                }
+            }
+        }
+        p.chain = Some(Chain {
+            raw,
+            images,
+            rendered,
+            format: format.format,
+            extent,
+        });
+        p.mode = mode;
+        p.stale = false;
+        p.rebuilds += 1;
+        Ok(true)
+    }
+
+    /// Copies `rgba` (`width` x `height`, tightly packed) to the window.
+    pub fn present(
+        &self,
+        p: &mut Presenter,
+        rgba: &[u8],
+        width: u32,
+        height: u32,
+    ) -> Result<PresentOutcome> {
+        if p.window_size.0 == 0 || p.window_size.1 == 0 {
+            return Ok(PresentOutcome::Minimized);
+        }
+        if (p.stale || p.chain.is_none()) && !self.rebuild(p)? {
+            return Ok(PresentOutcome::Minimized);
+        }
+        let si = p.next_slot;
+        // The slot's previous frame must be done before its buffers change.
+        {
+            let s = &mut p.slots[si];
+            if s.submitted {
+                // SAFETY: fence of this device.
+                unsafe {
+                    check(
+                        "vkWaitForFences",
+                        self.device.wait_for_fences(&[s.fence], true, u64::MAX),
+                    )?;
+                    check("vkResetFences", self.device.reset_fences(&[s.fence]))?;
+                }
+                s.submitted = false;
+            }
+        }
+        self.prepare_slot(&mut p.slots[si], width, height)?;
+        {
+            let s = &mut p.slots[si];
+            let bytes = (width * height * 4) as usize;
+            s.staging
+                .as_mut()
+                .unwrap()
+                .mapped_mut()
+                .expect("host-visible")[..bytes]
+                .copy_from_slice(&rgba[..bytes]);
+        }
+        let chain = p.chain.as_ref().unwrap();
+        // SAFETY: the slot's acquire semaphore is unsignalled (its last use
+        // was waited on by the slot's finished submission).
+        let acquired = unsafe {
+            p.swapchain_fn.acquire_next_image(
+                chain.raw,
+                ACQUIRE_TIMEOUT_NS,
+                p.slots[si].acquired,
+                vk::Fence::null(),
+            )
+        };
+        let (index, suboptimal) = match acquired {
+            Ok(v) => v,
+            Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                p.stale = true;
+                return Ok(if self.rebuild(p)? {
+                    PresentOutcome::Rebuilt
+                } else {
+                    PresentOutcome::Minimized
+                });
+            }
+            Err(vk::Result::TIMEOUT) | Err(vk::Result::NOT_READY) => {
+                return Err(GpuError::Unsupported(
+                    "the display gave no image to draw into for 2 s (display lost?)".into(),
+                ))
+            }
+            Err(e) => return check("vkAcquireNextImageKHR", Err(e)),
+        };
+        self.record_present(p, si, index as usize)?;
+        let chain = p.chain.as_ref().unwrap();
+        let s = &mut p.slots[si];
+        let waits = [vk::SemaphoreSubmitInfo::default()
+            .semaphore(s.acquired)
+            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
+        let signals = [vk::SemaphoreSubmitInfo::default()
+            .semaphore(chain.rendered[index as usize])
+            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
+        let cbs = [vk::CommandBufferSubmitInfo::default().command_buffer(s.cb)];
+        let submit = [vk::SubmitInfo2::default()
+            .wait_semaphore_infos(&waits)
+            .command_buffer_infos(&cbs)
+            .signal_semaphore_infos(&signals)];
+        // SAFETY: recorded, not pending; fence unsignalled.
+        check("vkQueueSubmit2", unsafe {
+            self.device.queue_submit2(self.queue, &submit, s.fence)
+        })?;
+        s.submitted = true;
+        p.next_slot = (si + 1) % p.slots.len();
+        let swapchains = [chain.raw];
+        let indices = [index];
+        let wait = [chain.rendered[index as usize]];
+        let info = vk::PresentInfoKHR::default()
+            .wait_semaphores(&wait)
+            .swapchains(&swapchains)
+            .image_indices(&indices);
+        // SAFETY: the image was acquired and its commands submitted.
+        let presented = unsafe { p.swapchain_fn.queue_present(self.queue, &info) };
+        match presented {
+            Ok(false) if !suboptimal => Ok(PresentOutcome::Presented),
+            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                // Rebuilt before the next frame.
+                p.stale = true;
+                Ok(PresentOutcome::Presented)
+            }
+            Err(e) => Err(GpuError::Vulkan {
+                call: "vkQueuePresentKHR",
+                result: e,
+            }),
+        }
+    }
+
+    fn prepare_slot(&self, s: &mut Slot, width: u32, height: u32) -> Result<()> {
+        if let Some(img) = &s.picture {
+            if img.width == width && img.height == height {
+                return Ok(());
+            }
+        }
+        if let Some(b) = s.staging.take() {
+            self.destroy_buffer(b);
+        }
+        if let Some(i) = s.picture.take() {
+            self.destroy_image(i);
+        }
+        s.staging = Some(self.create_buffer(
+            "present staging",
+            width as u64 * height as u64 * 4,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            MemoryLocation::CpuToGpu,
+        )?);
+        s.picture = Some(self.create_image(
+            "present picture",
+            width,
+            height,
+            vk::Format::R8G8B8A8_UNORM,
+            vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST,
+        )?);
+        Ok(())
+    }
+
+    fn record_present(&self, p: &Presenter, si: usize, index: usize) -> Result<()> {
+        use super::{Access, Barrier};
+        let chain = p.chain.as_ref().unwrap();
+        let s = &p.slots[si];
+        let picture = s.picture.as_ref().unwrap();
+        let staging = s.staging.as_ref().unwrap();
+        let target = chain.images[index];
+        let range = super::resources::COLOR_RANGE;
+        let d = &self.device;
+        // SAFETY: the slot's buffer is not pending (its fence was waited).
+        unsafe {
+            check(
+                "vkResetCommandBuffer",
+                d.reset_command_buffer(s.cb, vk::CommandBufferResetFlags::empty()),
+            )?;
+            check(
+                "vkBeginCommandBuffer",
+                d.begin_command_buffer(s.cb, &vk::CommandBufferBeginInfo::default()),
+            )?;
+        }
+        let mut rec = super::Recorder::wrap(self, s.cb);
+        rec.barrier(&[
+            Barrier::Image {
+                image: picture,
+                from: &[Access::AnyPrevious],
+                to: &[Access::TransferWrite],
+            },
+            // The mapped staging buffer was written by the host.
+            Barrier::Memory {
+                from: &[Access::HostWrite],
+                to: &[Access::TransferRead],
+            },
+        ]);
+        rec.copy_buffer_to_image(staging, picture, picture.width);
+        rec.barrier(&[Barrier::Image {
+            image: picture,
+            from: &[Access::TransferWrite],
+            to: &[Access::TransferRead],
+        }]);
+        let to_dst = vk::ImageMemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+            .src_access_mask(vk::AccessFlags2::NONE)
+            .dst_stage_mask(vk::PipelineStageFlags2::CLEAR | vk::PipelineStageFlags2::BLIT)
+            .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+            .old_layout(vk::ImageLayout::UNDEFINED)
+            .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .image(target)
+            .subresource_range(range);
+        let after_clear = vk::MemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::CLEAR)
+            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+            .dst_stage_mask(vk::PipelineStageFlags2::BLIT)
+            .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE);
+        let to_present = vk::ImageMemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::BLIT)
+            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+            // Presentation is ordered by the semaphore; no access to make visible.
+            .dst_stage_mask(vk::PipelineStageFlags2::NONE)
+            .dst_access_mask(vk::AccessFlags2::NONE)
+            .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+            .new_layout(vk::ImageLayout::PRESENT_SRC_KHR)
+            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+            .image(target)
+            .subresource_range(range);
+        let (x0, y0, x1, y1) = fit_rect(
+            (picture.width, picture.height),
+            (chain.extent.width, chain.extent.height),
+        );
+        let layers = vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: 1,
+        };
+        let blit = [vk::ImageBlit::default()
+            .src_subresource(layers)
+            .src_offsets([
+                vk::Offset3D { x: 0, y: 0, z: 0 },
+                vk::Offset3D {
+                    x: picture.width as i32,
+                    y: picture.height as i32,
+                    z: 1,
+                },
+            ])
+            .dst_subresource(layers)
+            .dst_offsets([
+                vk::Offset3D { x: x0, y: y0, z: 0 },
+                vk::Offset3D { x: x1, y: y1, z: 1 },
+            ])];
+        let black = vk::ClearColorValue {
+            float32: [0.0, 0.0, 0.0, 1.0],
+        };
+        // SAFETY: recording; layouts as set by the barriers here.
+        unsafe {
+            d.cmd_pipeline_barrier2(
+                s.cb,
+                &vk::DependencyInfo::default().image_memory_barriers(&[to_dst]),
+            );
+            d.cmd_clear_color_image(
+                s.cb,
+                target,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &black,
+                &[range],
+            );
+            d.cmd_pipeline_barrier2(
+                s.cb,
+                &vk::DependencyInfo::default().memory_barriers(&[after_clear]),
+            );
+            d.cmd_blit_image(
+                s.cb,
+                picture.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                target,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &blit,
+                vk::Filter::LINEAR,
+            );
+            d.cmd_pipeline_barrier2(
+                s.cb,
+                &vk::DependencyInfo::default().image_memory_barriers(&[to_present]),
+            );
+            check("vkEndCommandBuffer", d.end_command_buffer(s.cb))?;
+        }
+        let _ = chain.format;
+        Ok(())
+    }
+}
+
+impl Presenter {
+    /// The window changed size (0 x 0 when minimized).
+    pub fn resize(&mut self, width: u32, height: u32) {
+        if (width, height) != self.window_size {
+            self.window_size = (width, height);
+            self.stale = true;
+        }
+    }
+
+    /// The present mode in use ("FIFO", ...), once a swapchain exists.
+    pub fn mode_name(&self) -> String {
+        format!("{:?}", self.mode)
+    }
+
+    pub fn extent(&self) -> Option<(u32, u32)> {
+        self.chain
+            .as_ref()
+            .map(|c| (c.extent.width, c.extent.height))
+    }
+
+    /// How many times the swapchain was (re)built.
+    pub fn rebuilds(&self) -> u32 {
+        self.rebuilds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fit_rect;
+
+    #[test]
+    fn fit_keeps_aspect_and_centres() {
+        assert_eq!(fit_rect((640, 480), (640, 480)), (0, 0, 640, 480));
+        assert_eq!(fit_rect((640, 480), (1280, 480)), (320, 0, 960, 480));
+        assert_eq!(fit_rect((640, 480), (640, 960)), (0, 240, 640, 720));
+        let (x0, y0, x1, y1) = fit_rect((640, 480), (1, 1));
+        assert!(x1 - x0 >= 1 && y1 - y0 >= 0);
+    }
+}

@@ -1,0 +1,328 @@
+//! `npr-ar live` end to end in a real X server (Xvfb, started per test) on
+//! lavapipe with validation: the whole AR loop, the object where the
+//! tracker put the marker (from pixels), resize/minimize storms, file
+//! sources, and the errors (no display, existing outputs).
+use npr_ar::capture::demo::{camera_pose, MARKER_SIZE};
+use npr_ar::tracking::intrinsics::Intrinsics;
+use npr_ar::tracking::pose::marker_corners;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// An Xvfb server for one test, killed when dropped.
+struct Display {
+    child: Child,
+    name: String,
+}
+
+impl Drop for Display {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn xvfb(slot: u32) -> Display {
+    let base = 300 + (std::process::id() % 200) * 8 + slot;
+    for n in base..base + 400 {
+        if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+            || Path::new(&format!("/tmp/.X{n}-lock")).exists()
+        {
+            continue;
+        }
+        let child = Command::new("Xvfb")
+            .arg(format!(":{n}"))
+            .args(["-screen", "0", "1280x1024x24", "-nolisten", "tcp"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("Xvfb is needed for the window tests (scripts/setup.sh installs xvfb)");
+        let mut d = Display {
+            child,
+            name: format!(":{n}"),
+        };
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(10) {
+            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+                return d;
+            }
+            if let Ok(Some(_)) = d.child.try_wait() {
+                break; // lost a race for this number; try the next
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = d.child.kill();
+    }
+    panic!("could not start Xvfb");
+}
+
+struct Out {
+    code: i32,
+    stderr: String,
+}
+
+fn npr(display: Option<&Display>, args: &[&str]) -> Out {
+    let mut c = Command::new("timeout");
+    c.arg("300").arg(env!("CARGO_BIN_EXE_npr-ar")).args(args);
+    c.env_remove("WAYLAND_DISPLAY");
+    match display {
+        Some(d) => c.env("DISPLAY", &d.name),
+        None => c.env_remove("DISPLAY"),
+    };
+    let o = c.stdin(Stdio::null()).output().expect("run npr-ar");
+    let out = Out {
+        code: o.status.code().unwrap_or(-1),
+        stderr: String::from_utf8_lossy(&o.stderr).into(),
+    };
+    assert!(
+        !out.stderr.contains("panicked"),
+        "npr-ar panicked:\n{}",
+        out.stderr
+    );
+    out
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live");
+    std::fs::create_dir_all(&d).unwrap();
+    let p = d.join(name);
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+fn assert_clean(o: &Out) {
+    assert_eq!(o.code, 0, "npr-ar failed:\n{}", o.stderr);
+    assert!(
+        o.stderr
+            .contains("validation: 0 errors, 0 warnings (VK_LAYER_KHRONOS_validation with synchronization validation)"),
+        "{}",
+        o.stderr
+    );
+}
+
+/// A style whose object colours appear nowhere in the scene: a plain
+/// smoothed video (no recolouring) and a magenta toon object.
+const TEST_STYLE: &str = r#"
+name = "test-magenta"
+[palette]
+color1 = [1.0, 0.0, 1.0]
+color2 = [0.5, 0.0, 0.5]
+[[pre]]
+filter = "mean"
+iterations = 1
+[object]
+shading = "toon"
+silhouette = 3.0
+"#;
+
+fn is_object_colour(p: &[u8]) -> bool {
+    let (r, g, b) = (p[0] as i32, p[1] as i32, p[2] as i32);
+    g < 40 && r > 90 && b > 90 && (r - b).abs() < 40
+}
+
+#[test]
+fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
+    let d = xvfb(0);
+    let style = tmp("magenta.toml");
+    std::fs::write(&style, TEST_STYLE).unwrap();
+    let (shot, summary, trace) = (tmp("shot.png"), tmp("summary.json"), tmp("trace.json"));
+    let o = npr(
+        Some(&d),
+        &[
+            "--validate",
+            "live",
+            "--source",
+            "demo",
+            "--frames",
+            "120",
+            "--style",
+            style.to_str().unwrap(),
+            "--model-size",
+            "1",
+            "--screenshot-at",
+            "100",
+            shot.to_str().unwrap(),
+            "--summary-json",
+            summary.to_str().unwrap(),
+            "--trace",
+            trace.to_str().unwrap(),
+        ],
+    );
+    assert_clean(&o);
+    eprintln!("{}", o.stderr);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["frames"], 120);
+    assert!(s["frame_ms"]["p50"].as_f64().unwrap() > 0.0);
+    assert!(s["latency_ms"]["p99"].as_f64().unwrap() > 0.0);
+    let passes: Vec<&str> = s["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pass"].as_str().unwrap())
+        .collect();
+    assert!(
+        passes.contains(&"pre: mean") && passes.contains(&"objects"),
+        "{passes:?}"
+    );
+
+    // The pose the frame was drawn with matches the demo camera's truth
+    // for the frame it was found in (sequence n is frame n - 1).
+    let shot_info = &s["screenshot"];
+    let tracked = shot_info["tracked_sequence"]
+        .as_u64()
+        .expect("the marker was tracked when the screenshot was taken");
+    assert!(tracked <= shot_info["sequence"].as_u64().unwrap());
+    let k = Intrinsics::from_fov(640, 480, 60.0);
+    let (r, t) = camera_pose((tracked - 1) as f64 / 30.0);
+    let truth = marker_corners(MARKER_SIZE).map(|p| k.project(r * p + t));
+    // Detected corners are sub-pixel; the smoothed pose the object is
+    // drawn with may lag the moving camera by about a frame.
+    for (key, limit) in [("detected_corners", 1.5), ("pose_corners", 4.0)] {
+        let got: Vec<[f64; 2]> = serde_json::from_value(shot_info[key].clone()).unwrap();
+        for (a, b) in got.iter().zip(&truth) {
+            let e = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+            assert!(e < limit, "{key}: {a:?} vs truth {b:?} ({e:.2} px)");
+        }
+    }
+
+    // From pixels: the magenta object is there, inside the projection of
+    // the box it occupies on the marker (its largest side = marker side).
+    let img = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(img.dimensions(), (640, 480));
+    let h = MARKER_SIZE * 0.5;
+    let mut box_px = Vec::new();
+    for x in [-h, h] {
+        for y in [-h, h] {
+            for z in [0.0, MARKER_SIZE * 0.6] {
+                box_px.push(k.project(r * glam::DVec3::new(x, y, z) + t));
+            }
+        }
+    }
+    let (x0, x1) = box_px
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[0]), a.1.max(p[0])));
+    let (y0, y1) = box_px
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[1]), a.1.max(p[1])));
+    let (mut inside, mut outside) = (0usize, 0usize);
+    for (x, y, p) in img.enumerate_pixels() {
+        if is_object_colour(&p.0) {
+            let (x, y) = (x as f64, y as f64);
+            if x >= x0 - 4.0 && x <= x1 + 4.0 && y >= y0 - 4.0 && y <= y1 + 4.0 {
+                inside += 1;
+            } else {
+                outside += 1;
+            }
+        }
+    }
+    eprintln!("object pixels: {inside} inside the projected box, {outside} outside");
+    assert!(inside > 800, "object hardly visible: {inside} pixels");
+    assert!(
+        outside * 50 < inside,
+        "{outside} object pixels outside the box"
+    );
+
+    // The trace is Chrome JSON with CPU and GPU spans.
+    let tr: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+    let ev = tr["traceEvents"].as_array().unwrap();
+    let spans = |tid: i64| {
+        ev.iter()
+            .filter(|e| e["ph"] == "X" && e["tid"] == tid)
+            .count()
+    };
+    assert!(spans(1) >= 120 * 3, "render-thread spans");
+    assert!(spans(2) > 50, "tracking spans");
+    assert!(spans(4) >= 120 * 3, "GPU spans");
+}
+
+#[test]
+fn resize_and_minimize_storms_leave_no_validation_messages() {
+    let d = xvfb(1);
+    let summary = tmp("storm.json");
+    let o = npr(
+        Some(&d),
+        &[
+            "--validate",
+            "live",
+            "--source",
+            "demo",
+            "--frames",
+            "60",
+            "--resize-storm",
+            "--present-mode",
+            "mailbox",
+            "--info",
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ],
+    );
+    assert_clean(&o);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    // Five sizes (and a fake minimize) every 12 frames: the swapchain was
+    // rebuilt for most of them.
+    let builds = s["swapchain_builds"].as_u64().unwrap();
+    assert!(builds >= 10, "only {builds} swapchain builds");
+}
+
+#[test]
+fn a_still_image_loops_as_a_source_and_bad_sources_fail_clearly() {
+    let d = xvfb(2);
+    let png = tmp("still.png");
+    let f = npr_ar::demo::scene(320, 240, 0.0, 4);
+    image::RgbaImage::from_raw(320, 240, f.rgba)
+        .unwrap()
+        .save(&png)
+        .unwrap();
+    let o = npr(
+        Some(&d),
+        &[
+            "--validate",
+            "live",
+            "--source",
+            png.to_str().unwrap(),
+            "--frames",
+            "15",
+            "--style",
+            "ink",
+        ],
+    );
+    assert_clean(&o);
+    let o = npr(
+        Some(&d),
+        &["live", "--source", "/nonexistent/clip.y4m", "--frames", "5"],
+    );
+    assert_ne!(o.code, 0);
+    assert!(o.stderr.contains("/nonexistent/clip.y4m"), "{}", o.stderr);
+}
+
+#[test]
+fn without_a_display_live_says_so_and_points_at_headless_commands() {
+    let o = npr(None, &["live", "--source", "demo", "--frames", "1"]);
+    assert_ne!(o.code, 0);
+    assert!(o.stderr.contains("no display"), "{}", o.stderr);
+    assert!(o.stderr.contains("stylize"), "{}", o.stderr);
+    assert_eq!(o.stderr.trim().lines().count(), 1, "{}", o.stderr);
+}
+
+#[test]
+fn existing_outputs_are_not_overwritten() {
+    let shot = tmp("exists.png");
+    std::fs::write(&shot, b"keep me").unwrap();
+    let o = npr(
+        None,
+        &[
+            "live",
+            "--source",
+            "demo",
+            "--screenshot-at",
+            "5",
+            shot.to_str().unwrap(),
+        ],
+    );
+    assert_ne!(o.code, 0);
+    assert!(o.stderr.contains("already exists"), "{}", o.stderr);
+    assert_eq!(std::fs::read(&shot).unwrap(), b"keep me");
+}
