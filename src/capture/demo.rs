@@ -193,6 +193,7 @@ fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u8> {
             });
         }
     });
+    soften(&mut out, n);
     out
 }
 
@@ -219,29 +220,40 @@ impl DemoCamera {
         let (r, tr) = camera_pose(t);
         let k = &self.intrinsics;
         let mut frame = crate::frame::Frame::new(k.width, k.height);
-        self.draw_table(&mut frame, &r, tr);
-        webcam(&mut frame, t, i);
+        self.draw(&mut frame, &r, tr, t, i);
         Ok((frame, r, tr))
     }
 
-    /// Each pixel's ray meets the table plane (z = 0 of the marker frame);
-    /// the texture is sampled bilinearly there.
-    fn draw_table(&self, frame: &mut crate::frame::Frame, r: &DMat3, t: DVec3) {
+    /// One pass per pixel: its ray meets the table plane (z = 0 of the
+    /// marker frame), the (pre-blurred) texture is sampled bilinearly there,
+    /// then webcam realism: slowly drifting exposure with a vignette, and
+    /// sensor noise (triangular, about 3 steps, plus per-channel jitter).
+    fn draw(&self, frame: &mut crate::frame::Frame, r: &DMat3, t: DVec3, time: f64, i: u64) {
         let k = &self.intrinsics;
         let rt = r.transpose();
         let centre = (-(rt * t)).as_vec3();
         let n = TABLE_TEXELS;
         let scale = (n as f64 / (2.0 * TABLE_HALF)) as f32;
         let half = TABLE_HALF as f32;
-        let w = frame.width as usize;
+        let (w, h) = (frame.width as usize, frame.height as usize);
         let tex = &self
             .table
             .get_or_init(|| make_table(&self.tag.0, self.tag.1, self.tag.2))[..];
+        let exposure = 1.0 + 0.12 * (0.4 * time).sin() as f32;
+        let mut state = i.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        // Vignette as a product of row and column falloffs.
+        let fall = |n: usize| -> Vec<f32> {
+            let c = n as f32 / 2.0;
+            (0..n)
+                .map(|k| 1.0 - 0.2 * ((k as f32 - c) / c).powi(2))
+                .collect()
+        };
+        let (gx, gy) = (fall(w), fall(h));
         // The ray direction is affine in u along a row: d = d0 + u du.
         let du = (rt * DVec3::new(1.0 / k.fx, 0.0, 0.0)).as_vec3();
-        for (v, row) in frame.rgba.chunks_mut(w * 4).enumerate() {
+        for ((v, row), gyy) in frame.rgba.chunks_mut(w * 4).enumerate().zip(&gy) {
             let d0 = (rt * DVec3::new(-k.cx / k.fx, (v as f64 - k.cy) / k.fy, 1.0)).as_vec3();
-            for (u, p) in row.chunks_exact_mut(4).enumerate() {
+            for ((u, p), gxx) in row.chunks_exact_mut(4).enumerate().zip(&gx) {
                 let d = d0 + du * u as f32;
                 let c = if d.z >= -1e-6 {
                     // Above the horizon: a dim wall.
@@ -267,62 +279,44 @@ impl DemoCamera {
                         wood(x as f64, y as f64)
                     }
                 };
-                p.copy_from_slice(&[c[0] as u8, c[1] as u8, c[2] as u8, 255]);
+                // xorshift: two uniform bytes make a triangular noise value,
+                // the next bits give each channel its own jitter.
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let noise = ((state & 0xff) + ((state >> 8) & 0xff)) as f32 * (4.0 / 255.0) - 4.0;
+                let gain = exposure * gyy * gxx;
+                for k in 0..3 {
+                    let jitter = ((state >> (16 + 4 * k)) & 0x3) as f32 - 1.5;
+                    p[k] = (c[k] * gain + noise + jitter).clamp(0.0, 255.0) as u8;
+                }
+                p[3] = 255;
             }
         }
     }
 }
 
-/// Webcam realism, cheap enough for 30 fps on a CPU: a slight lens blur
-/// ([1 2 1] both ways), slowly drifting exposure with a vignette, and
-/// sensor noise (triangular, about 3 steps).
-fn webcam(frame: &mut crate::frame::Frame, t: f64, i: u64) {
-    let (w, h) = (frame.width as usize, frame.height as usize);
-    // Horizontal [1 2 1] into 16-bit rows, then vertical [1 2 1] fused
-    // with exposure, vignette and noise.
-    let mut tmp = vec![0u16; w * h * 3];
-    for (src, dst) in frame
-        .rgba
-        .chunks_exact(w * 4)
-        .zip(tmp.chunks_exact_mut(w * 3))
-    {
-        for x in 0..w {
-            let (l, r) = (x.saturating_sub(1), (x + 1).min(w - 1));
+/// [1 2 1] both ways over an RGB texture: the lens' slight blur, applied
+/// once to the table instead of to every frame.
+fn soften(tex: &mut [u8], n: usize) {
+    let mut tmp = vec![0u16; tex.len()];
+    for (src, dst) in tex.chunks_exact(n * 3).zip(tmp.chunks_exact_mut(n * 3)) {
+        for x in 0..n {
+            let (l, r) = (x.saturating_sub(1), (x + 1).min(n - 1));
             for k in 0..3 {
                 dst[x * 3 + k] =
-                    src[l * 4 + k] as u16 + 2 * src[x * 4 + k] as u16 + src[r * 4 + k] as u16;
+                    src[l * 3 + k] as u16 + 2 * src[x * 3 + k] as u16 + src[r * 3 + k] as u16;
             }
         }
     }
-    let exposure = 1.0 + 0.12 * (0.4 * t).sin() as f32;
-    let mut state = i.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-    // Vignette as a product of row and column falloffs (1/16: the blur's norm).
-    let fall = |n: usize| -> Vec<f32> {
-        let c = n as f32 / 2.0;
-        (0..n)
-            .map(|k| 1.0 - 0.2 * ((k as f32 - c) / c).powi(2))
-            .collect()
-    };
-    let (gx, gy) = (fall(w), fall(h));
-    for (y, gyy) in gy.iter().enumerate() {
-        let (up, dn) = (y.saturating_sub(1) * w * 3, (y + 1).min(h - 1) * w * 3);
-        let mid = y * w * 3;
-        let row_gain = exposure * gyy / 16.0;
-        let out = &mut frame.rgba[y * w * 4..(y + 1) * w * 4];
-        for x in 0..w {
-            // xorshift: two uniform bytes make a triangular noise value
-            // (about 3 steps), a third gives each channel its own jitter.
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let noise = ((state & 0xff) + ((state >> 8) & 0xff)) as f32 * (4.0 / 255.0) - 4.0;
-            let gain = row_gain * gx[x];
-            for k in 0..3 {
-                let j = x * 3 + k;
-                let s = (tmp[up + j] + 2 * tmp[mid + j] + tmp[dn + j]) as f32;
-                let n = noise + ((state >> (16 + 4 * k)) & 0x3) as f32 - 1.5;
-                out[x * 4 + k] = (s * gain + n).clamp(0.0, 255.0) as u8;
-            }
+    for y in 0..n {
+        let (up, mid, dn) = (
+            y.saturating_sub(1) * n * 3,
+            y * n * 3,
+            (y + 1).min(n - 1) * n * 3,
+        );
+        for j in 0..n * 3 {
+            tex[mid + j] = ((tmp[up + j] + 2 * tmp[mid + j] + tmp[dn + j] + 8) / 16) as u8;
         }
     }
 }
