@@ -326,3 +326,14 @@ fn existing_outputs_are_not_overwritten() {
     assert!(o.stderr.contains("already exists"), "{}", o.stderr);
     assert_eq!(std::fs::read(&shot).unwrap(), b"keep me");
 }
+
+#[test]
+fn devices_lists_cameras_or_says_there_are_none() {
+    let o = Command::new(env!("CARGO_BIN_EXE_npr-ar"))
+        .arg("devices")
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("camera"), "{text}");
+}

@@ -996,3 +996,54 @@ fn write_new(path: &str, bytes: &[u8], force: bool) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thesis_key_map() {
+        let ch = |c: &str| action_for(&Key::Character(c.into()));
+        assert_eq!(ch("a"), Some(Action::Edit(Edit::PreMean(true))));
+        // German y and US z reset the pre mean.
+        assert_eq!(ch("y"), Some(Action::Edit(Edit::PreMean(false))));
+        assert_eq!(ch("z"), ch("y"));
+        for (k, e) in [
+            ("s", Edit::PostMean(true)),
+            ("x", Edit::PostMean(false)),
+            ("d", Edit::Snn(true)),
+            ("c", Edit::Snn(false)),
+            ("f", Edit::Silhouette(true)),
+            ("v", Edit::Silhouette(false)),
+            ("g", Edit::Thicken(true)),
+            ("b", Edit::Thicken(false)),
+            ("h", Edit::NextShading),
+            ("j", Edit::NextEdgeMode),
+            ("k", Edit::NextColouring),
+            ("o", Edit::NextToonColours),
+        ] {
+            assert_eq!(ch(k), Some(Action::Edit(e)), "{k}");
+        }
+        assert_eq!(ch("m"), Some(Action::ToggleMarker));
+        assert_eq!(ch("l"), Some(Action::NextObject));
+        assert_eq!(ch("i"), Some(Action::ToggleInfo));
+        assert_eq!(ch("?"), Some(Action::ToggleHelp));
+        let named = |n| action_for(&Key::Named(n));
+        assert_eq!(named(NamedKey::F1), Some(Action::ToggleHelp));
+        assert_eq!(named(NamedKey::PrintScreen), Some(Action::Screenshot));
+        assert_eq!(named(NamedKey::Tab), Some(Action::Edit(Edit::NextStyle)));
+        assert!(matches!(
+            named(NamedKey::ArrowLeft),
+            Some(Action::Light(..))
+        ));
+        assert_eq!(ch("w"), None);
+        // Every key is in the help text.
+        let help = HELP.join("\n");
+        for k in [
+            "a / y,z", "s / x", "d / c", "f / v", "g / b", "j ", "k ", "h ", "l ", "o ", "m ",
+            "i ", "F1", "F12",
+        ] {
+            assert!(help.contains(k), "{k} missing from the help");
+        }
+    }
+}
