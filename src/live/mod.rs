@@ -220,7 +220,8 @@ struct App<'o> {
     last_tracked_seq: u64,
     misses: u32,
     light: (f32, f32),
-    spin: (f32, f32),
+    /// Object rotation about the marker normal (mouse drag), degrees.
+    spin: f32,
     drag: Option<(f64, f64)>,
     cursor: (f64, f64),
     show_help: bool,
@@ -319,7 +320,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         last_tracked_seq: 0,
         misses: 0,
         light: (-35.0, 35.0),
-        spin: (0.0, 0.0),
+        spin: 0.0,
         drag: None,
         cursor: (0.0, 0.0),
         show_help: false,
@@ -557,9 +558,9 @@ impl App<'_> {
     fn params(&self, pose: &MarkerPose, k: &Intrinsics) -> DrawParams {
         let s = &self.look.style;
         let scale = (self.o.marker_size as f32) * self.o.model_size;
-        let model = Mat4::from_scale(Vec3::splat(scale))
-            * Mat4::from_rotation_z(self.spin.0.to_radians())
-            * Mat4::from_rotation_x(self.spin.1.to_radians());
+        // Turned about the marker's normal: the object stays on the table.
+        let model =
+            Mat4::from_rotation_z(self.spin.to_radians()) * Mat4::from_scale(Vec3::splat(scale));
         let view = pose::view_matrix(pose).as_mat4() * model;
         DrawParams {
             shading: s.object.shading,
@@ -923,9 +924,8 @@ impl ApplicationHandler for App<'_> {
             }
             WindowEvent::CursorMoved { position, .. } => {
                 self.cursor = (position.x, position.y);
-                if let Some((x0, y0)) = self.drag {
-                    self.spin.0 += (position.x - x0) as f32 * 0.5;
-                    self.spin.1 = (self.spin.1 + (position.y - y0) as f32 * 0.5).clamp(-80.0, 80.0);
+                if let Some((x0, _)) = self.drag {
+                    self.spin += (position.x - x0) as f32 * 0.5;
                     self.drag = Some((position.x, position.y));
                 }
             }
