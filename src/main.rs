@@ -222,6 +222,9 @@ enum Command {
         /// Test aid: resize the window every other frame, with fake minimizes.
         #[arg(long, hide = true)]
         resize_storm: bool,
+        /// Test aid: the source vanishes after N frames for 1.5 s, then returns.
+        #[arg(long, hide = true)]
+        unplug_after: Option<u64>,
         #[arg(long, value_enum, default_value = "auto")]
         path: PathArg,
         /// Overwrite existing --trace, --summary-json and --screenshot-at files.
@@ -553,6 +556,7 @@ fn run(cli: Cli) -> Result<()> {
             summary_json,
             info,
             resize_storm,
+            unplug_after,
             path,
             force,
         } => {
@@ -592,6 +596,7 @@ fn run(cli: Cli) -> Result<()> {
                 summary_json,
                 info,
                 resize_storm,
+                unplug_after,
                 path: path_choice(path),
                 force,
             };

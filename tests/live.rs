@@ -337,3 +337,41 @@ fn devices_lists_cameras_or_says_there_are_none() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("camera"), "{text}");
 }
+
+#[test]
+fn a_camera_that_vanishes_keeps_the_window_and_comes_back() {
+    let d = xvfb(3);
+    let summary = tmp("unplug.json");
+    let o = npr(
+        Some(&d),
+        &[
+            "--validate",
+            "live",
+            "--source",
+            "demo",
+            "--unplug-after",
+            "15",
+            "--frames",
+            "40",
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ],
+    );
+    assert_clean(&o);
+    assert!(
+        o.stderr.contains("demo camera disappeared: read failed"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("the source is back"), "{}", o.stderr);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    // The loop went on after the gap: frames from both sides of it.
+    assert_eq!(s["frames"], 40);
+    let p99 = s["frame_ms"]["p99"].as_f64().unwrap();
+    let worst = s["frame_ms"]["max"].as_f64().unwrap();
+    assert!(
+        worst >= 1000.0,
+        "no gap seen (p99 {p99} ms, max {worst} ms)"
+    );
+}

@@ -46,7 +46,9 @@ pub struct DemoCamera {
     table: std::sync::OnceLock<Vec<u8>>,
     tag: (Vec<bool>, usize, usize),
     frame: u64,
+    /// The sensor clock's start and the last slot delivered (paced).
     start: Option<Instant>,
+    slot: u64,
 }
 
 /// Wood: planks along y with grain, as a function of the table point (m).
@@ -211,6 +213,7 @@ impl DemoCamera {
             tag: (tag, family.total_width, family.width_at_border),
             frame: 0,
             start: None,
+            slot: 0,
         })
     }
 
@@ -333,15 +336,17 @@ impl LiveSource for DemoCamera {
     }
     fn next(&mut self) -> Result<CapturedFrame, SourceError> {
         if self.paced {
-            let due = self
-                .start
-                .get_or_insert_with(Instant::now)
-                .checked_add(Duration::from_secs_f64(self.frame as f64 / self.fps));
-            if let Some(due) = due {
-                let now = Instant::now();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
+            // A sensor clock: frames on a fixed grid of periods; a slot
+            // missed (a stall, a reconnect) is skipped, never made up for
+            // with a burst.
+            let now = Instant::now();
+            let origin = *self.start.get_or_insert(now);
+            let period = 1.0 / self.fps;
+            let elapsed = now.duration_since(origin).as_secs_f64();
+            self.slot = (self.slot + 1).max((elapsed / period).ceil() as u64);
+            let due = origin + Duration::from_secs_f64(self.slot as f64 * period);
+            if due > now {
+                std::thread::sleep(due - now);
             }
         }
         let (frame, _, _) = self.render(self.frame)?;

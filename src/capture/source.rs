@@ -151,3 +151,51 @@ impl Drop for CaptureThread {
         self.shutdown();
     }
 }
+
+/// Test aid (`live --unplug-after N`): passes `inner` through, but after
+/// `after` frames behaves like an unplugged camera for `down_for` (the read
+/// fails, reopening fails), then comes back.
+pub struct Unplugging {
+    pub inner: Box<dyn LiveSource>,
+    pub after: u64,
+    pub down_for: Duration,
+    sent: u64,
+    since: Option<Instant>,
+}
+
+impl Unplugging {
+    pub fn new(inner: Box<dyn LiveSource>, after: u64, down_for: Duration) -> Unplugging {
+        Unplugging {
+            inner,
+            after,
+            down_for,
+            sent: 0,
+            since: None,
+        }
+    }
+}
+
+impl LiveSource for Unplugging {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn open(&mut self) -> Result<(), SourceError> {
+        if let Some(t) = self.since {
+            if t.elapsed() < self.down_for {
+                return Err(SourceError::Unavailable(
+                    self.name(),
+                    "no such device".into(),
+                ));
+            }
+        }
+        self.inner.open()
+    }
+    fn next(&mut self) -> Result<CapturedFrame, SourceError> {
+        if self.sent == self.after && self.since.is_none() {
+            self.since = Some(Instant::now());
+            return Err(SourceError::Lost(self.name(), "read failed: ENODEV".into()));
+        }
+        self.sent += 1;
+        self.inner.next()
+    }
+}

@@ -62,6 +62,8 @@ pub struct LiveOptions {
     pub info: bool,
     /// Test aid: resize (and fake-minimize) the window every few frames.
     pub resize_storm: bool,
+    /// Test aid: the source vanishes after this many frames for 1.5 s.
+    pub unplug_after: Option<u64>,
     pub path: PathChoice,
     pub force: bool,
 }
@@ -277,20 +279,58 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         ..gpu.clone()
     })
     .context("starting Vulkan")?;
-    let opened = open_source(o).and_then(|(mut s, k)| {
+    // Pipelines first (seconds on lavapipe), so the camera does not start
+    // into a backlog.
+    let mut gpu_parts: (Option<FilterChain>, Option<FilterChain>, Vec<Object>) =
+        (None, None, Vec::new());
+    let built = (|| -> Result<()> {
+        gpu_parts.0 = Some(FilterChain::from_steps(
+            &ctx,
+            &style.pre,
+            style.precision,
+            o.path,
+        )?);
+        gpu_parts.1 = Some(FilterChain::from_steps(
+            &ctx,
+            &style.post,
+            style.precision,
+            o.path,
+        )?);
+        gpu_parts.2.push(Object {
+            name: o.model.clone(),
+            renderer: ObjectRenderer::new(&ctx, &first.mesh)?,
+        });
+        Ok(())
+    })();
+    let opened = built.and_then(|_| open_source(o)).and_then(|(mut s, k)| {
+        if let Some(n) = o.unplug_after {
+            s = Box::new(crate::capture::source::Unplugging::new(
+                s,
+                n,
+                Duration::from_millis(1500),
+            ));
+        }
         // A missing camera or file is an error now; one that fails later
         // is reported in the window and reopened.
         s.open()?;
         Ok((s, k))
     });
+    let (pre, post, objects) = gpu_parts;
     let (source, source_intrinsics) = match opened {
         Ok(s) => s,
         Err(e) => {
+            for c in [pre, post].into_iter().flatten() {
+                c.destroy(&ctx);
+            }
+            for ob in objects {
+                ob.renderer.destroy(&ctx);
+            }
             crate::app::finish_context(ctx)?;
             return Err(e);
         }
     };
-    let capture = CaptureThread::start_opened(source, 3, Duration::from_millis(1000));
+    let retry = Duration::from_millis(if o.unplug_after.is_some() { 250 } else { 1000 });
+    let capture = CaptureThread::start_opened(source, 3, retry);
     let mut names = vec![o.model.clone()];
     names.extend(
         crate::scene::models::NAMES
@@ -308,11 +348,15 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         source_intrinsics,
         intrinsics: None,
         tracker: None,
-        look: Look::new(style),
+        look: {
+            let mut l = Look::new(style);
+            l.chains_changed = false; // built above
+            l
+        },
         style_silhouette,
-        pre: None,
-        post: None,
-        objects: Vec::new(),
+        pre,
+        post,
+        objects,
         object_names: names,
         object_index: 0,
         marker_on: true,
@@ -444,7 +488,8 @@ impl App<'_> {
             });
             let v = serde_json::json!({
                 "frames": frames, "seconds": elapsed,
-                "frame_ms": {"p50": f50, "p95": f95, "p99": f99},
+                "frame_ms": {"p50": f50, "p95": f95, "p99": f99,
+                             "max": timing.frame_ms.iter().copied().fold(0.0, f64::max)},
                 "latency_ms": {"p50": l50, "p95": l95, "p99": l99},
                 "captured": ring.pushed, "dropped": ring.dropped,
                 "gpu_ms_per_frame": gpu_total, "passes": shares,
@@ -709,7 +754,7 @@ impl App<'_> {
                 });
             }
         }
-        self.show(cf.captured)?;
+        self.show(Some(cf.captured))?;
         self.timing.span("frame", "render", t_frame);
         Ok(())
     }
@@ -729,8 +774,9 @@ impl App<'_> {
         Ok(())
     }
 
-    /// Overlays, then the window.
-    fn show(&mut self, captured: Instant) -> Result<()> {
+    /// Overlays, then the window; `captured` is `None` when an old picture
+    /// is shown again (camera lost), which does not count as a frame.
+    fn show(&mut self, captured: Option<Instant>) -> Result<()> {
         let Some(pic) = &self.last_picture else {
             return Ok(());
         };
@@ -761,8 +807,8 @@ impl App<'_> {
         };
         let outcome = self.ctx.present(p, &pic.rgba, pic.width, pic.height)?;
         self.timing.span("present", "render", t);
-        if outcome == PresentOutcome::Presented {
-            self.timing.presented(captured);
+        if let (PresentOutcome::Presented, Some(c)) = (outcome, captured) {
+            self.timing.presented(c);
         }
         Ok(())
     }
@@ -812,7 +858,7 @@ impl App<'_> {
             match &status {
                 CaptureStatus::Lost(m) => eprintln!("npr-ar: {m}; reconnecting"),
                 CaptureStatus::Running if matches!(self.last_status, CaptureStatus::Lost(_)) => {
-                    eprintln!("npr-ar: camera back")
+                    eprintln!("npr-ar: the source is back")
                 }
                 _ => {}
             }
@@ -834,7 +880,7 @@ impl App<'_> {
                         let (w, h) = self.o.camera_size;
                         self.last_picture = Some(Frame::new(w, h));
                     }
-                    self.show(Instant::now())?;
+                    self.show(None)?;
                 }
             }
         }
