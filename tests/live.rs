@@ -375,3 +375,56 @@ fn a_camera_that_vanishes_keeps_the_window_and_comes_back() {
         "no gap seen (p99 {p99} ms, max {worst} ms)"
     );
 }
+
+#[test]
+fn a_y4m_clip_loops_at_its_frame_rate() {
+    use npr_ar::io::{open_output, DemoSource, FrameSource};
+    let d = xvfb(4);
+    let clip = tmp("clip.y4m");
+    let mut src = DemoSource::new(4, 320, 240);
+    let mut sink = open_output(clip.to_str().unwrap(), &src, true).unwrap();
+    while let Some(f) = src.next_frame().unwrap() {
+        sink.write(&f).unwrap();
+    }
+    sink.finish().unwrap();
+    let summary = tmp("clip.json");
+    // 4 frames, looped: 24 frames means five passes through the file.
+    let o = npr(
+        Some(&d),
+        &[
+            "--validate",
+            "live",
+            "--source",
+            clip.to_str().unwrap(),
+            "--frames",
+            "24",
+            "--style",
+            "oil",
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ],
+    );
+    assert_clean(&o);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["frames"], 24);
+    // Paced at the clip's 30 fps (the demo's rate), not as fast as it decodes.
+    let p50 = s["frame_ms"]["p50"].as_f64().unwrap();
+    assert!(p50 > 25.0, "frame time {p50} ms: not paced");
+}
+
+#[test]
+fn a_real_camera_streams_where_there_is_one() {
+    use npr_ar::capture::source::LiveSource;
+    use npr_ar::capture::v4l2::{first_camera, V4l2Camera};
+    let Some(path) = first_camera() else {
+        eprintln!("no V4L2 capture device here: the camera path is compiled, not run");
+        return;
+    };
+    let mut cam = V4l2Camera::new(&path, (640, 480), 30);
+    cam.open().expect("open the camera");
+    for _ in 0..3 {
+        let f = cam.next().expect("a camera frame");
+        assert!(f.frame.width > 0 && f.frame.height > 0);
+    }
+}
