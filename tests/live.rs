@@ -428,3 +428,28 @@ fn a_real_camera_streams_where_there_is_one() {
         assert!(f.frame.width > 0 && f.frame.height > 0);
     }
 }
+
+#[test]
+fn bad_options_fail_before_any_window_opens() {
+    for (args, expect) in [
+        (&["--camera-fps", "0"][..], "--camera-fps"),
+        (&["--family", "tag99h1"][..], "unknown tag family"),
+        (
+            &["--intrinsics", "/nonexistent/cam.yml"][..],
+            "/nonexistent/cam.yml",
+        ),
+        (
+            &["--model", "/nonexistent/model.glb"][..],
+            "/nonexistent/model.glb",
+        ),
+        (&["--style", "no-such-style"][..], "unknown style"),
+        (&["--marker-size", "0"][..], "--marker-size"),
+    ] {
+        // No display: a failure here comes from the check, not the window.
+        let mut all = vec!["live", "--source", "demo"];
+        all.extend_from_slice(args);
+        let o = npr(None, &all);
+        assert_ne!(o.code, 0, "{args:?}");
+        assert!(o.stderr.contains(expect), "{args:?}: {}", o.stderr);
+    }
+}

@@ -258,6 +258,19 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
     if o.marker_size.is_nan() || o.marker_size <= 0.0 {
         bail!("--marker-size must be positive (metres)");
     }
+    if !(1..=240).contains(&o.camera_fps) {
+        bail!("--camera-fps must be 1..240, got {}", o.camera_fps);
+    }
+    if !(o.model_size > 0.0 && o.model_size <= 100.0) {
+        bail!("--model-size must be in (0, 100] marker sides");
+    }
+    // Bad tracking settings fail now, not at the first frame.
+    let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
+    crate::tracking::apriltag::AprilTagDetector::new(&families)?;
+    if let Some(p) = &o.intrinsics {
+        let (w, h) = o.camera_size;
+        Intrinsics::load(std::path::Path::new(p), w, h)?;
+    }
     let style = crate::style::Style::load(&o.style)?;
     // Fail on a bad model before any window opens.
     let first = crate::scene::models::load(&o.model, 1.0)?;
