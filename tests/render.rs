@@ -234,3 +234,21 @@ fn gooch_is_warm_where_lit_cool_away_with_the_highlight_towards_the_light() {
     r.destroy(&ctx);
     finish(ctx);
 }
+
+#[test]
+fn switching_the_mesh_draws_exactly_what_a_new_renderer_draws() {
+    let ctx = validating_context();
+    let p = params(Shading::Toon, 3.0);
+    let sphere = models::icosphere(3);
+    let mut fresh = ObjectRenderer::new(&ctx, &sphere).unwrap();
+    let want = fresh.render(&ctx, &white(), &p).unwrap();
+    fresh.destroy(&ctx);
+    let mut r = ObjectRenderer::new(&ctx, &models::hex_nut()).unwrap();
+    let nut = r.render(&ctx, &white(), &p).unwrap();
+    r.replace_mesh(&ctx, &sphere).unwrap();
+    let got = r.render(&ctx, &white(), &p).unwrap();
+    r.destroy(&ctx);
+    assert_ne!(nut.rgba, want.rgba, "the two models look different");
+    assert_eq!(got.rgba, want.rgba);
+    finish(ctx);
+}

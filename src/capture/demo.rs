@@ -43,7 +43,7 @@ pub struct DemoCamera {
     pub paced: bool,
     /// The tabletop seen from above, RGB, `TABLE_TEXELS` squared; made on
     /// first use (on the capture thread, while the renderer starts up).
-    table: std::sync::OnceLock<Vec<u8>>,
+    table: std::sync::Arc<std::sync::OnceLock<Vec<u8>>>,
     tag: (Vec<bool>, usize, usize),
     frame: u64,
     /// The sensor clock's start and the last slot delivered (paced).
@@ -205,11 +205,21 @@ impl DemoCamera {
             apriltag::family("tag36h11").map_err(|e| SourceError::Unsupported(e.to_string()))?;
         let tag = apriltag::tag_modules(&family, MARKER_ID)
             .map_err(|e| SourceError::Unsupported(e.to_string()))?;
+        // The table (about a second of work) is made in the background
+        // while the caller starts up; the first frame waits for it.
+        let table = std::sync::Arc::new(std::sync::OnceLock::new());
+        {
+            let (table, tag) = (table.clone(), tag.clone());
+            let (tw, border) = (family.total_width, family.width_at_border);
+            std::thread::spawn(move || {
+                table.get_or_init(|| make_table(&tag, tw, border));
+            });
+        }
         Ok(DemoCamera {
             intrinsics: Intrinsics::from_fov(width, height, 60.0),
             fps,
             paced,
-            table: std::sync::OnceLock::new(),
+            table,
             tag: (tag, family.total_width, family.width_at_border),
             frame: 0,
             start: None,

@@ -170,7 +170,7 @@ fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsic
     })
 }
 
-/// A model and its renderer.
+/// The object renderer and the model it holds.
 struct Object {
     name: String,
     renderer: ObjectRenderer,
@@ -296,6 +296,9 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
     // into a backlog.
     let mut gpu_parts: (Option<FilterChain>, Option<FilterChain>, Vec<Object>) =
         (None, None, Vec::new());
+    // The source is made first (the demo starts drawing its table in the
+    // background) but opened after the pipelines.
+    let made = open_source(o);
     let built = (|| -> Result<()> {
         gpu_parts.0 = Some(FilterChain::from_steps(
             &ctx,
@@ -315,7 +318,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         });
         Ok(())
     })();
-    let opened = built.and_then(|_| open_source(o)).and_then(|(mut s, k)| {
+    let opened = built.and(made).and_then(|(mut s, k)| {
         if let Some(n) = o.unplug_after {
             s = Box::new(crate::capture::source::Unplugging::new(
                 s,
@@ -541,15 +544,17 @@ impl App<'_> {
         Ok(())
     }
 
+    /// The renderer, holding the current model (switching swaps the mesh).
     fn object(&mut self) -> Result<usize> {
         let name = self.object_names[self.object_index].clone();
-        if let Some(i) = self.objects.iter().position(|o| o.name == name) {
-            return Ok(i);
+        if self.objects[0].name != name {
+            let loaded = crate::scene::models::load(&name, 1.0)?;
+            self.objects[0]
+                .renderer
+                .replace_mesh(&self.ctx, &loaded.mesh)?;
+            self.objects[0].name = name;
         }
-        let loaded = crate::scene::models::load(&name, 1.0)?;
-        let renderer = ObjectRenderer::new(&self.ctx, &loaded.mesh)?;
-        self.objects.push(Object { name, renderer });
-        Ok(self.objects.len() - 1)
+        Ok(0)
     }
 
     fn on_resize(&mut self, w: u32, h: u32) {

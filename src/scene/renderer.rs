@@ -169,12 +169,15 @@ impl ObjectRenderer {
                     color_format: COLOR_FORMAT,
                 }
             };
+        let outline = spirv("outline.frag")?;
+        let info = ctx.info();
+        let mut descs = Vec::new();
         for (name, fs) in [
             ("toon object", "toon.frag"),
             ("gooch object", "gooch.frag"),
             ("phong object", "phong.frag"),
         ] {
-            let d = desc(
+            descs.push(desc(
                 name,
                 spirv(fs)?,
                 vk::CullModeFlags::BACK,
@@ -182,28 +185,11 @@ impl ObjectRenderer {
                 vk::CompareOp::LESS,
                 true,
                 false,
-            );
-            parts
-                .pipelines
-                .push(ctx.create_graphics_pipeline(layout, &d)?);
+            ));
         }
-        let outline = spirv("outline.frag")?;
-        let info = ctx.info();
         // The thesis' LESS_OR_EQUAL variant: lines on back faces show only
         // outside the front faces, i.e. as the outline.
-        if info.wide_lines && info.fill_mode_non_solid {
-            let d = desc(
-                "outline (wide lines)",
-                outline,
-                vk::CullModeFlags::FRONT,
-                vk::PolygonMode::LINE,
-                vk::CompareOp::LESS_OR_EQUAL,
-                false,
-                true,
-            );
-            parts.outline_lines = Some(ctx.create_graphics_pipeline(layout, &d)?);
-        }
-        let d = desc(
+        descs.push(desc(
             "outline (offset back faces)",
             outline,
             vk::CullModeFlags::FRONT,
@@ -211,8 +197,48 @@ impl ObjectRenderer {
             vk::CompareOp::LESS_OR_EQUAL,
             false,
             false,
-        );
-        parts.outline_offset = Some(ctx.create_graphics_pipeline(layout, &d)?);
+        ));
+        let lines = info.wide_lines && info.fill_mode_non_solid;
+        if lines {
+            descs.push(desc(
+                "outline (wide lines)",
+                outline,
+                vk::CullModeFlags::FRONT,
+                vk::PolygonMode::LINE,
+                vk::CompareOp::LESS_OR_EQUAL,
+                false,
+                true,
+            ));
+        }
+        // Compiled in parallel: pipeline creation dominates start-up on lavapipe.
+        let built: Vec<gpu::Result<Pipeline>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = descs
+                .iter()
+                .map(|d| sc.spawn(move || ctx.create_graphics_pipeline(layout, d)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("pipeline build thread"))
+                .collect()
+        });
+        let mut first_error = None;
+        let mut made = Vec::new();
+        for r in built {
+            match r {
+                Ok(p) => made.push(p),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = first_error {
+            parts.pipelines.extend(made);
+            return Err(e);
+        }
+        let mut made = made.into_iter();
+        parts.pipelines.extend(made.by_ref().take(3));
+        parts.outline_offset = made.next();
+        parts.outline_lines = made.next();
         parts.ubo = Some(ctx.create_buffer(
             "object uniforms",
             UBO_BYTES,
@@ -255,6 +281,39 @@ impl ObjectRenderer {
             targets: None,
             max_line_width: info.line_width_range[1],
         })
+    }
+
+    /// Draws another model from now on; the pipelines stay (they do not
+    /// depend on the mesh), so switching objects compiles nothing.
+    pub fn replace_mesh(&mut self, ctx: &Context, mesh: &Mesh) -> gpu::Result<()> {
+        if mesh.indices.is_empty() {
+            return Err(gpu::GpuError::Unsupported(
+                "the model has no triangles".into(),
+            ));
+        }
+        let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+        let vertices = ctx.create_buffer_with_data(
+            "model vertices",
+            &vertex_bytes(mesh),
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+        )?;
+        let indices = match ctx.create_buffer_with_data(
+            "model indices",
+            &index_bytes,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+        ) {
+            Ok(b) => b,
+            Err(e) => {
+                ctx.destroy_buffer(vertices);
+                return Err(e);
+            }
+        };
+        // The old buffers may be in a submitted frame.
+        ctx.wait_idle()?;
+        ctx.destroy_buffer(std::mem::replace(&mut self.vertices, vertices));
+        ctx.destroy_buffer(std::mem::replace(&mut self.indices, indices));
+        self.index_count = mesh.indices.len() as u32;
+        Ok(())
     }
 
     /// Which outline method `params` gets on this device.
