@@ -94,6 +94,8 @@ pub struct V4l2Camera {
     device: Option<Device>,
     format: Option<(PixelFormat, u32, u32, u32)>,
     sequence: u64,
+    bad_frames: u64,
+    bad_in_a_row: u32,
 }
 
 impl V4l2Camera {
@@ -106,6 +108,8 @@ impl V4l2Camera {
             device: None,
             format: None,
             sequence: 0,
+            bad_frames: 0,
+            bad_in_a_row: 0,
         }
     }
 
@@ -214,7 +218,24 @@ impl LiveSource for V4l2Camera {
         } else {
             data
         };
-        let frame = to_rgba(pf, data, w, h).map_err(|e| self.lost(e))?;
+        let frame = match to_rgba(pf, data, w, h) {
+            Ok(f) => f,
+            // Webcams send the odd corrupt MJPEG frame (often right after
+            // start): skip it; only a run of them means the stream is gone.
+            Err(e) if self.bad_in_a_row < 30 => {
+                self.bad_in_a_row += 1;
+                self.bad_frames += 1;
+                if self.bad_frames.is_power_of_two() {
+                    eprintln!(
+                        "npr-ar: {}: skipped {} bad frame(s): {e}",
+                        self.path, self.bad_frames
+                    );
+                }
+                return self.next();
+            }
+            Err(e) => return Err(self.lost(e)),
+        };
+        self.bad_in_a_row = 0;
         self.sequence += 1;
         Ok(CapturedFrame {
             frame,
