@@ -43,7 +43,7 @@ pub struct DemoCamera {
     pub paced: bool,
     /// The tabletop seen from above, RGB, `TABLE_TEXELS` squared; made on
     /// first use (on the capture thread, while the renderer starts up).
-    table: std::sync::Arc<std::sync::OnceLock<Vec<u8>>>,
+    table: std::sync::Arc<std::sync::OnceLock<Vec<u32>>>,
     tag: (Vec<bool>, usize, usize),
     frame: u64,
     /// The sensor clock's start and the last slot delivered (paced).
@@ -91,7 +91,7 @@ fn sd_capsule(p: (f64, f64), a: (f64, f64), b: (f64, f64), r: f64) -> f64 {
 /// sticky note), each with a soft contact shadow.
 /// `tag`: the marker's modules (true = white), `tw` squared, its black
 /// border `border` modules wide, printed `MARKER_SIZE` across that border.
-fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u8> {
+fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u32> {
     let n = TABLE_TEXELS;
     let module = MARKER_SIZE / border as f64;
     let start = (tw - border) / 2;
@@ -196,7 +196,23 @@ fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u8> {
         }
     });
     soften(&mut out, n);
-    out
+    // Packed RGBA (R in the low byte) for the sampler's two-lane arithmetic.
+    out.chunks_exact(3)
+        .map(|p| p[0] as u32 | (p[1] as u32) << 8 | (p[2] as u32) << 16 | 0xff00_0000)
+        .collect()
+}
+
+/// Bilinear blend of four packed RGBA texels with 8-bit weights, two
+/// channels per 32-bit word (R,B and G,A in 16-bit lanes: 255 x 256 fits).
+#[inline]
+fn bilerp(t00: u32, t10: u32, t01: u32, t11: u32, wx: u32, wy: u32) -> u32 {
+    const M: u32 = 0x00ff_00ff;
+    let lerp = |a: u32, b: u32, w: u32| -> u32 {
+        let rb = ((a & M) * (256 - w) + (b & M) * w) >> 8 & M;
+        let ga = (((a >> 8) & M) * (256 - w) + ((b >> 8) & M) * w) & !M;
+        rb | ga
+    };
+    lerp(lerp(t00, t10, wx), lerp(t01, t11, wx), wy)
 }
 
 impl DemoCamera {
@@ -276,18 +292,16 @@ impl DemoCamera {
                     let (x, y) = (centre.x + s * d.x, centre.y + s * d.y);
                     let (fx, fy) = ((x + half) * scale - 0.5, (half - y) * scale - 0.5);
                     if fx >= 0.0 && fy >= 0.0 && fx < (n - 1) as f32 && fy < (n - 1) as f32 {
-                        let (ix, iy) = (fx as usize, fy as usize);
-                        let (ax, ay) = (fx - ix as f32, fy - iy as f32);
-                        let i0 = (iy * n + ix) * 3;
-                        let i1 = i0 + n * 3;
-                        let (a, b) = (&tex[i0..i0 + 6], &tex[i1..i1 + 6]);
-                        let mut c = [0.0f32; 3];
-                        for (k, ck) in c.iter_mut().enumerate() {
-                            let top = a[k] as f32 * (1.0 - ax) + a[k + 3] as f32 * ax;
-                            let bot = b[k] as f32 * (1.0 - ax) + b[k + 3] as f32 * ax;
-                            *ck = top * (1.0 - ay) + bot * ay;
-                        }
-                        c
+                        // 8 fractional bits of position.
+                        let (qx, qy) = ((fx * 256.0) as u32, (fy * 256.0) as u32);
+                        let i0 = (qy >> 8) as usize * n + (qx >> 8) as usize;
+                        let (a, b) = (&tex[i0..i0 + 2], &tex[i0 + n..i0 + n + 2]);
+                        let t = bilerp(a[0], a[1], b[0], b[1], qx & 0xff, qy & 0xff);
+                        [
+                            (t & 0xff) as f32,
+                            (t >> 8 & 0xff) as f32,
+                            (t >> 16 & 0xff) as f32,
+                        ]
                     } else {
                         wood(x as f64, y as f64)
                     }
