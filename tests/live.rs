@@ -90,6 +90,10 @@ fn tmp(name: &str) -> PathBuf {
     p
 }
 
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 fn assert_clean(o: &Out) {
     assert_eq!(o.code, 0, "npr-ar failed:\n{}", o.stderr);
     assert!(
@@ -150,8 +154,7 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
     );
     assert_clean(&o);
     eprintln!("{}", o.stderr);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = read_json(&summary);
     assert_eq!(s["frames"], 120);
     assert!(s["frame_ms"]["p50"].as_f64().unwrap() > 0.0);
     assert!(s["latency_ms"]["p99"].as_f64().unwrap() > 0.0);
@@ -224,8 +227,7 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
     );
 
     // The trace is Chrome JSON with CPU and GPU spans.
-    let tr: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+    let tr = read_json(&trace);
     let ev = tr["traceEvents"].as_array().unwrap();
     let spans = |tid: i64| {
         ev.iter()
@@ -259,8 +261,7 @@ fn resize_and_minimize_storms_leave_no_validation_messages() {
         ],
     );
     assert_clean(&o);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = read_json(&summary);
     // Five sizes (and a fake minimize) every 12 frames: the swapchain was
     // rebuilt for most of them.
     let builds = s["swapchain_builds"].as_u64().unwrap();
@@ -364,8 +365,7 @@ fn a_camera_that_vanishes_keeps_the_window_and_comes_back() {
         o.stderr
     );
     assert!(o.stderr.contains("the source is back"), "{}", o.stderr);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = read_json(&summary);
     // The loop went on after the gap: frames from both sides of it.
     assert_eq!(s["frames"], 40);
     let p99 = s["frame_ms"]["p99"].as_f64().unwrap();
@@ -405,8 +405,7 @@ fn a_y4m_clip_loops_at_its_frame_rate() {
         ],
     );
     assert_clean(&o);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = read_json(&summary);
     assert_eq!(s["frames"], 24);
     // Paced at the clip's 30 fps (the demo's rate), not as fast as it decodes.
     let p50 = s["frame_ms"]["p50"].as_f64().unwrap();

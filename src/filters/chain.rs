@@ -308,45 +308,24 @@ impl FilterChain {
         }
         let format = format_of(self.precision);
         let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
-        let threads = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .min(missing.len().max(1));
         let (layout, keys) = (&self.layout, &self.keys);
-        let built: Vec<(usize, Result<Pipeline>)> = std::thread::scope(|sc| {
-            let handles: Vec<_> = (0..threads)
-                .map(|t| {
-                    let mine: Vec<usize> =
-                        missing.iter().copied().skip(t).step_by(threads).collect();
-                    sc.spawn(move || {
-                        mine.into_iter()
-                            .map(|i| {
-                                let (name, fused) = keys[i];
-                                (i, build_pipeline(ctx, path, layout, name, format, fused))
-                            })
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("pipeline build thread"))
-                .collect()
+        let built = ctx.build_pipelines(&missing, |&i| {
+            let (name, fused) = keys[i];
+            build_pipeline(ctx, path, layout, name, format, fused)
         });
-        let mut first_error = None;
-        for (i, r) in built {
-            match r {
-                Ok(p) => slots[i] = Some(p),
-                Err(e) => {
-                    first_error.get_or_insert(e);
+        match built {
+            Ok(made) => {
+                for (i, p) in missing.into_iter().zip(made) {
+                    slots[i] = Some(p);
                 }
             }
-        }
-        if let Some(e) = first_error {
-            for p in slots.into_iter().flatten() {
-                ctx.destroy_pipeline(p);
+            Err(e) => {
+                for p in slots.into_iter().flatten() {
+                    ctx.destroy_pipeline(p);
+                }
+                self.keys.clear();
+                return Err(e.into());
             }
-            self.keys.clear();
-            return Err(e);
         }
         self.pipelines = slots.into_iter().map(|p| p.expect("built")).collect();
         Ok(())
@@ -839,7 +818,7 @@ fn build_pipeline(
     filter: &str,
     format: vk::Format,
     fused: bool,
-) -> Result<Pipeline> {
+) -> gpu::Result<Pipeline> {
     let suffix = if fused {
         "compute_buffer2"
     } else {

@@ -120,7 +120,7 @@ pub struct CommandStream {
 /// Records commands into a [`CommandStream`]; obtained from [`Context::record`].
 pub struct Recorder<'a> {
     ctx: &'a Context,
-    cb: vk::CommandBuffer,
+    pub(crate) cb: vk::CommandBuffer,
 }
 
 /// Timestamp queries, one pool per recorded frame.
@@ -208,9 +208,30 @@ impl Context {
 
     /// Submits the stream's recorded commands; [`Context::wait`] waits for them.
     pub fn submit(&self, stream: &CommandStream) -> Result<()> {
+        self.submit_with(stream, &[], &[])
+    }
+
+    /// [`Context::submit`] waiting on `waits` (before any of its commands)
+    /// and signalling `signals` when done (swapchain semaphores).
+    pub(crate) fn submit_with(
+        &self,
+        stream: &CommandStream,
+        waits: &[vk::Semaphore],
+        signals: &[vk::Semaphore],
+    ) -> Result<()> {
         self.wait(stream)?;
+        let info = |s: &vk::Semaphore| {
+            vk::SemaphoreSubmitInfo::default()
+                .semaphore(*s)
+                .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+        };
+        let waits: Vec<_> = waits.iter().map(info).collect();
+        let signals: Vec<_> = signals.iter().map(info).collect();
         let cbs = [vk::CommandBufferSubmitInfo::default().command_buffer(stream.cb)];
-        let submit = [vk::SubmitInfo2::default().command_buffer_infos(&cbs)];
+        let submit = [vk::SubmitInfo2::default()
+            .wait_semaphore_infos(&waits)
+            .command_buffer_infos(&cbs)
+            .signal_semaphore_infos(&signals)];
         // SAFETY: the buffer is fully recorded and not pending; fence unsignalled.
         check("vkQueueSubmit2", unsafe {
             self.device.queue_submit2(self.queue, &submit, stream.fence)
@@ -284,14 +305,6 @@ impl Context {
         })?;
         let period = self.info().timestamp_period_ns as f64;
         Ok(ticks.iter().map(|t| *t as f64 * period / 1e6).collect())
-    }
-}
-
-impl<'a> Recorder<'a> {
-    /// A recorder for a command buffer in the recording state that another
-    /// part of this layer owns (the presenter's).
-    pub(crate) fn wrap(ctx: &'a Context, cb: vk::CommandBuffer) -> Recorder<'a> {
-        Recorder { ctx, cb }
     }
 }
 

@@ -303,6 +303,56 @@ impl Context {
         })
     }
 
+    /// Builds one pipeline per item on all cores (creation is thread-safe,
+    /// and compiling dominates start-up on lavapipe), in item order. On any
+    /// failure the ones built are destroyed and the first error returned.
+    pub fn build_pipelines<T: Sync>(
+        &self,
+        items: &[T],
+        build: impl Fn(&T) -> Result<Pipeline> + Sync,
+    ) -> Result<Vec<Pipeline>> {
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(items.len())
+            .max(1);
+        let build = &build;
+        let mut built: Vec<(usize, Result<Pipeline>)> = std::thread::scope(|sc| {
+            let handles: Vec<_> = (0..threads)
+                .map(|t| {
+                    sc.spawn(move || {
+                        (t..items.len())
+                            .step_by(threads)
+                            .map(|i| (i, build(&items[i])))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().expect("pipeline build thread"))
+                .collect()
+        });
+        built.sort_by_key(|(i, _)| *i);
+        let (mut ok, mut first_error) = (Vec::with_capacity(items.len()), None);
+        for (_, r) in built {
+            match r {
+                Ok(p) => ok.push(p),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        match first_error {
+            None => Ok(ok),
+            Some(e) => {
+                for p in ok {
+                    self.destroy_pipeline(p);
+                }
+                Err(e)
+            }
+        }
+    }
+
     pub fn destroy_pipeline(&self, pipeline: Pipeline) {
         // SAFETY: owner's guarantee that it no longer executes.
         unsafe { self.device.destroy_pipeline(pipeline.raw, None) };

@@ -6,7 +6,7 @@
 //! flight, each with its own command buffer, fence and acquire semaphore;
 //! one "rendered" semaphore per swapchain image, since the presentation
 //! engine holds it until that image comes back.
-use super::{check, Buffer, Context, GpuError, Image, MemoryLocation, Result};
+use super::{check, Buffer, CommandStream, Context, GpuError, Image, MemoryLocation, Result};
 use ash::vk;
 use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
 
@@ -43,10 +43,7 @@ pub enum PresentOutcome {
 }
 
 struct Slot {
-    cb: vk::CommandBuffer,
-    fence: vk::Fence,
-    /// Whether the fence will be signalled by a submission.
-    submitted: bool,
+    stream: CommandStream,
     acquired: vk::Semaphore,
     staging: Option<Buffer>,
     picture: Option<Image>,
@@ -57,7 +54,6 @@ struct Chain {
     images: Vec<vk::Image>,
     /// Signalled by the frame's commands, waited on by the present.
     rendered: Vec<vk::Semaphore>,
-    format: vk::Format,
     extent: vk::Extent2D,
 }
 
@@ -145,27 +141,8 @@ impl Context {
     }
 
     fn create_slot(&self, i: usize) -> Result<Slot> {
-        let ai = vk::CommandBufferAllocateInfo::default()
-            .command_pool(self.command_pool)
-            .level(vk::CommandBufferLevel::PRIMARY)
-            .command_buffer_count(1);
-        // SAFETY: the pool is used from this thread only.
-        let cb = check("vkAllocateCommandBuffers", unsafe {
-            self.device.allocate_command_buffers(&ai)
-        })?[0];
-        // SAFETY: valid device; on failure the earlier objects are freed.
-        let fence = unsafe {
-            self.device
-                .create_fence(&vk::FenceCreateInfo::default(), None)
-        };
-        let fence = match fence {
-            Ok(f) => f,
-            Err(e) => {
-                unsafe { self.device.free_command_buffers(self.command_pool, &[cb]) };
-                return check("vkCreateFence", Err(e));
-            }
-        };
-        // SAFETY: as above.
+        let stream = self.create_stream(&format!("present slot {i}"))?;
+        // SAFETY: valid device.
         let sem = unsafe {
             self.device
                 .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
@@ -173,20 +150,13 @@ impl Context {
         let acquired = match sem {
             Ok(s) => s,
             Err(e) => {
-                unsafe {
-                    self.device.destroy_fence(fence, None);
-                    self.device.free_command_buffers(self.command_pool, &[cb]);
-                }
+                self.destroy_stream(stream);
                 return check("vkCreateSemaphore", Err(e));
             }
         };
-        self.name(cb, &format!("present slot {i}"));
-        self.name(fence, &format!("present slot {i} fence"));
         self.name(acquired, &format!("present slot {i} acquired"));
         Ok(Slot {
-            cb,
-            fence,
-            submitted: false,
+            stream,
             acquired,
             staging: None,
             picture: None,
@@ -201,11 +171,8 @@ impl Context {
         }
         for s in p.slots.drain(..) {
             // SAFETY: the slot's work is finished (waited above).
-            unsafe {
-                self.device.destroy_semaphore(s.acquired, None);
-                self.device.destroy_fence(s.fence, None);
-                self.device.free_command_buffers(self.command_pool, &[s.cb]);
-            }
+            unsafe { self.device.destroy_semaphore(s.acquired, None) };
+            self.destroy_stream(s.stream);
             if let Some(b) = s.staging {
                 self.destroy_buffer(b);
             }
@@ -218,16 +185,9 @@ impl Context {
     }
 
     fn wait_slots(&self, p: &mut Presenter) {
-        for s in &mut p.slots {
-            if s.submitted {
-                // SAFETY: fence of this device; a failure (device lost) leaves
-                // nothing better to do than go on destroying.
-                unsafe {
-                    let _ = self.device.wait_for_fences(&[s.fence], true, u64::MAX);
-                    let _ = self.device.reset_fences(&[s.fence]);
-                }
-                s.submitted = false;
-            }
+        for s in &p.slots {
+            // A failure (device lost) leaves nothing better to do than go on.
+            let _ = self.wait(&s.stream);
         }
         // Presentation may still read the images; the queue going idle
         // covers that (swapchain maintenance fences are not on lavapipe 22).
@@ -360,7 +320,6 @@ impl Context {
                         raw,
                         images,
                         rendered,
-                        format: format.format,
                         extent,
                     };
                     self.destroy_chain(p, c);
@@ -372,7 +331,6 @@ impl Context {
             raw,
             images,
             rendered,
-            format: format.format,
             extent,
         });
         p.mode = mode;
@@ -397,20 +355,7 @@ impl Context {
         }
         let si = p.next_slot;
         // The slot's previous frame must be done before its buffers change.
-        {
-            let s = &mut p.slots[si];
-            if s.submitted {
-                // SAFETY: fence of this device.
-                unsafe {
-                    check(
-                        "vkWaitForFences",
-                        self.device.wait_for_fences(&[s.fence], true, u64::MAX),
-                    )?;
-                    check("vkResetFences", self.device.reset_fences(&[s.fence]))?;
-                }
-                s.submitted = false;
-            }
-        }
+        self.wait(&p.slots[si].stream)?;
         self.prepare_slot(&mut p.slots[si], width, height)?;
         {
             let s = &mut p.slots[si];
@@ -452,23 +397,8 @@ impl Context {
         };
         self.record_present(p, si, index as usize)?;
         let chain = p.chain.as_ref().unwrap();
-        let s = &mut p.slots[si];
-        let waits = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(s.acquired)
-            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
-        let signals = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(chain.rendered[index as usize])
-            .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
-        let cbs = [vk::CommandBufferSubmitInfo::default().command_buffer(s.cb)];
-        let submit = [vk::SubmitInfo2::default()
-            .wait_semaphore_infos(&waits)
-            .command_buffer_infos(&cbs)
-            .signal_semaphore_infos(&signals)];
-        // SAFETY: recorded, not pending; fence unsignalled.
-        check("vkQueueSubmit2", unsafe {
-            self.device.queue_submit2(self.queue, &submit, s.fence)
-        })?;
-        s.submitted = true;
+        let s = &p.slots[si];
+        self.submit_with(&s.stream, &[s.acquired], &[chain.rendered[index as usize]])?;
         p.next_slot = (si + 1) % p.slots.len();
         let swapchains = [chain.raw];
         let indices = [index];
@@ -530,126 +460,115 @@ impl Context {
         let target = chain.images[index];
         let range = super::resources::COLOR_RANGE;
         let d = &self.device;
-        // SAFETY: the slot's buffer is not pending (its fence was waited).
-        unsafe {
-            check(
-                "vkResetCommandBuffer",
-                d.reset_command_buffer(s.cb, vk::CommandBufferResetFlags::empty()),
-            )?;
-            check(
-                "vkBeginCommandBuffer",
-                d.begin_command_buffer(s.cb, &vk::CommandBufferBeginInfo::default()),
-            )?;
-        }
-        let mut rec = super::Recorder::wrap(self, s.cb);
-        rec.barrier(&[
-            Barrier::Image {
-                image: picture,
-                from: &[Access::AnyPrevious],
-                to: &[Access::TransferWrite],
-            },
-            // The mapped staging buffer was written by the host.
-            Barrier::Memory {
-                from: &[Access::HostWrite],
-                to: &[Access::TransferRead],
-            },
-        ]);
-        rec.copy_buffer_to_image(staging, picture, picture.width);
-        rec.barrier(&[Barrier::Image {
-            image: picture,
-            from: &[Access::TransferWrite],
-            to: &[Access::TransferRead],
-        }]);
-        let to_dst = vk::ImageMemoryBarrier2::default()
-            .src_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
-            .src_access_mask(vk::AccessFlags2::NONE)
-            .dst_stage_mask(vk::PipelineStageFlags2::CLEAR | vk::PipelineStageFlags2::BLIT)
-            .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-            .old_layout(vk::ImageLayout::UNDEFINED)
-            .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-            .image(target)
-            .subresource_range(range);
-        let after_clear = vk::MemoryBarrier2::default()
-            .src_stage_mask(vk::PipelineStageFlags2::CLEAR)
-            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-            .dst_stage_mask(vk::PipelineStageFlags2::BLIT)
-            .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE);
-        let to_present = vk::ImageMemoryBarrier2::default()
-            .src_stage_mask(vk::PipelineStageFlags2::BLIT)
-            .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-            // Presentation is ordered by the semaphore; no access to make visible.
-            .dst_stage_mask(vk::PipelineStageFlags2::NONE)
-            .dst_access_mask(vk::AccessFlags2::NONE)
-            .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-            .new_layout(vk::ImageLayout::PRESENT_SRC_KHR)
-            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-            .image(target)
-            .subresource_range(range);
-        let (x0, y0, x1, y1) = fit_rect(
-            (picture.width, picture.height),
-            (chain.extent.width, chain.extent.height),
-        );
-        let layers = vk::ImageSubresourceLayers {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            mip_level: 0,
-            base_array_layer: 0,
-            layer_count: 1,
-        };
-        let blit = [vk::ImageBlit::default()
-            .src_subresource(layers)
-            .src_offsets([
-                vk::Offset3D { x: 0, y: 0, z: 0 },
-                vk::Offset3D {
-                    x: picture.width as i32,
-                    y: picture.height as i32,
-                    z: 1,
+        self.record(&s.stream, |rec| {
+            rec.barrier(&[
+                Barrier::Image {
+                    image: picture,
+                    from: &[Access::AnyPrevious],
+                    to: &[Access::TransferWrite],
                 },
-            ])
-            .dst_subresource(layers)
-            .dst_offsets([
-                vk::Offset3D { x: x0, y: y0, z: 0 },
-                vk::Offset3D { x: x1, y: y1, z: 1 },
-            ])];
-        let black = vk::ClearColorValue {
-            float32: [0.0, 0.0, 0.0, 1.0],
-        };
-        // SAFETY: recording; layouts as set by the barriers here.
-        unsafe {
-            d.cmd_pipeline_barrier2(
-                s.cb,
-                &vk::DependencyInfo::default().image_memory_barriers(&[to_dst]),
+                // The mapped staging buffer was written by the host.
+                Barrier::Memory {
+                    from: &[Access::HostWrite],
+                    to: &[Access::TransferRead],
+                },
+            ]);
+            rec.copy_buffer_to_image(staging, picture, picture.width);
+            rec.barrier(&[Barrier::Image {
+                image: picture,
+                from: &[Access::TransferWrite],
+                to: &[Access::TransferRead],
+            }]);
+            let to_dst = vk::ImageMemoryBarrier2::default()
+                .src_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+                .src_access_mask(vk::AccessFlags2::NONE)
+                .dst_stage_mask(vk::PipelineStageFlags2::CLEAR | vk::PipelineStageFlags2::BLIT)
+                .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+                .old_layout(vk::ImageLayout::UNDEFINED)
+                .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                .image(target)
+                .subresource_range(range);
+            let after_clear = vk::MemoryBarrier2::default()
+                .src_stage_mask(vk::PipelineStageFlags2::CLEAR)
+                .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+                .dst_stage_mask(vk::PipelineStageFlags2::BLIT)
+                .dst_access_mask(vk::AccessFlags2::TRANSFER_WRITE);
+            let to_present = vk::ImageMemoryBarrier2::default()
+                .src_stage_mask(vk::PipelineStageFlags2::BLIT)
+                .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+                // Presentation is ordered by the semaphore; no access to make visible.
+                .dst_stage_mask(vk::PipelineStageFlags2::NONE)
+                .dst_access_mask(vk::AccessFlags2::NONE)
+                .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+                .new_layout(vk::ImageLayout::PRESENT_SRC_KHR)
+                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                .image(target)
+                .subresource_range(range);
+            let (x0, y0, x1, y1) = fit_rect(
+                (picture.width, picture.height),
+                (chain.extent.width, chain.extent.height),
             );
-            d.cmd_clear_color_image(
-                s.cb,
-                target,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                &black,
-                &[range],
-            );
-            d.cmd_pipeline_barrier2(
-                s.cb,
-                &vk::DependencyInfo::default().memory_barriers(&[after_clear]),
-            );
-            d.cmd_blit_image(
-                s.cb,
-                picture.raw,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                target,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                &blit,
-                vk::Filter::LINEAR,
-            );
-            d.cmd_pipeline_barrier2(
-                s.cb,
-                &vk::DependencyInfo::default().image_memory_barriers(&[to_present]),
-            );
-            check("vkEndCommandBuffer", d.end_command_buffer(s.cb))?;
-        }
-        let _ = chain.format;
-        Ok(())
+            let layers = vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            };
+            let blit = [vk::ImageBlit::default()
+                .src_subresource(layers)
+                .src_offsets([
+                    vk::Offset3D { x: 0, y: 0, z: 0 },
+                    vk::Offset3D {
+                        x: picture.width as i32,
+                        y: picture.height as i32,
+                        z: 1,
+                    },
+                ])
+                .dst_subresource(layers)
+                .dst_offsets([
+                    vk::Offset3D { x: x0, y: y0, z: 0 },
+                    vk::Offset3D { x: x1, y: y1, z: 1 },
+                ])];
+            let black = vk::ClearColorValue {
+                float32: [0.0, 0.0, 0.0, 1.0],
+            };
+            let cb = rec.cb;
+            // SAFETY: recording; layouts as set by the barriers here.
+            unsafe {
+                d.cmd_pipeline_barrier2(
+                    cb,
+                    &vk::DependencyInfo::default().image_memory_barriers(&[to_dst]),
+                );
+                d.cmd_clear_color_image(
+                    cb,
+                    target,
+                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    &black,
+                    &[range],
+                );
+                d.cmd_pipeline_barrier2(
+                    cb,
+                    &vk::DependencyInfo::default().memory_barriers(&[after_clear]),
+                );
+                d.cmd_blit_image(
+                    cb,
+                    picture.raw,
+                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                    target,
+                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    &blit,
+                    vk::Filter::LINEAR,
+                );
+                d.cmd_pipeline_barrier2(
+                    cb,
+                    &vk::DependencyInfo::default().image_memory_barriers(&[to_present]),
+                );
+            }
+            Ok(())
+        })
     }
 }
 

@@ -198,8 +198,7 @@ impl ObjectRenderer {
             false,
             false,
         ));
-        let lines = info.wide_lines && info.fill_mode_non_solid;
-        if lines {
+        if info.wide_lines && info.fill_mode_non_solid {
             descs.push(desc(
                 "outline (wide lines)",
                 outline,
@@ -210,31 +209,7 @@ impl ObjectRenderer {
                 true,
             ));
         }
-        // Compiled in parallel: pipeline creation dominates start-up on lavapipe.
-        let built: Vec<gpu::Result<Pipeline>> = std::thread::scope(|sc| {
-            let handles: Vec<_> = descs
-                .iter()
-                .map(|d| sc.spawn(move || ctx.create_graphics_pipeline(layout, d)))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("pipeline build thread"))
-                .collect()
-        });
-        let mut first_error = None;
-        let mut made = Vec::new();
-        for r in built {
-            match r {
-                Ok(p) => made.push(p),
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            }
-        }
-        if let Some(e) = first_error {
-            parts.pipelines.extend(made);
-            return Err(e);
-        }
+        let made = ctx.build_pipelines(&descs, |d| ctx.create_graphics_pipeline(layout, d))?;
         let mut made = made.into_iter();
         parts.pipelines.extend(made.by_ref().take(3));
         parts.outline_offset = made.next();
