@@ -452,3 +452,17 @@ fn bad_options_fail_before_any_window_opens() {
         assert!(o.stderr.contains(expect), "{args:?}: {}", o.stderr);
     }
 }
+
+#[test]
+fn a_missing_or_wrong_camera_device_is_a_clear_error() {
+    let d = xvfb(5);
+    for (dev, expect) in [
+        ("/dev/null", "not a V4L2 video capture device"),
+        ("/dev/video-none", "/dev/video-none is not available"),
+    ] {
+        let o = npr(Some(&d), &["live", "--camera", dev, "--frames", "3"]);
+        assert_ne!(o.code, 0, "{dev}");
+        assert!(o.stderr.contains(expect), "{dev}: {}", o.stderr);
+        assert_eq!(o.stderr.trim().lines().count(), 1, "{}", o.stderr);
+    }
+}

@@ -130,6 +130,13 @@ impl LiveSource for V4l2Camera {
             SourceError::Unavailable(format!("camera {}", self.path), e.to_string())
         };
         let dev = Device::with_path(&self.path).map_err(|e| unavailable(&e))?;
+        let capture = dev.query_caps().is_ok_and(|c| {
+            c.capabilities
+                .contains(v4l::capability::Flags::VIDEO_CAPTURE)
+        });
+        if !capture {
+            return Err(unavailable(&"not a V4L2 video capture device"));
+        }
         let offered: Vec<FourCC> = dev
             .enum_formats()
             .map_err(|e| unavailable(&e))?
