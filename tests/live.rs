@@ -463,6 +463,12 @@ fn a_missing_or_wrong_camera_device_is_a_clear_error() {
         let o = npr(Some(&d), &["live", "--camera", dev, "--frames", "3"]);
         assert_ne!(o.code, 0, "{dev}");
         assert!(o.stderr.contains(expect), "{dev}: {}", o.stderr);
-        assert_eq!(o.stderr.trim().lines().count(), 1, "{}", o.stderr);
+        // One error line (with NPR_VALIDATE=1 the validation count comes too).
+        let errors = o
+            .stderr
+            .lines()
+            .filter(|l| l.starts_with("npr-ar:"))
+            .count();
+        assert_eq!(errors, 1, "{}", o.stderr);
     }
 }

@@ -218,7 +218,8 @@ struct App<'o> {
     object_names: Vec<String>,
     object_index: usize,
     marker_on: bool,
-    pose: Option<(MarkerPose, u64)>,
+    /// The newest tracking result with a pose, while it is held.
+    pose: Option<Tracked>,
     last_tracked_seq: u64,
     misses: u32,
     light: (f32, f32),
@@ -711,8 +712,8 @@ impl App<'_> {
                 self.timing
                     .span_between("detect + pose", "tracking", tr.started, tr.finished);
                 match tr.pose {
-                    Some(p) => {
-                        self.pose = Some((p, tr.sequence));
+                    Some(_) => {
+                        self.pose = Some(tr.clone());
                         self.misses = 0;
                     }
                     None => {
@@ -724,7 +725,7 @@ impl App<'_> {
                 }
             }
         }
-        if let Some((pose, _)) = self.pose {
+        if let Some(pose) = self.pose.as_ref().and_then(|t| t.pose) {
             let i = self.object()?;
             let params = self.params(&pose, &k);
             let t = Instant::now();
@@ -760,14 +761,7 @@ impl App<'_> {
                 self.screenshot = Some(ScreenshotInfo {
                     frame: self.frames,
                     sequence: cf.sequence,
-                    tracked: self.pose.map(|(p, s)| Tracked {
-                        sequence: s,
-                        pose: Some(p),
-                        corners: tracked.as_ref().and_then(|t| t.corners),
-                        id: tracked.as_ref().and_then(|t| t.id),
-                        started: t_frame,
-                        finished: t_frame,
-                    }),
+                    tracked: self.pose.clone(),
                     path: path.clone(),
                 });
             }
@@ -851,9 +845,10 @@ impl App<'_> {
         }
         let marker = match (&self.pose, self.marker_on) {
             (_, false) => "marker detection off".to_string(),
-            (Some((p, _)), _) => format!(
-                "marker at {:.2} m, tracking {:.1} ms",
-                p.translation.length(),
+            (Some(t), _) => format!(
+                "marker {} at {:.2} m, tracking {:.1} ms",
+                t.id.unwrap_or(0),
+                t.pose.map_or(0.0, |p| p.translation.length()),
                 self.last_tracking_ms
             ),
             (None, _) => format!("no marker, tracking {:.1} ms", self.last_tracking_ms),
