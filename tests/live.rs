@@ -90,6 +90,14 @@ fn tmp(name: &str) -> PathBuf {
     p
 }
 
+/// `npr-ar --validate live --source demo --frames N` plus `extra`.
+fn live_demo(d: &Display, frames: u32, extra: &[&str]) -> Out {
+    let n = frames.to_string();
+    let mut args = vec!["--validate", "live", "--source", "demo", "--frames", &n];
+    args.extend_from_slice(extra);
+    npr(Some(d), &args)
+}
+
 fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -130,15 +138,10 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
     let style = tmp("magenta.toml");
     std::fs::write(&style, TEST_STYLE).unwrap();
     let (shot, summary, trace) = (tmp("shot.png"), tmp("summary.json"), tmp("trace.json"));
-    let o = npr(
-        Some(&d),
+    let o = live_demo(
+        &d,
+        120,
         &[
-            "--validate",
-            "live",
-            "--source",
-            "demo",
-            "--frames",
-            "120",
             "--style",
             style.to_str().unwrap(),
             "--model-size",
@@ -243,15 +246,10 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
 fn resize_and_minimize_storms_leave_no_validation_messages() {
     let d = xvfb(1);
     let summary = tmp("storm.json");
-    let o = npr(
-        Some(&d),
+    let o = live_demo(
+        &d,
+        60,
         &[
-            "--validate",
-            "live",
-            "--source",
-            "demo",
-            "--frames",
-            "60",
             "--resize-storm",
             "--present-mode",
             "mailbox",
@@ -343,17 +341,12 @@ fn devices_lists_cameras_or_says_there_are_none() {
 fn a_camera_that_vanishes_keeps_the_window_and_comes_back() {
     let d = xvfb(3);
     let summary = tmp("unplug.json");
-    let o = npr(
-        Some(&d),
+    let o = live_demo(
+        &d,
+        40,
         &[
-            "--validate",
-            "live",
-            "--source",
-            "demo",
             "--unplug-after",
             "15",
-            "--frames",
-            "40",
             "--summary-json",
             summary.to_str().unwrap(),
         ],

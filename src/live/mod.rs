@@ -231,6 +231,8 @@ struct App<'o> {
     show_info: bool,
     frames: u64,
     last_picture: Option<Frame>,
+    /// Frames to reuse as stage outputs.
+    spare: Vec<Frame>,
     last_status: CaptureStatus,
     last_lost_present: Instant,
     timing: Timing,
@@ -388,6 +390,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         show_info: o.info,
         frames: 0,
         last_picture: None,
+        spare: Vec::new(),
         last_status: CaptureStatus::Starting,
         last_lost_present: Instant::now(),
         timing: Timing::new(o.trace.is_some()),
@@ -689,14 +692,18 @@ impl App<'_> {
         }
         self.last_gpu.clear();
         let t = Instant::now();
-        let mut picture = match &mut self.pre {
+        // Frames are recycled through `spare`: no 1.2 MB allocation per stage.
+        let mut picture = self.spare.pop().unwrap_or_else(|| Frame::new(1, 1));
+        match &mut self.pre {
             Some(chain) if !chain.passes().is_empty() => {
-                let mut out = Frame::new(1, 1);
-                chain.run(&self.ctx, &frame, &mut out)?;
-                out
+                chain.run(&self.ctx, &frame, &mut picture)?;
             }
-            _ => (*frame).clone(),
-        };
+            _ => {
+                // Vec::clone_from reuses the allocation.
+                (picture.width, picture.height) = (frame.width, frame.height);
+                picture.rgba.clone_from(&frame.rgba);
+            }
+        }
         self.timing.span("pre filters", "render", t);
         self.record_chain_gpu(true, Instant::now())?;
         // The newest pose the tracker has (this frame's or an earlier one).
@@ -729,9 +736,10 @@ impl App<'_> {
             let i = self.object()?;
             let params = self.params(&pose, &k);
             let t = Instant::now();
-            picture = self.objects[i]
+            let drawn = self.objects[i]
                 .renderer
                 .render(&self.ctx, &picture, &params)?;
+            self.spare.push(std::mem::replace(&mut picture, drawn));
             self.timing.span("objects", "render", t);
             if let Some(ms) = self.objects[i].renderer.last_object_ms(&self.ctx)? {
                 self.last_gpu.push(("objects".into(), ms));
@@ -741,9 +749,9 @@ impl App<'_> {
         }
         if let Some(chain) = self.post.as_mut().filter(|c| !c.passes().is_empty()) {
             let t = Instant::now();
-            let mut out = Frame::new(1, 1);
+            let mut out = self.spare.pop().unwrap_or_else(|| Frame::new(1, 1));
             chain.run(&self.ctx, &picture, &mut out)?;
-            picture = out;
+            self.spare.push(std::mem::replace(&mut picture, out));
             self.timing.span("post filters", "render", t);
         }
         self.record_chain_gpu(false, Instant::now())?;
@@ -751,7 +759,10 @@ impl App<'_> {
             self.totals.add(label, *ms);
         }
         self.frames += 1;
-        self.last_picture = Some(picture);
+        if let Some(old) = self.last_picture.replace(picture) {
+            self.spare.push(old);
+        }
+        self.spare.truncate(3);
         if let Some((n, path)) = &self.o.screenshot_at {
             if *n == self.frames {
                 let pic = self.last_picture.as_ref().unwrap();
