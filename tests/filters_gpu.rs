@@ -214,11 +214,9 @@ fn every_builtin_style_runs_under_validation() {
         let d = diff(&out, &expected);
         // Edge masks may flip on threshold ties (a few pixels, then widened
         // by thicken and post filters).
-        // Toon colours such as 0.9 * 255 = 229.5 may round either way (1 LSB).
-        assert!(
-            d.max <= 1 || d.differing_pixels * 200 <= d.pixels,
-            "style {name}: {d:?}"
-        );
+        // Toon colours such as 0.9 * 255 = 229.5 may round either way (1 LSB)
+        // anywhere; both at once are allowed.
+        assert!(d.beyond_one * 200 <= d.pixels, "style {name}: {d:?}");
     }
     finish(ctx);
 }

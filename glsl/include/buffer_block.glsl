@@ -1,6 +1,8 @@
 // The sliding-window main of both buffer paths: SOURCE_ROW(x0, y, row)
 // yields the BW + 2 input pixels of row y around the block (image pixels
-// for one pass, a recomputed intermediate row for the fused pair).
+// for one pass, a recomputed intermediate row for the fused pair), called
+// for consecutive rows after SOURCE_BEGIN(x0, first row); SOURCE_TOP fixes
+// the row above the image where the source does not clamp it itself.
 void filter_block() {
     ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(BW, BH);
     // Loops are unrolled so that the rows live in registers: on lavapipe a
@@ -8,8 +10,10 @@ void filter_block() {
     vec4 above[BW + 2];
     vec4 mid[BW + 2];
     vec4 below[BW + 2];
+    SOURCE_BEGIN(o.x, o.y - 1);
     SOURCE_ROW(o.x, o.y - 1, above);
     SOURCE_ROW(o.x, o.y, mid);
+    SOURCE_TOP(o.y, above, mid);
     [[unroll]] for (int j = 0; j < BH; j++) {
         int y = o.y + j;
         SOURCE_ROW(o.x, y + 1, below);

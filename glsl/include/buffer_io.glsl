@@ -1,22 +1,54 @@
 // Packed RGBA8 buffers for the compute-buffer paths: fastest on CPU devices
 // such as lavapipe, where each invocation and each store has a fixed cost
 // (PLATFORM-NOTES). Reads go through an R32G32B32A32_UINT uniform texel
-// buffer, four packed pixels per fetch, unpacked in the shader; writes are
-// four pixels per store; the rows in flight stay in registers. Buffers are
-// padded to whole workgroups, so no invocation exits early or masks stores.
-layout(local_size_x = 8, local_size_y = 2) in;
+// buffer, four packed pixels per fetch, unpacked in the shader; the rows in
+// flight stay in registers. lavapipe stores SSBO data lane by lane, with a
+// bounds check per component, so writes are 64-bit components: one store
+// of eight pixels per row. Buffers are padded to whole workgroups, so no
+// invocation exits early or masks stores.
+#extension GL_ARB_gpu_shader_int64 : require
 layout(set = 0, binding = 0) uniform usamplerBuffer src; // R32G32B32A32_UINT: 4 pixels per texel
-layout(set = 0, binding = 1, std430) writeonly buffer Dst { uvec4 dst[]; };
+layout(set = 0, binding = 1, std430) writeonly buffer Dst { u64vec4 dst[]; }; // 8 pixels per element
 
-const int BW = 8; // pixels per invocation in x (BW/4 uvec4 stores)
-const int BH = 16; // rows per invocation
+const int BW = 8; // pixels per invocation in x: one store per row
+const int BH = 16; // rows per invocation (8 and 32 measured slower; 32 also compiles 8x longer)
+// Workgroups cover 64x32 pixels (chain.rs BUFFER_BLOCK).
+layout(local_size_x = 64 / BW, local_size_y = 32 / BH) in;
 
-// Stores BW packed pixels of row y starting at x0.
+// 8-bit channels to floats with a multiply: the built-in unpack divides on
+// lavapipe. The fragment path's texture reads round the same way.
+vec4 npr_unpack(uint v) {
+    return vec4((uvec4(v) >> uvec4(0u, 8u, 16u, 24u)) & 0xFFu) * (1.0 / 255.0);
+}
+
+// The 8-bit steps of v, rounded as packUnorm4x8 rounds, as floats.
+vec4 npr_steps8(vec4 v) {
+    return roundEven(clamp(v, 0.0, 1.0) * 255.0);
+}
+
+// packUnorm4x8 with a signed conversion (cheaper than unsigned on x86), kept
+// vector-wide: the store's lane loop then only moves finished words.
+uint npr_pack(vec4 v) {
+    uvec4 q = uvec4(ivec4(npr_steps8(v)));
+    return q.x | (q.y << 8u) | (q.z << 16u) | (q.w << 24u);
+}
+
+// v rounded to 8 bits, as storing and reloading it would round it.
+vec4 npr_quantize8(vec4 v) {
+    return npr_steps8(v) * (1.0 / 255.0);
+}
+
+uint64_t npr_pack2(vec4 a, vec4 b) {
+    return packUint2x32(uvec2(npr_pack(a), npr_pack(b)));
+}
+
+// Stores BW packed pixels of row y starting at x0 (the stride is a
+// multiple of 8 pixels).
 void store_row(int x0, int y, vec4 v[BW]) {
-    int base = (y * pc.stride + x0) / 4;
-    [[unroll]] for (int k = 0; k < BW / 4; k++) {
-        dst[base + k] = uvec4(packUnorm4x8(v[4 * k]), packUnorm4x8(v[4 * k + 1]),
-                              packUnorm4x8(v[4 * k + 2]), packUnorm4x8(v[4 * k + 3]));
+    int base = (y * pc.stride + x0) / 8;
+    [[unroll]] for (int k = 0; k < BW / 8; k++) {
+        dst[base + k] = u64vec4(npr_pack2(v[8 * k], v[8 * k + 1]), npr_pack2(v[8 * k + 2], v[8 * k + 3]),
+                                npr_pack2(v[8 * k + 4], v[8 * k + 5]), npr_pack2(v[8 * k + 6], v[8 * k + 7]));
     }
 }
 
@@ -28,18 +60,18 @@ void load_wide(int x0, int y, out vec4 row[BW + 4]) {
     int first = y * pc.stride / 4;
     int last = first + pc.stride / 4 - 1;
     uvec4 left = texelFetch(src, max(base - 1, first));
-    row[0] = unpackUnorm4x8(left.z);
-    row[1] = unpackUnorm4x8(left.w);
+    row[0] = npr_unpack(left.z);
+    row[1] = npr_unpack(left.w);
     [[unroll]] for (int k = 0; k < BW / 4; k++) {
         uvec4 t = texelFetch(src, base + k);
-        row[2 + 4 * k] = unpackUnorm4x8(t.x);
-        row[3 + 4 * k] = unpackUnorm4x8(t.y);
-        row[4 + 4 * k] = unpackUnorm4x8(t.z);
-        row[5 + 4 * k] = unpackUnorm4x8(t.w);
+        row[2 + 4 * k] = npr_unpack(t.x);
+        row[3 + 4 * k] = npr_unpack(t.y);
+        row[4 + 4 * k] = npr_unpack(t.z);
+        row[5 + 4 * k] = npr_unpack(t.w);
     }
     uvec4 right = texelFetch(src, min(base + BW / 4, last));
-    row[BW + 2] = unpackUnorm4x8(right.x);
-    row[BW + 3] = unpackUnorm4x8(right.y);
+    row[BW + 2] = npr_unpack(right.x);
+    row[BW + 3] = npr_unpack(right.y);
     if (x0 == 0) {
         row[1] = row[2];
         row[0] = row[2];

@@ -29,11 +29,14 @@ vec3 P3(int i) { return vec3(P(i), P(i + 1), P(i + 2)); }
 // filters would amplify it. With rgba16f it is the plain float average.
 vec3 npr_average(vec3 sum, float n) {
     if (pc.exact8 != 0) {
-        // floor(x + 0.5) rather than round(): sum * 255 is within 1e-3 of an
-        // integer, and floor is cheaper on CPU devices.
-        return floor(floor(sum * 255.0 + 0.5) * (1.0 / n) + 0.5) * (1.0 / 255.0);
+        // round_half_up(S / n) for the integer step sum S = sum * 255 in one
+        // floor: (S + n/2) / n lies at least 1/(2n) below the next integer,
+        // so adding 1/(4n) keeps the floor and outweighs float error (sum *
+        // 255 is within 1e-3 of S). n is a constant: 3 operations per channel.
+        return floor(sum * (255.0 / n) + (0.5 + 0.25 / n)) * (1.0 / 255.0);
     }
-    return sum / n;
+    // A multiply, not a division: both sides are evaluated on SIMD CPUs.
+    return sum * (1.0 / n);
 }
 
 // Paper texture made by the project: value noise at three scales on a warm

@@ -3,8 +3,9 @@
 //! - `ComputeImage`: storage images, one pixel per invocation. The design for
 //!   GPUs, and the path for `rgba16f`.
 //! - `ComputeBuffer`: packed RGBA8 buffers, 8x16 pixels per invocation, two
-//!   iterations of a step fused per dispatch where a step has them. On CPU
-//!   devices (lavapipe) this measured 1.3-2x faster per pass than the
+//!   iterations of a step fused per dispatch where a step has them, eight
+//!   pixels per 64-bit store (needs shaderInt64). On CPU devices (lavapipe)
+//!   this measured about 2x (SNN) to 3x (mean) faster per pass than the
 //!   fragment path and faster than anything image-based, because
 //!   per-invocation and per-store costs dominate there.
 //! - `Fragment`: the thesis' approach, full-screen triangles into the other
@@ -160,7 +161,9 @@ impl FilterChain {
     ) -> Result<FilterChain> {
         let info = ctx.info();
         let path = match choice {
-            PathChoice::Auto if info.is_cpu && precision == Precision::Rgba8 => {
+            PathChoice::Auto
+                if info.is_cpu && info.shader_int64 && precision == Precision::Rgba8 =>
+            {
                 ExecPath::ComputeBuffer
             }
             PathChoice::Auto | PathChoice::ComputeImage => ExecPath::ComputeImage,
@@ -171,6 +174,12 @@ impl FilterChain {
             return Err(FilterError::Unsupported(
                 "the compute-buffer path stores packed rgba8; use compute-image for rgba16f".into(),
             ));
+        }
+        if path == ExecPath::ComputeBuffer && !info.shader_int64 {
+            return Err(FilterError::Unsupported(format!(
+                "the compute-buffer path needs shaderInt64, which {} lacks; use compute-image",
+                info.name
+            )));
         }
         let format = format_of(precision);
         let needed = match path {

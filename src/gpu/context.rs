@@ -37,6 +37,9 @@ pub struct DeviceInfo {
     pub line_width_range: [f32; 2],
     pub fill_mode_non_solid: bool,
     pub storage_image_write_without_format: bool,
+    /// 64-bit integers in shaders (the compute-buffer path stores 8 pixels
+    /// per store with them).
+    pub shader_int64: bool,
 }
 
 /// Counts of validation messages seen so far.
@@ -203,6 +206,7 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
         line_width_range: props.limits.line_width_range,
         fill_mode_non_solid: features.fill_mode_non_solid != 0,
         storage_image_write_without_format: features.shader_storage_image_write_without_format != 0,
+        shader_int64: features.shader_int64 != 0,
     };
     Candidate {
         physical,
@@ -363,6 +367,7 @@ impl Context {
             .queue_priorities(&priorities)];
         let base = vk::PhysicalDeviceFeatures::default()
             .shader_storage_image_write_without_format(true)
+            .shader_int64(info.shader_int64)
             .fill_mode_non_solid(info.fill_mode_non_solid)
             .wide_lines(info.wide_lines);
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default()

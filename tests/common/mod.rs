@@ -30,6 +30,8 @@ pub struct Diff {
     pub max: u8,
     /// Pixels where any channel differs.
     pub differing_pixels: usize,
+    /// Pixels where any channel differs by more than one 8-bit step.
+    pub beyond_one: usize,
     pub pixels: usize,
 }
 
@@ -41,6 +43,7 @@ pub fn diff(a: &Frame, b: &Frame) -> Diff {
     );
     let mut max = 0u8;
     let mut differing = 0;
+    let mut beyond_one = 0;
     for (pa, pb) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
         let d = pa
             .iter()
@@ -52,10 +55,14 @@ pub fn diff(a: &Frame, b: &Frame) -> Diff {
         if d > 0 {
             differing += 1;
         }
+        if d > 1 {
+            beyond_one += 1;
+        }
     }
     Diff {
         max,
         differing_pixels: differing,
+        beyond_one,
         pixels: a.rgba.len() / 4,
     }
 }
