@@ -123,10 +123,13 @@ fn iterated_snn_matches() {
 #[test]
 fn odd_tiny_and_large_sizes() {
     let ctx = validating_context();
+    // Two and three iterations: the compute-buffer path fuses pairs, whose
+    // intermediate rows clamp at every border of these sizes.
     let s = steps(
-        "[[pre]]\nfilter = \"mean\"\n[[pre]]\nfilter = \"snn\"\n[[pre]]\nfilter = \"sobel\"\n",
+        "[[pre]]\nfilter = \"mean\"\niterations = 2\n[[pre]]\nfilter = \"snn\"\niterations = 3\n\
+         [[pre]]\nfilter = \"sobel\"\n",
     );
-    for (w, h) in [(1, 1), (2, 1), (1, 3), (13, 7), (641, 479)] {
+    for (w, h) in [(1, 1), (2, 1), (1, 3), (13, 7), (70, 37), (641, 479)] {
         let input = demo::scene(w, h, 0.0, 5);
         let expected = reference::run(&input, &s);
         for path in PATHS {
