@@ -1,8 +1,7 @@
 //! Frames as they cross between I/O and the GPU: 8-bit RGBA, rows top-down.
 #![forbid(unsafe_code)]
 
-/// Largest side we accept from any input (Vulkan's common image limit).
-pub const MAX_SIDE: u32 = 16384;
+use crate::limits::{MAX_PIXELS, MAX_SIDE};
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Frame {
@@ -45,6 +44,11 @@ pub fn check_size(width: u64, height: u64) -> Result<(), String> {
     if width > MAX_SIDE as u64 || height > MAX_SIDE as u64 {
         return Err(format!(
             "frame size {width}x{height} is larger than the supported {MAX_SIDE}x{MAX_SIDE}"
+        ));
+    }
+    if width * height > MAX_PIXELS {
+        return Err(format!(
+            "frame size {width}x{height} has more pixels than the supported {MAX_PIXELS} (8192x8192)"
         ));
     }
     Ok(())

@@ -10,6 +10,7 @@ pub mod filters;
 pub mod frame;
 pub mod gpu;
 pub mod io;
+pub mod limits;
 pub mod live;
 pub mod scene;
 pub mod shaders;

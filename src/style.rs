@@ -3,6 +3,7 @@
 #![forbid(unsafe_code)]
 
 use crate::filters::registry::{self, ColorDefault, FilterSpec, ParamKind, MAX_SLOTS};
+use crate::limits::{clip, excerpt, read_text_capped, ReadError};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -97,13 +98,28 @@ pub struct Style {
     pub object: ObjectStyle,
 }
 
+/// A style problem; `line` 0 means it has no place in a file (the file
+/// could not be read, or the name is no style at all).
 #[derive(Debug, thiserror::Error)]
-#[error("{origin}:{line}:{column}: {message}")]
+#[error("{}", self.located())]
 pub struct StyleError {
     pub origin: String,
     pub line: usize,
     pub column: usize,
     pub message: String,
+}
+
+impl StyleError {
+    fn located(&self) -> String {
+        if self.line == 0 {
+            format!("{}: {}", self.origin, self.message)
+        } else {
+            format!(
+                "{}:{}:{}: {}",
+                self.origin, self.line, self.column, self.message
+            )
+        }
+    }
 }
 
 /// A `[[pre]]`/`[[post]]` table as written, with spans for error messages.
@@ -126,8 +142,8 @@ struct StyleFile {
 struct ObjectFile {
     shading: Option<Spanned<String>>,
     silhouette: Option<Spanned<f32>>,
-    warm: Option<Spanned<[f32; 3]>>,
-    cool: Option<Spanned<[f32; 3]>>,
+    warm: Option<Spanned<Vec<f32>>>,
+    cool: Option<Spanned<Vec<f32>>>,
     diffuse_warm: Option<Spanned<f32>>,
     diffuse_cool: Option<Spanned<f32>>,
 }
@@ -135,8 +151,8 @@ struct ObjectFile {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PaletteFile {
-    color1: Option<Spanned<[f32; 3]>>,
-    color2: Option<Spanned<[f32; 3]>>,
+    color1: Option<Spanned<Vec<f32>>>,
+    color2: Option<Spanned<Vec<f32>>>,
 }
 
 /// Thesis' first toon colour pair.
@@ -175,7 +191,8 @@ impl Style {
         let cx = Ctx { origin, text };
         let file: StyleFile = toml::from_str(text).map_err(|e| {
             let offset = e.span().map_or(0, |s| s.start);
-            let message = e.message().trim().replace('\n', " ");
+            // toml quotes the offending key or value: keep messages short.
+            let message = clip(&e.message().trim().replace('\n', " "), 200);
             cx.err(offset, message)
         })?;
         let precision = match &file.precision {
@@ -187,8 +204,9 @@ impl Style {
                     return Err(cx.err(
                         p.span().start,
                         format!(
-                        "precision: unknown value \"{other}\" (expected \"rgba8\" or \"rgba16f\")"
-                    ),
+                            "precision: unknown value \"{}\" (expected \"rgba8\" or \"rgba16f\")",
+                            excerpt(other)
+                        ),
                     ))
                 }
             },
@@ -201,8 +219,8 @@ impl Style {
                 ("color2", &p.color2, &mut color2),
             ] {
                 if let Some(c) = slot {
-                    check_color(&cx, c.span().start, &format!("palette.{key}"), c.get_ref())?;
-                    *target = *c.get_ref();
+                    *target =
+                        check_color(&cx, c.span().start, &format!("palette.{key}"), c.get_ref())?;
                 }
             }
         }
@@ -226,7 +244,7 @@ impl Style {
                 obj.shading = Shading::parse(v.get_ref()).ok_or_else(|| {
                     cx.err(
                         v.span().start,
-                        format!("object.shading: unknown value \"{}\" (expected \"toon\", \"gooch\" or \"phong\")", v.get_ref()),
+                        format!("object.shading: unknown value \"{}\" (expected \"toon\", \"gooch\" or \"phong\")", excerpt(v.get_ref())),
                     )
                 })?;
             }
@@ -245,8 +263,8 @@ impl Style {
                 ("cool", &o.cool, &mut obj.cool),
             ] {
                 if let Some(c) = slot {
-                    check_color(&cx, c.span().start, &format!("object.{key}"), c.get_ref())?;
-                    *target = *c.get_ref();
+                    *target =
+                        check_color(&cx, c.span().start, &format!("object.{key}"), c.get_ref())?;
                 }
             }
             for (key, slot, target) in [
@@ -286,21 +304,31 @@ impl Style {
         }
         let path = Path::new(name_or_path);
         if path.exists() || name_or_path.contains('/') || name_or_path.ends_with(".toml") {
-            let text = std::fs::read_to_string(path).map_err(|e| StyleError {
-                origin: name_or_path.into(),
-                line: 0,
-                column: 0,
-                message: format!("cannot read style file: {e}"),
+            let text = read_text_capped(path, "a style file").map_err(|e| {
+                let (line, column, message) = match e {
+                    ReadError::NotUtf8 { line, column } => (
+                        line,
+                        column,
+                        "not UTF-8 text (style files are UTF-8 TOML)".into(),
+                    ),
+                    e => (0, 0, format!("cannot read style file: {e}")),
+                };
+                StyleError {
+                    origin: name_or_path.into(),
+                    line,
+                    column,
+                    message,
+                }
             })?;
             return Style::parse(&text, name_or_path);
         }
         let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
         Err(StyleError {
-            origin: name_or_path.into(),
+            origin: excerpt(name_or_path),
             line: 0,
             column: 0,
             message: format!(
-                "unknown style (built-in styles: {}; or give a path to a .toml file)",
+                "unknown style: not a built-in style ({}) nor a style file; give a path to a .toml file",
                 names.join(", ")
             ),
         })
@@ -316,14 +344,24 @@ impl Style {
     }
 }
 
-fn check_color(cx: &Ctx<'_>, offset: usize, key: &str, c: &[f32; 3]) -> Result<(), StyleError> {
-    if c.iter().any(|v| !(0.0..=1.0).contains(v)) {
+/// An RGB colour: exactly three components, each in [0, 1].
+fn check_color(cx: &Ctx<'_>, offset: usize, key: &str, c: &[f32]) -> Result<[f32; 3], StyleError> {
+    let Ok(rgb) = <[f32; 3]>::try_from(c) else {
         return Err(cx.err(
             offset,
-            format!("{key}: colour components must be in [0, 1], got {c:?}"),
+            format!(
+                "{key}: a colour is [r, g, b] (3 numbers), got {} numbers",
+                c.len()
+            ),
+        ));
+    };
+    if rgb.iter().any(|v| !(0.0..=1.0).contains(v)) {
+        return Err(cx.err(
+            offset,
+            format!("{key}: colour components must be in [0, 1], got {rgb:?}"),
         ));
     }
-    Ok(())
+    Ok(rgb)
 }
 
 fn parse_step(
@@ -356,7 +394,8 @@ fn parse_step(
             "filter",
             filter_value,
             format!(
-                "unknown filter \"{name}\" (expected one of {})",
+                "unknown filter \"{}\" (expected one of {})",
+                excerpt(name),
                 registry::names().join(", ")
             ),
         ));
@@ -404,8 +443,8 @@ fn parse_step(
                     cx.key_offset(v.span().start, p.key),
                     &format!("{stage}[{index}].{}", p.key),
                     &c,
-                )?;
-                c.to_vec()
+                )?
+                .to_vec()
             }
             (ParamKind::Choice { default, .. }, None) => vec![*default as f32],
             (ParamKind::Choice { options, .. }, Some(v)) => {
@@ -418,7 +457,7 @@ fn parse_step(
                             v,
                             format!(
                                 "unknown value {} (expected one of {})",
-                                v.get_ref(),
+                                excerpt(&v.get_ref().to_string()),
                                 options
                                     .iter()
                                     .map(|o| format!("\"{o}\""))

@@ -64,6 +64,12 @@ impl<R: BufRead> Y4mReader<R> {
         if !line.ends_with(b"\n") {
             return Err(bad("Y4M header is not terminated within 1024 bytes".into()));
         }
+        if line.ends_with(b"\r\n") {
+            return Err(bad(
+                "the Y4M header line ends in \\r\\n (a Windows line ending); Y4M lines end in \\n alone"
+                    .into(),
+            ));
+        }
         let text = String::from_utf8_lossy(&line[..line.len() - 1]).to_string();
         let mut tokens = text.split(' ');
         if tokens.next() != Some("YUV4MPEG2") {
@@ -72,7 +78,10 @@ impl<R: BufRead> Y4mReader<R> {
         let (mut w, mut h, mut fps, mut chroma, mut full) =
             (None, None, (30, 1), Chroma::C420, false);
         for t in tokens.filter(|t| !t.is_empty()) {
-            let (tag, v) = t.split_at(1);
+            // By character: a hostile header may hold any UTF-8.
+            let mut chars = t.chars();
+            let tag = chars.next().map_or("", |c| &t[..c.len_utf8()]);
+            let v = chars.as_str();
             match tag {
                 "W" => w = v.parse::<u64>().ok(),
                 "H" => h = v.parse::<u64>().ok(),
@@ -91,13 +100,17 @@ impl<R: BufRead> Y4mReader<R> {
                         "mono" => Chroma::Mono,
                         other => {
                             return Err(bad(format!(
-                                "unsupported Y4M colour space C{other} (supported: 420, 420jpeg, 420paldv, 420mpeg2, 444, mono; 8-bit only)"
+                                "unsupported Y4M colour space C{} (supported: 420, 420jpeg, 420paldv, 420mpeg2, 444, mono; 8-bit only)",
+                                crate::limits::excerpt(other)
                             )))
                         }
                     }
                 }
                 "I" if v != "p" && v != "?" => {
-                    return Err(bad(format!("interlaced Y4M (I{v}) is not supported")));
+                    return Err(bad(format!(
+                        "interlaced Y4M (I{}) is not supported",
+                        crate::limits::excerpt(v)
+                    )));
                 }
                 "X" if v == "COLORRANGE=FULL" => full = true,
                 _ => {}
@@ -114,7 +127,9 @@ impl<R: BufRead> Y4mReader<R> {
             chroma,
             full_range: full,
         };
-        let buf = vec![0; header.frame_bytes()];
+        // Grown as frame data arrives (and kept): a header alone cannot make
+        // us allocate a frame.
+        let buf = Vec::new();
         Ok(Y4mReader {
             reader,
             header,
@@ -138,20 +153,17 @@ impl<R: BufRead> Y4mReader<R> {
                 self.index
             )));
         }
-        let mut got = 0;
-        while got < self.buf.len() {
-            match self.reader.read(&mut self.buf[got..]) {
-                Ok(0) => break,
-                Ok(n) => got += n,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(IoError::Read(origin, e)),
-            }
-        }
-        if got < self.buf.len() {
+        let want = self.header.frame_bytes();
+        self.buf.clear();
+        (&mut self.reader)
+            .take(want as u64)
+            .read_to_end(&mut self.buf)
+            .map_err(|e| IoError::Read(origin.clone(), e))?;
+        let got = self.buf.len();
+        if got < want {
             return Err(bad(format!(
-                "frame {} is truncated: {got} of {} bytes",
-                self.index,
-                self.buf.len()
+                "frame {} is truncated: {got} of {want} bytes",
+                self.index
             )));
         }
         self.index += 1;
@@ -248,7 +260,7 @@ pub fn from_rgba(f: &Frame, chroma: Chroma) -> Vec<u8> {
     out
 }
 
-pub fn write_header<W: Write>(
+pub fn write_header<W: Write + ?Sized>(
     w: &mut W,
     width: u32,
     height: u32,

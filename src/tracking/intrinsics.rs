@@ -107,13 +107,23 @@ impl Intrinsics {
         height: u32,
     ) -> Result<Intrinsics, TrackingError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let text = crate::limits::read_text_capped(path, "a calibration file")
             .map_err(|e| TrackingError::Invalid(format!("cannot read {name}: {e}")))?;
+        Intrinsics::parse(&text, &name, width, height)
+    }
+
+    /// [`Intrinsics::load`] from the file's text; `name` names it in errors.
+    pub fn parse(
+        text: &str,
+        name: &str,
+        width: u32,
+        height: u32,
+    ) -> Result<Intrinsics, TrackingError> {
         let bad = |m: &str| TrackingError::Invalid(format!("{name}: {m}"));
         let (k, d, size) = if text.trim_start().starts_with('{') {
-            parse_json(&text).map_err(|m| bad(&m))?
+            parse_json(text).map_err(|m| bad(&m))?
         } else {
-            parse_yaml(&text).map_err(|m| bad(&m))?
+            parse_yaml(text).map_err(|m| bad(&m))?
         };
         if k.len() != 9 {
             return Err(bad(&format!(
@@ -199,7 +209,10 @@ fn parse_json(text: &str) -> Result<Parsed, String> {
             .or_else(|| v.get("height"))
             .and_then(|x| x.as_u64()),
     ) {
-        (Some(w), Some(h)) => Some((w as u32, h as u32)),
+        (Some(w), Some(h)) => Some((
+            u32::try_from(w).map_err(|_| "image_width is out of range")?,
+            u32::try_from(h).map_err(|_| "image_height is out of range")?,
+        )),
         _ => None,
     };
     Ok((k, d, size))
@@ -219,8 +232,9 @@ fn parse_yaml(text: &str) -> Result<Parsed, String> {
                 .map(|s| s.trim())
                 .filter(|s| !s.is_empty())
                 .map(|s| {
-                    s.parse::<f64>()
-                        .map_err(|_| format!("{key}: '{s}' is not a number"))
+                    s.parse::<f64>().map_err(|_| {
+                        format!("{key}: '{}' is not a number", crate::limits::excerpt(s))
+                    })
                 })
                 .collect(),
         )

@@ -53,9 +53,13 @@ impl Pattern {
         let mut values = Vec::with_capacity(4 * N);
         for (line_no, line) in text.lines().enumerate() {
             for tok in line.split_whitespace() {
-                let v: i64 = tok
-                    .parse()
-                    .map_err(|_| bad(format!("line {}: '{tok}' is not an integer", line_no + 1)))?;
+                let v: i64 = tok.parse().map_err(|_| {
+                    bad(format!(
+                        "line {}: '{}' is not an integer",
+                        line_no + 1,
+                        crate::limits::excerpt(tok)
+                    ))
+                })?;
                 if !(0..=255).contains(&v) {
                     return Err(bad(format!("line {}: {v} is outside 0..255", line_no + 1)));
                 }
@@ -88,7 +92,7 @@ impl Pattern {
 
     pub fn load(path: &std::path::Path) -> Result<Pattern, TrackingError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let text = crate::limits::read_text_capped(path, "a .patt pattern")
             .map_err(|e| TrackingError::Invalid(format!("cannot read {name}: {e}")))?;
         let stem = path
             .file_stem()
