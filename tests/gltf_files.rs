@@ -178,7 +178,7 @@ fn gltf_with_bin_file_and_with_base64() {
         .err()
         .unwrap()
         .to_string();
-    assert!(e.contains("buffers"), "{e}");
+    assert!(e.contains("buffer 0") && e.contains("missing.bin"), "{e}");
 }
 
 fn base64_encode(data: &[u8]) -> String {
@@ -210,11 +210,16 @@ fn broken_files_give_clear_errors() {
     let mut q = quad(Some(5125), true);
     q.json["bufferViews"][0]["byteLength"] = json!(4000);
     assert!(err(&q).contains("buffer view"), "{}", err(&q));
-    // Index past the vertices.
+    // Index past the vertices: its place is named, not its value (a
+    // message never echoes the file's bytes).
     let mut q = quad(Some(5125), true);
     let off = 96;
     q.bin[off..off + 4].copy_from_slice(&77u32.to_le_bytes());
-    assert!(err(&q).contains("index 77"), "{}", err(&q));
+    assert!(
+        err(&q).contains("index number 0 points past the 4 vertices"),
+        "{}",
+        err(&q)
+    );
     // NaN positions.
     let mut q = quad(Some(5125), true);
     q.bin[0..4].copy_from_slice(&f32::NAN.to_le_bytes());

@@ -119,18 +119,35 @@ pub fn generate_normals(
                 .push(f);
         }
     }
+    // A corner's normal depends only on its position and its face's unit
+    // normal: computed once per such pair (in face order, so the sums are
+    // the same as corner by corner). A position with more distinct face
+    // normals than MAX_DISTINCT (no real mesh has them; a hostile fan of
+    // a million faces would cost a million squared) is shaded flat.
+    const MAX_DISTINCT: usize = 256;
+    let mut smooth: HashMap<([u32; 3], [u32; 3]), Vec3> = HashMap::new();
+    let mut distinct: HashMap<[u32; 3], usize> = HashMap::new();
     let mut mesh = Mesh::default();
     for (f, t) in indices.chunks_exact(3).enumerate() {
         let (_, unit) = faces[f];
         for &i in t {
             let p = positions[i as usize];
-            let mut sum = Vec3::ZERO;
-            for &g in &by_position[&key(p)] {
-                if faces[g].1.dot(unit) >= cos_crease {
-                    sum += faces[g].0;
-                }
-            }
-            let n = sum.try_normalize().unwrap_or(unit);
+            let n = *smooth
+                .entry((key(p), key(unit.to_array())))
+                .or_insert_with(|| {
+                    let seen = distinct.entry(key(p)).or_default();
+                    *seen += 1;
+                    if *seen > MAX_DISTINCT {
+                        return unit;
+                    }
+                    let mut sum = Vec3::ZERO;
+                    for &g in &by_position[&key(p)] {
+                        if faces[g].1.dot(unit) >= cos_crease {
+                            sum += faces[g].0;
+                        }
+                    }
+                    sum.try_normalize().unwrap_or(unit)
+                });
             mesh.vertices.push(Vertex {
                 position: p,
                 normal: n.to_array(),
