@@ -16,7 +16,7 @@ frames = int(sys.argv[1]) if len(sys.argv) > 1 else 400
 out = sys.argv[2] if len(sys.argv) > 2 else "target/tracking-frames"
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 exe = os.path.join(root, "target", "release", "npr-ar")
-print(subprocess.run([exe, "bench", "--tracking", "--frames", str(frames), "--export", out],
+print(subprocess.run([exe, "bench", "--tracking", "--frames", str(frames), "--export", out, "--force"],
                      check=True, capture_output=True, text=True).stdout)
 
 cv2.setNumThreads(1)

@@ -5,6 +5,7 @@ use crate::filters::{FilterChain, PathChoice};
 use crate::frame::Frame;
 use crate::gpu::{Context, ContextOptions};
 use crate::io;
+use crate::limits;
 use crate::style::{Precision, Style};
 use anyhow::{bail, Context as _, Result};
 use std::io::IsTerminal;
@@ -17,6 +18,8 @@ pub struct StylizeOptions {
     pub path: PathChoice,
     pub precision: Option<Precision>,
     pub quiet: bool,
+    /// Skip missing frames of a numbered input sequence.
+    pub allow_gaps: bool,
 }
 
 /// Outcome of a run with the GPU: where output went, frames, validation.
@@ -54,7 +57,7 @@ pub fn stylize(gpu: &ContextOptions, o: &StylizeOptions) -> Result<RunSummary> {
     if let Some(p) = o.precision {
         style.precision = p;
     }
-    let mut source = io::open_input(&o.input)?;
+    let mut source = io::open_input(&o.input, o.allow_gaps)?;
     let mut sink = io::open_output(&o.output, source.as_ref(), o.force)?;
     let ctx = Context::new(gpu).context("starting Vulkan")?;
     let result = run_chain(&ctx, &style, o, source.as_mut(), sink.as_mut());
@@ -141,12 +144,15 @@ pub fn draw_params(
 ) -> crate::scene::renderer::DrawParams {
     use crate::scene::camera;
     let target = glam::Vec3::new(0.0, 0.0, height_of_object * 0.5);
+    // The far plane moves out with a far camera (100 covers the defaults).
+    let eye_distance = o.distance * o.model_size;
+    let far = 100f32.max(4.0 * (eye_distance + o.model_size));
     crate::scene::renderer::DrawParams {
         shading: o.shading.unwrap_or(style.object.shading),
         silhouette: o.silhouette.unwrap_or(style.object.silhouette),
         force_fallback: o.fallback_outline,
         view: camera::orbit(o.yaw, o.pitch, o.distance * o.model_size, target),
-        proj: camera::perspective(40.0, width as f32 / height as f32, 0.05, 100.0),
+        proj: camera::perspective(40.0, width as f32 / height as f32, 0.05, far),
         light_eye: camera::light_in_eye_space(o.light_azimuth, o.light_elevation, 10.0),
         color1: style.color1,
         color2: style.color2,
@@ -168,7 +174,7 @@ fn background_frame(spec: &str, size: Option<(u32, u32)>) -> Result<Frame> {
         f.rgba.fill(255);
         return Ok(f);
     }
-    let mut src = io::open_input(spec)?;
+    let mut src = io::open_input(spec, false)?;
     let frame = src
         .next_frame()?
         .with_context(|| format!("{spec}: no frame"))?;
@@ -187,18 +193,35 @@ fn background_frame(spec: &str, size: Option<(u32, u32)>) -> Result<Frame> {
     })
 }
 
+/// Every number of a render is finite and in a range that draws something.
+fn check_render_options(o: &RenderOptions) -> Result<()> {
+    let checks = [
+        ("--model-size", o.model_size, 0.001, 100.0),
+        ("--distance", o.distance, 0.1, 100.0),
+        ("--yaw", o.yaw, -360.0, 360.0),
+        // The orbit camera's up vector degenerates at the poles.
+        ("--pitch", o.pitch, -89.0, 89.0),
+        ("--light-azimuth", o.light_azimuth, -360.0, 360.0),
+        ("--light-elevation", o.light_elevation, -90.0, 90.0),
+    ];
+    for (name, v, min, max) in checks {
+        limits::check_range(name, v as f64, min, max).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(w) = o.silhouette {
+        limits::check_range("--silhouette", w as f64, 0.0, 64.0).map_err(anyhow::Error::msg)?;
+    }
+    Ok(())
+}
+
 /// `npr-ar render`: the model over a stylized background, then post-filters.
 pub fn render(gpu: &ContextOptions, o: &RenderOptions) -> Result<String> {
+    check_render_options(o)?;
     let style = Style::load(&o.style)?;
     let loaded = crate::scene::models::load(&o.model, o.model_size)?;
     for w in &loaded.warnings {
         eprintln!("npr-ar: warning: {}: {w}", o.model);
     }
     let background = background_frame(&o.background, o.size)?;
-    let out_path = std::path::Path::new(&o.output);
-    if out_path.exists() && !o.force {
-        bail!("{} already exists (use --force to overwrite)", o.output);
-    }
     let one = io::DemoSource::new(1, background.width, background.height);
     let mut sink = io::open_output(&o.output, &one, o.force)?;
     let ctx = Context::new(gpu).context("starting Vulkan")?;
@@ -248,6 +271,7 @@ pub struct TrackOptions {
     pub filter: bool,
     pub filter_config: crate::tracking::filter::OneEuroConfig,
     pub force: bool,
+    pub allow_gaps: bool,
 }
 
 /// `npr-ar track`: markers and poses per frame, as JSON.
@@ -255,11 +279,13 @@ pub fn track(o: &TrackOptions) -> Result<String> {
     use crate::tracking::{
         apriltag::AprilTagDetector, filter, intrinsics::Intrinsics, pose, Gray, MarkerDetector,
     };
-    if o.marker_size.is_nan() || o.marker_size <= 0.0 {
-        bail!("--marker-size must be positive (metres)");
-    }
+    check_marker_size(o.marker_size)?;
     let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
     let mut detector = AprilTagDetector::new(&families)?;
+    if let Some(p) = &o.intrinsics {
+        // Checked now; loaded again at each frame size.
+        Intrinsics::load(std::path::Path::new(p), 640, 480)?;
+    }
     let patterns = o
         .patt
         .iter()
@@ -269,12 +295,11 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         patterns,
         threshold: 0.8,
     };
-    let mut source = io::open_input(&o.input)?;
-    if let Some(j) = &o.json {
-        if j != "-" && std::path::Path::new(j).exists() && !o.force {
-            bail!("{j} already exists (use --force to overwrite)");
-        }
-    }
+    let mut source = io::open_input(&o.input, o.allow_gaps)?;
+    let json_out = match o.json.as_deref() {
+        Some("-") | None => None,
+        Some(path) => Some(io::OutputFile::create(path, o.force)?),
+    };
     let fps = source.fps();
     let dt = fps.1 as f64 / fps.0 as f64;
     let mut intrinsics: Option<Intrinsics> = None;
@@ -361,15 +386,17 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         times[times.len() / 2]
     );
     let text = serde_json::to_string_pretty(&frames)?;
-    match o.json.as_deref() {
-        Some("-") | None => println!("{text}"),
-        Some(path) => {
-            let tmp = format!("{path}.partial");
-            std::fs::write(&tmp, text).with_context(|| format!("writing {path}"))?;
-            std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
-        }
+    match json_out {
+        None => println!("{text}"),
+        Some(out) => out.write_whole(text.as_bytes())?,
     }
     Ok(summary)
+}
+
+/// The side of a marker's black square, metres: from 1 mm to 100 m.
+pub fn check_marker_size(metres: f64) -> Result<()> {
+    limits::check_range("--marker-size", metres, 0.001, 100.0).map_err(anyhow::Error::msg)?;
+    Ok(())
 }
 
 pub struct MarkerSheetOptions {
@@ -391,15 +418,18 @@ pub fn parse_ids(s: &str) -> Result<Vec<usize>> {
         let (a, b): (usize, usize) = (
             a.trim()
                 .parse()
-                .with_context(|| format!("--ids: '{part}'"))?,
+                .with_context(|| format!("--ids: '{}'", limits::excerpt(part)))?,
             b.trim()
                 .parse()
-                .with_context(|| format!("--ids: '{part}'"))?,
+                .with_context(|| format!("--ids: '{}'", limits::excerpt(part)))?,
         );
-        if b < a || b - a > 10_000 {
-            bail!("--ids: '{part}' is not a range");
+        if b < a || b - a >= MAX_SHEET_MARKERS {
+            bail!("--ids: '{}' is not a range", limits::excerpt(part));
         }
         ids.extend(a..=b);
+        if ids.len() > MAX_SHEET_MARKERS {
+            bail!("--ids: more than {MAX_SHEET_MARKERS} markers on one sheet");
+        }
     }
     if ids.is_empty() {
         bail!("--ids: no ids");
@@ -407,17 +437,29 @@ pub fn parse_ids(s: &str) -> Result<Vec<usize>> {
     Ok(ids)
 }
 
+/// Markers on one sheet (PDF pages, or one PNG row), at the most.
+const MAX_SHEET_MARKERS: usize = 1000;
+
 /// `npr-ar markers generate`.
 pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
-    if o.size_mm.is_nan() || o.size_mm <= 0.0 {
-        bail!("--size-mm must be positive");
-    }
+    // A marker from a fingernail to a poster; print resolutions from a
+    // screen's to a photo setter's.
+    limits::check_range("--size-mm", o.size_mm, 1.0, 2000.0).map_err(anyhow::Error::msg)?;
+    limits::check_range("--dpi", o.dpi, 36.0, 2400.0).map_err(anyhow::Error::msg)?;
+    let ext = std::path::Path::new(&o.output)
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    let Some(kind) = ext.filter(|e| ["pdf", "svg", "png"].contains(&e.as_str())) else {
+        bail!("{}: expected a .pdf, .svg or .png output", o.output);
+    };
+    let out = io::OutputFile::create(&o.output, o.force)?;
     let markers = if o.patt.is_empty() {
         apriltag_sheet(o)?
     } else {
         template_sheet(&o.patt)?
     };
-    write_sheet(o, &markers)
+    write_sheet(o, &kind, out, &markers)
 }
 
 fn template_sheet(files: &[String]) -> Result<Vec<crate::tracking::print::PrintMarker>> {
@@ -460,32 +502,30 @@ fn apriltag_sheet(o: &MarkerSheetOptions) -> Result<Vec<crate::tracking::print::
 
 fn write_sheet(
     o: &MarkerSheetOptions,
+    kind: &str,
+    out: io::OutputFile,
     markers: &[crate::tracking::print::PrintMarker],
 ) -> Result<String> {
     use crate::tracking::print;
-    let path = std::path::Path::new(&o.output);
-    if path.exists() && !o.force {
-        bail!("{} already exists (use --force to overwrite)", o.output);
-    }
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
-    let bytes = match ext.as_deref() {
-        Some("pdf") => print::pdf(markers, o.size_mm)?,
-        Some("svg") => print::svg(markers, o.size_mm)?.into_bytes(),
-        Some("png") => {
+    let bytes = match kind {
+        "pdf" => print::pdf(markers, o.size_mm)?,
+        "svg" => print::svg(markers, o.size_mm)?.into_bytes(),
+        _ => {
+            let (w, h) = print::png_size(markers, o.size_mm, o.dpi);
+            crate::frame::check_size(w, h).map_err(|m| {
+                anyhow::anyhow!(
+                    "{}: a PNG sheet of {} markers of {} mm at {} dpi: {m}; lower --dpi or --size-mm, or write a .pdf",
+                    o.output,
+                    markers.len(),
+                    o.size_mm,
+                    o.dpi
+                )
+            })?;
             let (w, h, rgba) = print::png_pixels(markers, o.size_mm, o.dpi);
-            let img = image::RgbaImage::from_raw(w, h, rgba).expect("sheet size");
-            let mut out = std::io::Cursor::new(Vec::new());
-            img.write_to(&mut out, image::ImageFormat::Png)?;
-            out.into_inner()
+            io::encode_png(w, h, &rgba, Some(o.dpi))?
         }
-        _ => bail!("{}: expected a .pdf, .svg or .png output", o.output),
     };
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", o.output))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", o.output))?;
+    out.write_whole(&bytes)?;
     Ok(format!(
         "{} markers, {} mm black square, -> {}",
         markers.len(),
@@ -496,24 +536,20 @@ fn write_sheet(
 
 /// `npr-ar markers train`: a .patt from an image showing the marker.
 pub fn train_pattern(image: &str, output: &str, force: bool) -> Result<String> {
-    let mut src = io::open_input(image)?;
+    let mut src = io::open_input(image, false)?;
     let frame = src
         .next_frame()?
         .with_context(|| format!("{image}: no frame"))?;
     let path = std::path::Path::new(output);
-    if path.exists() && !force {
-        bail!("{output} already exists (use --force to overwrite)");
-    }
+    let out = io::OutputFile::create(path, force)?;
     let name = path
         .file_stem()
         .map_or("pattern".into(), |s| s.to_string_lossy().into_owned());
     let p = crate::tracking::template::train(&frame, image)?;
-    let tmp = path.with_extension("partial");
-    std::fs::write(
-        &tmp,
-        crate::tracking::template::Pattern { name, ..p }.to_patt(),
-    )
-    .with_context(|| format!("writing {output}"))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {output}"))?;
+    out.write_whole(
+        crate::tracking::template::Pattern { name, ..p }
+            .to_patt()
+            .as_bytes(),
+    )?;
     Ok(output.to_string())
 }

@@ -32,6 +32,8 @@ pub struct BenchOptions {
     pub paths: Vec<PathSel>,
     pub frames: u32,
     pub json: Option<String>,
+    /// Replace an existing --json file or --export folder.
+    pub force: bool,
 }
 
 /// The thesis' measured frame rates (Radeon 9800 Pro, 2007): (filter,
@@ -87,6 +89,9 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     if o.tracking {
         return measure_tracking(o);
     }
+    if let Some(i) = o.iterations.iter().find(|i| **i > 1000) {
+        bail!("--iterations {i}: expected 0 to 1000");
+    }
     let sizes: Vec<(u32, u32)> = o
         .sizes
         .iter()
@@ -103,11 +108,17 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     if o.frames == 0 {
         bail!("--frames must be at least 1");
     }
+    // Created now: a bad path fails before minutes of measuring.
+    let json = o
+        .json
+        .as_ref()
+        .map(|p| crate::io::OutputFile::create(p, o.force))
+        .transpose()?;
     let ctx = Context::new(gpu).context("starting Vulkan")?;
     let result = if o.objects {
-        measure_objects(&ctx, o, &sizes)
+        measure_objects(&ctx, o, &sizes, json)
     } else {
-        measure(&ctx, o, &sizes)
+        measure(&ctx, o, &sizes, json)
     };
     let finished = crate::app::finish_context(ctx);
     result?;
@@ -127,7 +138,12 @@ fn timed_device(ctx: &Context) -> Result<crate::gpu::DeviceInfo> {
     Ok(info)
 }
 
-fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+fn measure(
+    ctx: &Context,
+    o: &BenchOptions,
+    sizes: &[(u32, u32)],
+    json: Option<crate::io::OutputFile>,
+) -> Result<()> {
     let info = timed_device(ctx)?;
     println!(
         "{:>9} {:>7} {:>5} {:>14} {:>10} {:>10} {:>10} {:>9} {:>9} {:>10}",
@@ -158,7 +174,8 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
                     Style::parse(
                         &format!("[[pre]]\nfilter = \"{filter}\"\niterations = {iterations}\n"),
                         "bench",
-                    )?
+                    )
+                    .map_err(|e| anyhow::anyhow!("--filters {filter}: {}", e.message))?
                     .pre
                 };
                 // All paths of one configuration run interleaved, frame by
@@ -229,10 +246,10 @@ fn measure(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> 
         }
     }
     print_ratios(&rows);
-    if let Some(path) = &o.json {
+    if let Some(out) = json {
+        let path = out.path().display().to_string();
         let doc = serde_json::json!({ "device": info, "results": rows });
-        let text = serde_json::to_string_pretty(&doc)?;
-        std::fs::write(path, text).with_context(|| format!("writing {path}"))?;
+        out.write_whole(serde_json::to_string_pretty(&doc)?.as_bytes())?;
         println!("wrote {path}");
     }
     Ok(())
@@ -316,7 +333,12 @@ struct ObjectRow {
 }
 
 /// Object pass cost (fill + silhouette, GPU timestamps) per bundled model.
-fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Result<()> {
+fn measure_objects(
+    ctx: &Context,
+    o: &BenchOptions,
+    sizes: &[(u32, u32)],
+    json: Option<crate::io::OutputFile>,
+) -> Result<()> {
     use crate::scene::models;
     use crate::scene::renderer::{ObjectRenderer, OutlineMethod};
     let info = timed_device(ctx)?;
@@ -391,10 +413,10 @@ fn measure_objects(ctx: &Context, o: &BenchOptions, sizes: &[(u32, u32)]) -> Res
             result?;
         }
     }
-    if let Some(path) = &o.json {
+    if let Some(out) = json {
+        let path = out.path().display().to_string();
         let doc = serde_json::json!({ "device": info, "objects": rows });
-        std::fs::write(path, serde_json::to_string_pretty(&doc)?)
-            .with_context(|| format!("writing {path}"))?;
+        out.write_whole(serde_json::to_string_pretty(&doc)?.as_bytes())?;
         println!("wrote {path}");
     }
     Ok(())
@@ -420,6 +442,13 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
         (0, Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut truth = Vec::new();
     if let Some(dir) = &o.export {
+        let truth = std::path::Path::new(dir).join("truth.json");
+        if truth.exists() && !o.force {
+            bail!(
+                "{dir} already holds an export ({} exists; use --force to replace it)",
+                truth.display()
+            );
+        }
         std::fs::create_dir_all(std::path::Path::new(dir).join("free"))
             .with_context(|| format!("creating {dir}"))?;
     }

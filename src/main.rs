@@ -76,6 +76,9 @@ enum Command {
         /// No progress bar or summary line.
         #[arg(short, long)]
         quiet: bool,
+        /// A numbered input sequence may skip frames (else a gap is an error).
+        #[arg(long)]
+        allow_gaps: bool,
     },
     /// Draw a glTF model with toon, Gooch or Phong shading and silhouettes
     /// over a stylized background (the thesis' virtual objects).
@@ -153,6 +156,9 @@ enum Command {
         filter_beta: f64,
         #[arg(long)]
         force: bool,
+        /// A numbered input sequence may skip frames (else a gap is an error).
+        #[arg(long)]
+        allow_gaps: bool,
     },
     /// Printable markers.
     Markers {
@@ -269,6 +275,9 @@ enum Command {
         /// Also write the results as JSON.
         #[arg(long)]
         json: Option<String>,
+        /// Replace an existing --json file or --export folder.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -350,6 +359,7 @@ fn run(cli: Cli) -> Result<()> {
             path,
             precision,
             quiet,
+            allow_gaps,
         } => {
             let o = StylizeOptions {
                 input,
@@ -357,6 +367,7 @@ fn run(cli: Cli) -> Result<()> {
                 style,
                 force,
                 quiet,
+                allow_gaps,
                 path: path_choice(path),
                 precision: precision.map(|p| match p {
                     PrecisionArg::Rgba8 => Precision::Rgba8,
@@ -394,17 +405,6 @@ fn run(cli: Cli) -> Result<()> {
                 Some(s) => Some(npr_ar::frame::parse_size(&s).map_err(anyhow::Error::msg)?),
                 None => None,
             };
-            if model_size.is_nan() || model_size <= 0.0 {
-                anyhow::bail!("--model-size must be positive");
-            }
-            if distance.is_nan() || distance <= 0.0 {
-                anyhow::bail!("--distance must be positive");
-            }
-            if let Some(w) = silhouette {
-                if !(0.0..=64.0).contains(&w) {
-                    anyhow::bail!("--silhouette {w}: expected 0 to 64 pixels");
-                }
-            }
             let o = app::RenderOptions {
                 model,
                 model_size,
@@ -438,16 +438,11 @@ fn run(cli: Cli) -> Result<()> {
             filter_min_cutoff,
             filter_beta,
             force,
+            allow_gaps,
         } => {
-            if filter_min_cutoff.is_nan()
-                || filter_min_cutoff <= 0.0
-                || filter_beta.is_nan()
-                || filter_beta < 0.0
-            {
-                anyhow::bail!(
-                    "--filter-min-cutoff must be positive and --filter-beta not negative"
-                );
-            }
+            npr_ar::limits::check_range("--filter-min-cutoff", filter_min_cutoff, 1e-3, 1e3)
+                .and_then(|_| npr_ar::limits::check_range("--filter-beta", filter_beta, 0.0, 1e3))
+                .map_err(anyhow::Error::msg)?;
             let o = app::TrackOptions {
                 filter_config: npr_ar::tracking::filter::OneEuroConfig {
                     min_cutoff: filter_min_cutoff,
@@ -462,6 +457,7 @@ fn run(cli: Cli) -> Result<()> {
                 json,
                 filter: !no_filter,
                 force,
+                allow_gaps,
             };
             let summary = app::track(&o)?;
             eprintln!("npr-ar: {summary}");
@@ -649,6 +645,7 @@ fn run(cli: Cli) -> Result<()> {
             path,
             frames,
             json,
+            force,
         } => {
             let sizes = if objects && sizes == ["320x240", "640x480"] {
                 vec!["640x480".to_string(), "1280x720".to_string()]
@@ -678,6 +675,7 @@ fn run(cli: Cli) -> Result<()> {
                 paths,
                 frames,
                 json,
+                force,
             };
             bench::run(&gpu, &o)
         }

@@ -120,17 +120,9 @@ pub fn to_rgba(
             }
         }
         PixelFormat::Mjpeg => {
-            let img = image::load_from_memory_with_format(data, image::ImageFormat::Jpeg)
-                .map_err(|e| ConvertError::Jpeg(e.to_string()))?;
-            let rgba = img.to_rgba8();
-            if (rgba.width() as usize, rgba.height() as usize) != (width, height) {
-                return Err(ConvertError::Jpeg(format!(
-                    "decoded {}x{}, negotiated {width}x{height}",
-                    rgba.width(),
-                    rgba.height()
-                )));
-            }
-            f.rgba = rgba.into_raw();
+            let decoded = crate::io::decode_jpeg(data, false, Some((width as u32, height as u32)))
+                .map_err(ConvertError::Jpeg)?;
+            f.rgba = decoded.rgba;
         }
     }
     Ok(f)

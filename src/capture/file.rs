@@ -38,7 +38,7 @@ impl FileLoop {
         }
         for attempt in 0..2 {
             if self.source.is_none() {
-                let s = io::open_input(&self.spec).map_err(|e| self.bad(e))?;
+                let s = io::open_input(&self.spec, false).map_err(|e| self.bad(e))?;
                 let (n, d) = s.fps();
                 if n > 0 && d > 0 {
                     self.period = Duration::from_secs_f64(d as f64 / n as f64);

@@ -16,6 +16,7 @@ use crate::capture::source::{CaptureStatus, CaptureThread, LiveSource};
 use crate::filters::{FilterChain, PathChoice};
 use crate::frame::Frame;
 use crate::gpu::{Context, ContextOptions, PresentMode, PresentOutcome, Presenter};
+use crate::io::OutputFile;
 use crate::scene::renderer::{DrawParams, ObjectRenderer};
 use crate::tracking::intrinsics::Intrinsics;
 use crate::tracking::pose::{self, MarkerPose};
@@ -240,6 +241,7 @@ struct App<'o> {
     last_gpu: Vec<(String, f64)>,
     last_tracking_ms: f64,
     screenshot: Option<ScreenshotInfo>,
+    outputs: Outputs,
     shots: u32,
     window_size: (u32, u32),
     storm_ticks: u64,
@@ -247,20 +249,29 @@ struct App<'o> {
     started: Instant,
 }
 
+/// The files a run writes, created at the start and committed when written.
+struct Outputs {
+    trace: Option<OutputFile>,
+    summary: Option<OutputFile>,
+    screenshot: Option<OutputFile>,
+}
+
 /// Runs `live`; returns the exit summary.
 pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
-    for path in [o.trace.as_deref(), o.summary_json.as_deref()]
-        .into_iter()
-        .flatten()
-        .chain(o.screenshot_at.as_ref().map(|s| s.1.as_str()))
-    {
-        if std::path::Path::new(path).exists() && !o.force {
-            bail!("{path} already exists (use --force to overwrite)");
+    if let (Some((n, _)), Some(frames)) = (&o.screenshot_at, o.frames) {
+        if *n > frames {
+            bail!("--screenshot-at {n} is after the last frame (--frames {frames}); nothing would be saved");
         }
     }
-    if o.marker_size.is_nan() || o.marker_size <= 0.0 {
-        bail!("--marker-size must be positive (metres)");
-    }
+    crate::app::check_marker_size(o.marker_size)?;
+    // Every output is created now (as a hidden temporary), so a bad path
+    // fails before the window opens rather than after the run.
+    let reserve = |p: Option<&String>| p.map(|p| OutputFile::create(p, o.force)).transpose();
+    let outputs = Outputs {
+        trace: reserve(o.trace.as_ref())?,
+        summary: reserve(o.summary_json.as_ref())?,
+        screenshot: reserve(o.screenshot_at.as_ref().map(|s| &s.1))?,
+    };
     if !(1..=240).contains(&o.camera_fps) {
         bail!("--camera-fps must be 1..240, got {}", o.camera_fps);
     }
@@ -398,6 +409,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         last_gpu: Vec::new(),
         last_tracking_ms: 0.0,
         screenshot: None,
+        outputs,
         shots: 0,
         window_size: o.camera_size,
         storm_ticks: 0,
@@ -443,6 +455,7 @@ impl App<'_> {
             totals,
             frames,
             screenshot,
+            outputs,
             error,
             o,
             intrinsics,
@@ -485,11 +498,17 @@ impl App<'_> {
                 100.0 * s["share"].as_f64().unwrap_or(0.0)
             ));
         }
-        if let Some(path) = &o.trace {
-            write_new(path, timing.chrome_trace().as_bytes(), o.force)?;
+        if let (Some((n, path)), Some(_)) = (&o.screenshot_at, &outputs.screenshot) {
+            text.push_str(&format!(
+                "\n--screenshot-at {n} was not reached ({frames} frames); {path} was not written"
+            ));
+        }
+        if let Some(out) = outputs.trace {
+            let path = out.path().display().to_string();
+            out.write_whole(timing.chrome_trace().as_bytes())?;
             text.push_str(&format!("\ntrace written to {path}"));
         }
-        if let Some(path) = &o.summary_json {
+        if let Some(out) = outputs.summary {
             let shot = screenshot.as_ref().map(|s| {
                 let t = s.tracked.as_ref();
                 let corners = t.and_then(|t| t.pose).and_then(|p| {
@@ -516,7 +535,7 @@ impl App<'_> {
                 "swapchain_builds": rebuilds,
                 "screenshot": shot,
             });
-            write_new(path, serde_json::to_string_pretty(&v)?.as_bytes(), o.force)?;
+            out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
         }
         Ok(text)
     }
@@ -764,11 +783,11 @@ impl App<'_> {
         }
         self.spare.truncate(3);
         if let Some((n, path)) = &self.o.screenshot_at {
-            if *n == self.frames {
+            if let Some(out) = self.outputs.screenshot.take_if(|_| *n == self.frames) {
                 let pic = self.last_picture.as_ref().unwrap();
                 let mut bytes = Vec::new();
                 encode_png(pic, &mut bytes)?;
-                write_new(path, &bytes, self.o.force)?;
+                out.write_whole(&bytes)?;
                 self.screenshot = Some(ScreenshotInfo {
                     frame: self.frames,
                     sequence: cf.sequence,
@@ -1052,18 +1071,6 @@ fn encode_png(f: &Frame, w: impl std::io::Write) -> Result<()> {
         f.height,
         image::ExtendedColorType::Rgba8,
     )?;
-    Ok(())
-}
-
-/// Writes a file whole (temporary name, then rename); refuses to replace
-/// an existing one unless `force`.
-fn write_new(path: &str, bytes: &[u8], force: bool) -> Result<()> {
-    if std::path::Path::new(path).exists() && !force {
-        bail!("{path} already exists (use --force to overwrite)");
-    }
-    let tmp = format!("{path}.partial");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {path}"))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {path}"))?;
     Ok(())
 }
 

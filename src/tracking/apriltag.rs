@@ -49,25 +49,29 @@ pub struct AprilTagDetector {
 }
 
 impl AprilTagDetector {
+    /// The families searched, by their canonical names, each once.
+    pub fn family_names(&self) -> &[String] {
+        &self.names
+    }
+
     pub fn new(families: &[&str]) -> Result<AprilTagDetector, TrackingError> {
         if families.is_empty() {
             return Err(TrackingError::Invalid("no tag family given".into()));
         }
-        let kinds = families
-            .iter()
-            .map(|f| family_kind(f))
-            .collect::<Result<Vec<_>, _>>()?;
-        let names = families
-            .iter()
-            .map(|f| {
-                FAMILIES
-                    .iter()
-                    .find(|(n, k)| n.eq_ignore_ascii_case(f) || k.eq_ignore_ascii_case(f))
-                    .unwrap()
-                    .0
-                    .to_string()
-            })
-            .collect();
+        // A family given twice (or by two of its names) is searched once, so
+        // each marker is reported once.
+        let (mut kinds, mut names) = (Vec::new(), Vec::<String>::new());
+        for f in families {
+            let kind = family_kind(f)?;
+            let name = FAMILIES
+                .iter()
+                .find(|(n, k)| n.eq_ignore_ascii_case(f) || k.eq_ignore_ascii_case(f))
+                .map_or(*f, |x| x.0);
+            if !names.iter().any(|n| n == name) {
+                kinds.push(kind);
+                names.push(name.to_string());
+            }
+        }
         Ok(AprilTagDetector {
             families: kinds,
             names,

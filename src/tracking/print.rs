@@ -195,15 +195,27 @@ pub fn pdf(markers: &[PrintMarker], size_mm: f64) -> Result<Vec<u8>, TrackingErr
     Ok(out)
 }
 
-/// A PNG sheet (one row of markers) at `dpi`; returns RGBA pixels and size.
-pub fn png_pixels(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (u32, u32, Vec<u8>) {
+/// Pixels per module, the marker cell's side and the label strip's height.
+fn png_layout(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (usize, usize, usize) {
     let px_per_module = (size_mm / markers[0].black_modules as f64 / 25.4 * dpi)
         .round()
-        .max(1.0) as usize;
-    let n = markers[0].n;
-    let cell = (n + 2) * px_per_module;
+        .clamp(1.0, 1e6) as usize;
+    let cell = (markers[0].n + 2) * px_per_module;
     // A strip below each marker for its id in seven-segment digits.
     let strip = (2 * px_per_module).max(16);
+    (px_per_module, cell, strip)
+}
+
+/// The PNG sheet's size in pixels, to check before [`png_pixels`] allocates.
+pub fn png_size(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (u64, u64) {
+    let (_, cell, strip) = png_layout(markers, size_mm, dpi);
+    ((cell * markers.len()) as u64, (cell + strip) as u64)
+}
+
+/// A PNG sheet (one row of markers) at `dpi`; returns RGBA pixels and size.
+pub fn png_pixels(markers: &[PrintMarker], size_mm: f64, dpi: f64) -> (u32, u32, Vec<u8>) {
+    let (px_per_module, cell, strip) = png_layout(markers, size_mm, dpi);
+    let n = markers[0].n;
     let (w, h) = (cell * markers.len(), cell + strip);
     let mut rgba = vec![255u8; w * h * 4];
     for (i, m) in markers.iter().enumerate() {
