@@ -2,6 +2,7 @@
 //! comparison, and a validating GPU context.
 #![allow(dead_code)]
 
+pub mod bin;
 pub mod reference;
 
 use npr_ar::frame::Frame;
