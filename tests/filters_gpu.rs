@@ -58,13 +58,13 @@ fn scene() -> Frame {
 }
 
 #[test]
-fn mean_single_pass_within_one_lsb() {
-    check("mean", "[[pre]]\nfilter = \"mean\"\n", &scene(), 1, 1.0);
+fn mean_single_pass_is_exact() {
+    check("mean", "[[pre]]\nfilter = \"mean\"\n", &scene(), 0, 0.0);
 }
 
 #[test]
-fn snn_single_pass_within_one_lsb() {
-    check("snn", "[[pre]]\nfilter = \"snn\"\n", &scene(), 1, 1.0);
+fn snn_single_pass_is_exact() {
+    check("snn", "[[pre]]\nfilter = \"snn\"\n", &scene(), 0, 0.0);
 }
 
 #[test]
@@ -83,6 +83,9 @@ fn thicken_after_sobel_matches() {
 
 #[test]
 fn toon_and_gooch_colouring_match() {
+    // The palette's 0.9 * 255 = 229.5 and 0.3 * 255 = 76.5 sit on a rounding
+    // tie that the GPU's unorm conversion and the reference's f32 round may
+    // break differently: 1 LSB, on the toon colours only.
     check(
         "toon",
         "[[pre]]\nfilter = \"toon\"\ncolor1 = [0.9, 0.6, 0.2]\ncolor2 = [0.5, 0.3, 0.1]\n",
@@ -90,33 +93,31 @@ fn toon_and_gooch_colouring_match() {
         1,
         1.0,
     );
-    check("gooch", "[[pre]]\nfilter = \"gooch\"\n", &scene(), 1, 1.0);
+    check("gooch", "[[pre]]\nfilter = \"gooch\"\n", &scene(), 0, 0.0);
 }
 
 #[test]
-fn iterated_mean_stays_within_one_lsb() {
-    // Each pass rounds to 8 bits on both sides; a 1-LSB tie difference can
-    // be carried but not amplified by averaging.
+fn iterated_mean_is_exact() {
+    // Each pass rounds half-up in integer steps on both sides.
     check(
         "mean-x10",
         "[[pre]]\nfilter = \"mean\"\niterations = 10\n",
         &scene(),
-        1,
-        0.01,
+        0,
+        0.0,
     );
 }
 
 #[test]
-fn iterated_snn_matches() {
-    // With ties decided by half an 8-bit step the picks are exact, so only
-    // the mean of the picks' rounding can differ (1 LSB), and a 1-LSB change
-    // can change a later pick: allow 2 LSB on at most 0.5% of pixels.
+fn iterated_snn_is_exact() {
+    // Ties are decided at half an 8-bit step and the mean of the picks is
+    // rounded like the mean filter's, so nothing drifts over iterations.
     check(
         "snn-x10",
         "[[pre]]\nfilter = \"snn\"\niterations = 10\n",
         &scene(),
-        2,
-        0.005,
+        0,
+        0.0,
     );
 }
 
@@ -135,10 +136,8 @@ fn odd_tiny_and_large_sizes() {
         for path in PATHS {
             let actual = gpu_run(&ctx, &s, path, &input);
             let d = diff(&actual, &expected);
-            assert!(
-                d.max <= 1 || d.differing_pixels * 1000 <= d.pixels,
-                "{w}x{h} {path:?}: {d:?}"
-            );
+            // Mean, SNN and Sobel on a few pixels: no tie flips here.
+            assert_eq!(d.max, 0, "{w}x{h} {path:?}: {d:?}");
         }
     }
     // 3840x2160 through the default path; the reference runs one mean pass.

@@ -43,8 +43,18 @@ fn golden_images_of_bundled_models() {
         ] {
             let actual = r.render(&ctx, &white, &params(shading)).unwrap();
             let golden_path = dir.join(format!("{name}-{sname}.png"));
-            if regenerate || !golden_path.exists() && std::env::var_os("CI").is_none() {
+            if regenerate {
                 save(&golden_path, &actual);
+                continue;
+            }
+            // A missing golden is a failure, never a silent first write:
+            // a test that writes its own expectation cannot fail.
+            if !golden_path.exists() {
+                save(&dir.join(format!("{name}-{sname}-actual.png")), &actual);
+                failures.push(format!(
+                    "{name}-{sname}: no golden {} (REGENERATE=1 writes it)",
+                    golden_path.display()
+                ));
                 continue;
             }
             let golden = image::open(&golden_path).unwrap().to_rgba8();

@@ -405,14 +405,15 @@ fn a_y4m_clip_loops_at_its_frame_rate() {
     assert!(p50 > 25.0, "frame time {p50} ms: not paced");
 }
 
+/// Ignored by default, not passed: these machines have no camera (and can
+/// load no v4l2loopback or vivid module). Where one exists:
+/// `cargo test --release --test live -- --ignored`, which fails without one.
 #[test]
-fn a_real_camera_streams_where_there_is_one() {
+#[ignore = "needs a V4L2 capture device (/dev/video*); run with --ignored where there is one"]
+fn a_real_camera_streams() {
     use npr_ar::capture::source::LiveSource;
     use npr_ar::capture::v4l2::{first_camera, V4l2Camera};
-    let Some(path) = first_camera() else {
-        eprintln!("no V4L2 capture device here: the camera path is compiled, not run");
-        return;
-    };
+    let path = first_camera().expect("a V4L2 capture device (/dev/video*)");
     let mut cam = V4l2Camera::new(&path, (640, 480), 30);
     cam.open().expect("open the camera");
     for _ in 0..3 {

@@ -88,8 +88,17 @@ mod tests {
 
     #[test]
     fn tiny_frames_are_left_alone() {
-        let mut f = Frame::new(3, 3);
+        // Mid grey: darkening or text would both change it.
+        for (w, h) in [(3, 3), (7, 100), (100, 7)] {
+            let mut f = Frame::new(w, h);
+            f.rgba.fill(128);
+            draw_box(&mut f, &["text".to_string()], true);
+            assert!(f.rgba.iter().all(|v| *v == 128), "{w}x{h}");
+        }
+        // From 8x8 on it draws, clipped to the frame.
+        let mut f = Frame::new(8, 8);
+        f.rgba.fill(128);
         draw_box(&mut f, &["text".to_string()], true);
-        assert!(f.rgba.iter().all(|v| *v == 0 || *v == 255));
+        assert!(f.rgba.iter().any(|v| *v != 128));
     }
 }
