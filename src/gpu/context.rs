@@ -337,6 +337,8 @@ impl Context {
         let mut ctx_parts = Partial {
             instance: Some(instance),
             messenger: None,
+            device: None,
+            command_pool: vk::CommandPool::null(),
         };
         let instance = ctx_parts.instance.as_ref().unwrap();
         if validate && debug_utils {
@@ -390,6 +392,8 @@ impl Context {
         let device = check("vkCreateDevice", unsafe {
             instance.create_device(chosen.physical, &dci, None)
         })?;
+        // From here an error must destroy the device before the instance.
+        ctx_parts.device = Some(device.clone());
         // SAFETY: family and index exist (one queue requested).
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
         let debug_device =
@@ -415,6 +419,7 @@ impl Context {
         let command_pool = check("vkCreateCommandPool", unsafe {
             device.create_command_pool(&pool_ci, None)
         })?;
+        ctx_parts.command_pool = command_pool;
         let sampler_ci = vk::SamplerCreateInfo::default()
             .mag_filter(vk::Filter::NEAREST)
             .min_filter(vk::Filter::NEAREST)
@@ -427,6 +432,9 @@ impl Context {
             device.create_sampler(&sampler_ci, None)
         })?;
 
+        // Complete: the context owns everything from here on.
+        ctx_parts.device = None;
+        ctx_parts.command_pool = vk::CommandPool::null();
         let ctx = Context {
             entry,
             instance: ctx_parts.instance.take().unwrap(),
@@ -552,17 +560,26 @@ impl Drop for Context {
     }
 }
 
-/// Owns the instance while the rest of the context is being built, so an
-/// early error destroys it.
+/// Owns what `Context::new` has made so far, so an error at any step
+/// destroys it in reverse order (the device before the instance under it).
 struct Partial {
     instance: Option<ash::Instance>,
     messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    device: Option<ash::Device>,
+    command_pool: vk::CommandPool,
 }
 
 impl Drop for Partial {
     fn drop(&mut self) {
-        // SAFETY: only reached on an error path, before a device exists.
+        // SAFETY: only reached on an error path: nothing was submitted, and
+        // each object here was made by the one after it.
         unsafe {
+            if let Some(d) = self.device.take() {
+                if self.command_pool != vk::CommandPool::null() {
+                    d.destroy_command_pool(self.command_pool, None);
+                }
+                d.destroy_device(None);
+            }
             if let Some((loader, m)) = self.messenger.take() {
                 loader.destroy_debug_utils_messenger(m, None);
             }

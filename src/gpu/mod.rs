@@ -39,7 +39,8 @@ pub use resources::{Buffer, BufferView, Image};
 pub enum GpuError {
     #[error("cannot load the Vulkan library ({0}); install libvulkan1 and a driver (mesa-vulkan-drivers)")]
     Loader(String),
-    #[error("{call} failed: {result}")]
+    // The VkResult's name (ERROR_DEVICE_LOST) and ash's description of it.
+    #[error("{call} failed: {result:?} ({result})")]
     Vulkan {
         call: &'static str,
         result: vk::Result,
@@ -64,4 +65,18 @@ pub type Result<T> = std::result::Result<T, GpuError>;
 /// Maps a `VkResult` to our error, naming the call.
 pub(crate) fn check<T>(call: &'static str, r: ash::prelude::VkResult<T>) -> Result<T> {
     r.map_err(|result| GpuError::Vulkan { call, result })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn vulkan_errors_keep_their_vkresult() {
+        let e = super::check::<()>("vkQueueSubmit", Err(ash::vk::Result::ERROR_DEVICE_LOST))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("vkQueueSubmit failed: ERROR_DEVICE_LOST"),
+            "{e}"
+        );
+    }
 }
