@@ -2,6 +2,7 @@
 //! over ping-pong storage.
 #![forbid(unsafe_code)]
 
+pub mod camera;
 mod chain;
 pub mod registry;
 

@@ -1,0 +1,233 @@
+//! Camera pixel formats to RGBA on the GPU: the first pass of a frame that
+//! stays on the GPU. The frame crosses the bus in its native format (YUYV
+//! 640x480 is 614,400 bytes, half its RGBA) and one compute dispatch
+//! (`glsl/camera/to_rgba.comp`) unpacks it; `capture::convert::to_rgba`
+//! stays the CPU reference the tests compare with, byte for byte.
+#![forbid(unsafe_code)]
+
+use super::FilterError;
+use crate::capture::convert::PixelFormat;
+use crate::frame::Frame;
+use crate::gpu::{
+    self, vk, Access, Barrier, Binding, Buffer, Context, MemoryLocation, Pipeline, PipelineLayout,
+    Recorder,
+};
+
+type Result<T> = std::result::Result<T, FilterError>;
+
+/// The formats the shader unpacks (MJPEG is decoded on the capture thread).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CameraFormat {
+    Rgb24 = 0,
+    Bgr24 = 1,
+    Yuyv = 2,
+    Nv12 = 3,
+}
+
+impl CameraFormat {
+    pub const ALL: [CameraFormat; 4] = [
+        CameraFormat::Rgb24,
+        CameraFormat::Bgr24,
+        CameraFormat::Yuyv,
+        CameraFormat::Nv12,
+    ];
+
+    /// The GPU format for a camera format; None for MJPEG.
+    pub fn from_pixel_format(f: PixelFormat) -> Option<CameraFormat> {
+        Some(match f {
+            PixelFormat::Rgb24 => CameraFormat::Rgb24,
+            PixelFormat::Bgr24 => CameraFormat::Bgr24,
+            PixelFormat::Yuyv => CameraFormat::Yuyv,
+            PixelFormat::Nv12 => CameraFormat::Nv12,
+            PixelFormat::Mjpeg => return None,
+        })
+    }
+
+    pub fn pixel_format(self) -> PixelFormat {
+        match self {
+            CameraFormat::Rgb24 => PixelFormat::Rgb24,
+            CameraFormat::Bgr24 => PixelFormat::Bgr24,
+            CameraFormat::Yuyv => PixelFormat::Yuyv,
+            CameraFormat::Nv12 => PixelFormat::Nv12,
+        }
+    }
+
+    /// Bytes of one tightly packed frame.
+    pub fn frame_bytes(self, width: u32, height: u32) -> usize {
+        self.pixel_format()
+            .frame_bytes(width as usize, height as usize)
+            .expect("fixed-size format")
+    }
+}
+
+/// The conversion pipeline; buffers and descriptor sets belong to callers
+/// (one per frame slot), made with [`CameraConvert::buffers`].
+pub struct CameraConvert {
+    layout: PipelineLayout,
+    pipeline: Pipeline,
+}
+
+/// A native-format input and an RGBA output for one frame size and format,
+/// with the descriptor set that binds them.
+pub struct ConvertBuffers {
+    pub raw: Buffer,
+    pub rgba: Buffer,
+    pool: gpu::DescriptorPool,
+    set: vk::DescriptorSet,
+    format: CameraFormat,
+    width: u32,
+    height: u32,
+}
+
+impl CameraConvert {
+    pub fn new(ctx: &Context) -> Result<CameraConvert> {
+        let spirv = crate::shaders::spirv("to_rgba.comp")
+            .ok_or_else(|| gpu::GpuError::MissingShader("to_rgba.comp".into()))?;
+        let layout = ctx.create_pipeline_layout(
+            "camera to rgba",
+            &[vk::DescriptorType::STORAGE_BUFFER; 2],
+            vk::ShaderStageFlags::COMPUTE,
+            20,
+        )?;
+        match ctx.create_compute_pipeline("camera to rgba", &layout, spirv) {
+            Ok(pipeline) => Ok(CameraConvert { layout, pipeline }),
+            Err(e) => {
+                ctx.destroy_pipeline_layout(layout);
+                Err(e.into())
+            }
+        }
+    }
+
+    /// Buffers for `format` at `width`x`height`: `raw` host-visible for the
+    /// upload, `rgba` host-readable for a readback (where pixels leave).
+    pub fn buffers(
+        &self,
+        ctx: &Context,
+        format: CameraFormat,
+        width: u32,
+        height: u32,
+    ) -> Result<ConvertBuffers> {
+        crate::frame::check_size(width as u64, height as u64).map_err(FilterError::Unsupported)?;
+        // Whole words: the shader reads bytes out of 32-bit loads.
+        let raw_bytes = format.frame_bytes(width, height).div_ceil(4) as u64 * 4;
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let raw = ctx.create_buffer("camera raw", raw_bytes, storage, MemoryLocation::CpuToGpu)?;
+        let rgba = match ctx.create_buffer(
+            "camera rgba",
+            width as u64 * height as u64 * 4,
+            storage,
+            MemoryLocation::GpuToCpu,
+        ) {
+            Ok(b) => b,
+            Err(e) => {
+                ctx.destroy_buffer(raw);
+                return Err(e.into());
+            }
+        };
+        let made = ctx
+            .create_descriptor_pool(
+                "camera convert",
+                1,
+                &[(vk::DescriptorType::STORAGE_BUFFER, 2)],
+            )
+            .and_then(|pool| {
+                match ctx.create_descriptor_set(
+                    "camera convert",
+                    &pool,
+                    &self.layout,
+                    &[Binding::StorageBuffer(&raw), Binding::StorageBuffer(&rgba)],
+                ) {
+                    Ok(set) => Ok((pool, set)),
+                    Err(e) => {
+                        ctx.destroy_descriptor_pool(pool);
+                        Err(e)
+                    }
+                }
+            });
+        match made {
+            Ok((pool, set)) => Ok(ConvertBuffers {
+                raw,
+                rgba,
+                pool,
+                set,
+                format,
+                width,
+                height,
+            }),
+            Err(e) => {
+                ctx.destroy_buffer(raw);
+                ctx.destroy_buffer(rgba);
+                Err(e.into())
+            }
+        }
+    }
+
+    /// Records the conversion of `b.raw` into `b.rgba` (written by the host
+    /// before the submission) and makes the result visible to `next`.
+    pub fn record(&self, rec: &mut Recorder<'_>, b: &ConvertBuffers, next: &[Access]) {
+        let mut push = Vec::with_capacity(20);
+        for v in [
+            b.width,
+            b.height,
+            b.format as u32,
+            (255.0f32 / 219.0).to_bits(),
+            (255.0f32 / 224.0).to_bits(),
+        ] {
+            push.extend_from_slice(&v.to_le_bytes());
+        }
+        rec.bind(&self.pipeline, b.set);
+        rec.push_constants(&self.layout, &push);
+        rec.dispatch(b.width.div_ceil(16), b.height.div_ceil(16));
+        rec.barrier(&[Barrier::Memory {
+            from: &[Access::ComputeWrite],
+            to: next,
+        }]);
+    }
+
+    /// Uploads one frame, converts it and reads it back: for tests and
+    /// one-off use (a frame loop keeps its buffers and reads back only
+    /// where pixels leave the GPU).
+    pub fn convert(
+        &self,
+        ctx: &Context,
+        format: CameraFormat,
+        data: &[u8],
+        width: u32,
+        height: u32,
+    ) -> Result<Frame> {
+        let want = format.frame_bytes(width, height);
+        if data.len() < want {
+            return Err(FilterError::Unsupported(format!(
+                "{format:?} frame of {} bytes, expected {want} for {width}x{height}",
+                data.len()
+            )));
+        }
+        let mut b = self.buffers(ctx, format, width, height)?;
+        b.raw.mapped_mut().expect("host-visible")[..want].copy_from_slice(&data[..want]);
+        let ran = ctx.one_shot("camera convert", |rec| {
+            self.record(rec, &b, &[Access::HostRead]);
+            Ok(())
+        });
+        let out = ran.map(|_| Frame {
+            width,
+            height,
+            rgba: b.rgba.mapped().expect("host-visible")[..width as usize * height as usize * 4]
+                .to_vec(),
+        });
+        b.destroy(ctx);
+        Ok(out?)
+    }
+
+    pub fn destroy(self, ctx: &Context) {
+        ctx.destroy_pipeline(self.pipeline);
+        ctx.destroy_pipeline_layout(self.layout);
+    }
+}
+
+impl ConvertBuffers {
+    pub fn destroy(self, ctx: &Context) {
+        ctx.destroy_descriptor_pool(self.pool);
+        ctx.destroy_buffer(self.raw);
+        ctx.destroy_buffer(self.rgba);
+    }
+}
