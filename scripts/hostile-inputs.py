@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Runs npr-ar on hostile inputs and prints one table row per case: exit
-code, peak RSS, wall time and the first line of the message.
+code, peak RSS (GNU time's, else wait4's), wall time and the first line of
+the message.
 
 Every case is one of the findings of the hostile-inputs review (a model
 that reads other files, a node graph that explodes, decompression bombs,
@@ -19,10 +20,16 @@ MARKDOWN = "--markdown" in sys.argv
 SECRET = b"SECRET-FILE-CONTENTS-root:x:0:0"
 
 
+# GNU time reports the child's own peak RSS; wait4's would include the pages
+# this (large) Python process had when it forked.
+TIME = "/usr/bin/time" if os.path.exists("/usr/bin/time") else None
+
+
 def run_measured(args, stdin=None, timeout=20):
-    """Like run, with the peak RSS of this child alone (via wait4)."""
+    """(exit code, peak RSS MiB, seconds, stderr, killed) of one run."""
     t0 = time.monotonic()
-    p = subprocess.Popen([EXE] + args, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
+    prefix = [TIME, "-f", "NPR-RSS-KB %M"] if TIME else []
+    p = subprocess.Popen(prefix + [EXE] + args, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     if stdin is not None:
         try:
@@ -42,7 +49,15 @@ def run_measured(args, stdin=None, timeout=20):
         time.sleep(0.01)
     err = p.stderr.read()
     code = os.waitstatus_to_exitcode(status)
-    return code, usage.ru_maxrss / 1024.0, time.monotonic() - t0, err, killed
+    rss = usage.ru_maxrss / 1024.0
+    if TIME:
+        lines = err.rstrip(b"\n").split(b"\n")
+        marks = [l for l in lines if l.startswith(b"NPR-RSS-KB ")]
+        if marks:
+            rss = int(marks[-1].split()[1]) / 1024.0
+        err = b"\n".join(l for l in lines if not l.startswith(b"NPR-RSS-KB ")
+                         and not l.startswith(b"Command exited with non-zero status"))
+    return code, rss, time.monotonic() - t0, err, killed
 
 
 # --- inputs ------------------------------------------------------------------
