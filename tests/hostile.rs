@@ -70,6 +70,14 @@ fn measured<T>(f: impl FnOnce() -> T) -> (T, usize, Duration) {
     (r, peak, t.elapsed())
 }
 
+/// The message of a result that must be an error.
+fn err_text<T, E: std::fmt::Display>(r: Result<T, E>) -> String {
+    match r {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => e.to_string(),
+    }
+}
+
 /// What one parse of a few-KB input may cost.
 const MAX_PARSE_BYTES: usize = 64 << 20;
 const MAX_PARSE_TIME: Duration = Duration::from_secs(2);
@@ -428,17 +436,12 @@ fn buffer_uris_stay_inside_the_model_folder() {
     assert_eq!(m.mesh.triangle_count(), 2);
     // A file shorter than its byteLength; a declared length past the limit.
     std::fs::write(models.join("short.bin"), &quad_bin()[..40]).unwrap();
-    let e = load_with_uri(&models, "short.gltf", "short.bin")
-        .err()
-        .unwrap();
+    let e = err_text(load_with_uri(&models, "short.gltf", "short.bin"));
     assert!(e.contains("holds 40 bytes"), "{e}");
     let mut j = quad_json(Some("quad.bin"));
     j["buffers"][0]["byteLength"] = json!(1u64 << 40);
     std::fs::write(models.join("huge.gltf"), j.to_string()).unwrap();
-    let e = gltf_io::load(&models.join("huge.gltf"))
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(gltf_io::load(&models.join("huge.gltf")));
     assert!(e.contains("over the 256 MiB limit"), "{e}");
     // Image URIs are never opened (textures are not drawn).
     let mut j = quad_json(Some("quad.bin"));
@@ -462,17 +465,19 @@ fn data_uris_are_bounded_by_their_byte_length() {
     j["buffers"][0]["uri"] = json!(format!(
         "data:application/octet-stream;base64,{b64}{b64}{b64}"
     ));
-    let e = gltf_io::load_bytes(j.to_string().as_bytes(), None, "d.gltf")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(gltf_io::load_bytes(
+        j.to_string().as_bytes(),
+        None,
+        "d.gltf",
+    ));
     assert!(e.contains("more than its byteLength"), "{e}");
     // Without a folder, no file is opened at all.
     j["buffers"][0]["uri"] = json!("quad.bin");
-    let e = gltf_io::load_bytes(j.to_string().as_bytes(), None, "d.gltf")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(gltf_io::load_bytes(
+        j.to_string().as_bytes(),
+        None,
+        "d.gltf",
+    ));
     assert!(e.contains("no folder"), "{e}");
 }
 
@@ -492,7 +497,7 @@ fn node_graphs_are_trees_walked_once() {
     dag.push(json!({"mesh": 0}));
     let (r, _, time) =
         measured(|| gltf_io::load_bytes(&glb_with_nodes(json!(dag), json!([0])), None, "dag.glb"));
-    let e = r.err().unwrap().to_string();
+    let e = err_text(r);
     assert!(e.contains("lists node 1 twice"), "{e}");
     assert!(time < Duration::from_secs(1));
     // Shared child under two parents; a cycle; a root that is a child; a root listed twice.
@@ -514,10 +519,11 @@ fn node_graphs_are_trees_walked_once() {
         ),
         (json!([{"mesh": 0}]), json!([0, 0]), "lists node 0 twice"),
     ] {
-        let e = gltf_io::load_bytes(&glb_with_nodes(nodes, roots), None, "n.glb")
-            .err()
-            .unwrap()
-            .to_string();
+        let e = err_text(gltf_io::load_bytes(
+            &glb_with_nodes(nodes, roots),
+            None,
+            "n.glb",
+        ));
         assert!(e.contains(expected), "{e}");
     }
     // A deep chain is fine: one path.
@@ -551,7 +557,7 @@ fn instances_and_triangles_have_a_limit() {
     j["nodes"] = json!(nodes);
     let bytes = glb(&j.to_string(), &bin);
     let (r, peak, _) = measured(|| gltf_io::load_bytes(&bytes, None, "many.glb"));
-    let e = r.err().unwrap().to_string();
+    let e = err_text(r);
     assert!(
         e.contains("draws 2001000 triangles") && e.contains("limit of 2000000"),
         "{e}"
@@ -594,10 +600,11 @@ fn a_vertex_shared_by_many_faces_costs_no_square() {
 fn accessors_the_gltf_crate_would_assert_on_are_refused() {
     let _serial = serial();
     let err = |j: serde_json::Value| {
-        gltf_io::load_bytes(&glb(&j.to_string(), &quad_bin()), None, "a.glb")
-            .err()
-            .unwrap()
-            .to_string()
+        err_text(gltf_io::load_bytes(
+            &glb(&j.to_string(), &quad_bin()),
+            None,
+            "a.glb",
+        ))
     };
     let mut j = quad_json(None);
     j["bufferViews"][0]["byteStride"] = json!(4);
@@ -614,10 +621,11 @@ fn accessors_the_gltf_crate_would_assert_on_are_refused() {
     // An index past the vertices names its place, not its (file) value.
     let mut bin = quad_bin();
     bin[48..52].copy_from_slice(&0x746f6f72u32.to_le_bytes()); // "root"
-    let e = gltf_io::load_bytes(&glb(&quad_json(None).to_string(), &bin), None, "i.glb")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(gltf_io::load_bytes(
+        &glb(&quad_json(None).to_string(), &bin),
+        None,
+        "i.glb",
+    ));
     assert!(
         e.contains("index number 0 points past the 4 vertices") && !e.contains("1953460082"),
         "{e}"
@@ -645,14 +653,12 @@ fn image_bombs_and_truncation_are_refused_from_headers() {
             side as u8,
         ]);
         let (r, peak, _) = measured(|| npr_ar::io::decode_image_bytes(&bomb));
-        let e = r.err().unwrap();
+        let e = err_text(r);
         assert!(e.contains(expected), "{e}");
         assert!(peak < 8 << 20, "{side}: held {peak} bytes");
     }
     // Truncated inside the entropy-coded data: an error, not grey pixels.
-    let e = npr_ar::io::decode_image_bytes(&jpeg[..jpeg.len() - 40])
-        .err()
-        .unwrap();
+    let e = err_text(npr_ar::io::decode_image_bytes(&jpeg[..jpeg.len() - 40]));
     assert!(e.contains("JPEG"), "{e}");
     // A PNG claiming 8192x8192 with a few bytes of data; a truncated PNG.
     let png = image_seed(image::ImageFormat::Png);
@@ -661,12 +667,10 @@ fn image_bombs_and_truncation_are_refused_from_headers() {
     let crc = crc32(&bomb[12..29]);
     bomb[29..33].copy_from_slice(&crc.to_be_bytes());
     let (r, peak, _) = measured(|| npr_ar::io::decode_image_bytes(&bomb));
-    let e = r.err().unwrap();
+    let e = err_text(r);
     assert!(e.contains("cannot hold a 8192x8192"), "{e}");
     assert!(peak < 8 << 20, "held {peak} bytes");
-    let e = npr_ar::io::decode_image_bytes(&png[..png.len() - 30])
-        .err()
-        .unwrap();
+    let e = err_text(npr_ar::io::decode_image_bytes(&png[..png.len() - 30]));
     assert!(e.contains("PNG"), "{e}");
     assert!(npr_ar::io::decode_image_bytes(&png).is_ok());
     assert!(npr_ar::io::decode_image_bytes(&jpeg).is_ok());
@@ -696,10 +700,10 @@ fn y4m_headers_do_not_allocate_frames() {
     let (n, peak, _) = measured(|| read_y4m(&input));
     assert_eq!(n, 0);
     assert!(peak < 1 << 20, "held {peak} bytes");
-    let e = Y4mReader::new(&b"YUV4MPEG2 W64 H48 F30:1 C420jpeg\r\n"[..], "crlf.y4m")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(Y4mReader::new(
+        &b"YUV4MPEG2 W64 H48 F30:1 C420jpeg\r\n"[..],
+        "crlf.y4m",
+    ));
     assert!(e.contains("\\r\\n"), "{e}");
 }
 
@@ -716,12 +720,9 @@ fn text_inputs_are_read_with_a_cap() {
     let zero = Path::new("/dev/zero");
     let (r, peak, _) = measured(|| {
         (
-            Pattern::load(zero).err().unwrap().to_string(),
-            Intrinsics::load(zero, 640, 480).err().unwrap().to_string(),
-            npr_ar::style::Style::load("/dev/zero")
-                .err()
-                .unwrap()
-                .to_string(),
+            err_text(Pattern::load(zero)),
+            err_text(Intrinsics::load(zero, 640, 480)),
+            err_text(npr_ar::style::Style::load("/dev/zero")),
             npr_ar::scene::models::load("/dev/zero", 1.0)
                 .err()
                 .map(|e| e.to_string()),
@@ -735,10 +736,7 @@ fn text_inputs_are_read_with_a_cap() {
     assert!(peak < 8 << 20, "held {peak} bytes");
     // A long bad token is shown as a short excerpt.
     let text = format!("{}x\n", "7".repeat(100_000));
-    let e = Pattern::parse(&text, "long.patt")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(Pattern::parse(&text, "long.patt"));
     assert!(e.len() < 200, "{e}");
 }
 
@@ -749,37 +747,31 @@ fn style_messages_have_real_positions() {
     let d = tmp_dir("hostile", "styles");
     let latin1 = d.join("latin1.toml");
     std::fs::write(&latin1, b"name = \"ok\"\ndescription = \"caf\xe9\"\n").unwrap();
-    let e = Style::load(latin1.to_str().unwrap())
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(Style::load(latin1.to_str().unwrap()));
     assert!(
         e.ends_with("latin1.toml:2:19: not UTF-8 text (style files are UTF-8 TOML)"),
         "{e}"
     );
-    let e = Style::load("thesiss").err().unwrap().to_string();
+    let e = err_text(Style::load("thesiss"));
     assert!(
         e.starts_with("thesiss: unknown style") && !e.contains(":0:0"),
         "{e}"
     );
-    let e = Style::parse("[palette]\ncolor1 = [1.0, 0.0, 0.0, 1.0]\n", "rgba.toml")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(Style::parse(
+        "[palette]\ncolor1 = [1.0, 0.0, 0.0, 1.0]\n",
+        "rgba.toml",
+    ));
     assert!(
         e.starts_with("rgba.toml:2:10: palette.color1: a colour is [r, g, b]"),
         "{e}"
     );
-    let e = Style::parse("[object]\nwarm = [1.0, 0.5]\n", "o.toml")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(Style::parse("[object]\nwarm = [1.0, 0.5]\n", "o.toml"));
     assert!(
         e.contains("object.warm: a colour is [r, g, b] (3 numbers), got 2"),
         "{e}"
     );
     let long = format!("[[pre]]\nfilter = \"{}\"\n", "m".repeat(50_000));
-    let e = Style::parse(&long, "long.toml").err().unwrap().to_string();
+    let e = err_text(Style::parse(&long, "long.toml"));
     assert!(e.len() < 400, "{e}");
 }
 
@@ -793,7 +785,7 @@ fn sequences_with_gaps_and_existing_frames() {
         std::fs::write(d.join(format!("{k:04}.png")), &png).unwrap();
     }
     let spec = d.join("%04d.png").display().to_string();
-    let e = open_input(&spec, false).err().unwrap().to_string();
+    let e = err_text(open_input(&spec, false));
     assert!(
         e.contains("0003.png is missing") && e.contains("--allow-gaps"),
         "{e}"
@@ -809,15 +801,12 @@ fn sequences_with_gaps_and_existing_frames() {
     assert!(Pattern::parse("seq%04d/x.png").is_err());
     // An output sequence that meets an existing frame fails before frame 0.
     let demo = DemoSource::new(3, 16, 8);
-    let e = open_output(&spec, &demo, false).err().unwrap().to_string();
+    let e = err_text(open_output(&spec, &demo, false));
     assert!(e.contains("0000.png") && e.contains("3 more frames"), "{e}");
     // Unknown output kinds are an error listing the supported ones; no folder is made.
     let one = DemoSource::new(1, 16, 8);
     let bmp = d.join("out.bmp");
-    let e = open_output(bmp.to_str().unwrap(), &one, false)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(open_output(bmp.to_str().unwrap(), &one, false));
     assert!(
         e.contains("unsupported output type .bmp") && e.contains(".y4m"),
         "{e}"
@@ -826,10 +815,7 @@ fn sequences_with_gaps_and_existing_frames() {
     // An empty Y4M input is an error when opened.
     let y = d.join("empty.y4m");
     std::fs::write(&y, b"YUV4MPEG2 W64 H48 F30:1 C420jpeg\n").unwrap();
-    let e = open_input(y.to_str().unwrap(), false)
-        .err()
-        .unwrap()
-        .to_string();
+    let e = err_text(open_input(y.to_str().unwrap(), false));
     assert!(e.contains("no frames"), "{e}");
 }
 
