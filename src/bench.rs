@@ -138,6 +138,16 @@ fn timed_device(ctx: &Context) -> Result<crate::gpu::DeviceInfo> {
     Ok(info)
 }
 
+/// Writes the results into the --json file reserved at the start.
+fn write_json(out: Option<crate::io::OutputFile>, doc: serde_json::Value) -> Result<()> {
+    if let Some(out) = out {
+        let path = out.path().display().to_string();
+        out.write_whole(serde_json::to_string_pretty(&doc)?.as_bytes())?;
+        println!("wrote {path}");
+    }
+    Ok(())
+}
+
 fn measure(
     ctx: &Context,
     o: &BenchOptions,
@@ -246,12 +256,7 @@ fn measure(
         }
     }
     print_ratios(&rows);
-    if let Some(out) = json {
-        let path = out.path().display().to_string();
-        let doc = serde_json::json!({ "device": info, "results": rows });
-        out.write_whole(serde_json::to_string_pretty(&doc)?.as_bytes())?;
-        println!("wrote {path}");
-    }
+    write_json(json, serde_json::json!({ "device": info, "results": rows }))?;
     Ok(())
 }
 
@@ -413,12 +418,7 @@ fn measure_objects(
             result?;
         }
     }
-    if let Some(out) = json {
-        let path = out.path().display().to_string();
-        let doc = serde_json::json!({ "device": info, "objects": rows });
-        out.write_whole(serde_json::to_string_pretty(&doc)?.as_bytes())?;
-        println!("wrote {path}");
-    }
+    write_json(json, serde_json::json!({ "device": info, "objects": rows }))?;
     Ok(())
 }
 
