@@ -29,28 +29,6 @@ pub struct RunSummary {
 }
 
 /// Finishes a context: fails on any validation message or leaked allocation.
-pub fn finish_context(ctx: Context) -> Result<()> {
-    let validating = ctx.validating();
-    let (report, leaks) = ctx.finish();
-    if validating {
-        eprintln!(
-            "validation: {} errors, {} warnings (VK_LAYER_KHRONOS_validation with synchronization validation)",
-            report.errors, report.warnings
-        );
-    }
-    if leaks > 0 {
-        bail!("{leaks} GPU allocations were leaked");
-    }
-    if report.total() > 0 {
-        bail!(
-            "validation reported {} errors and {} warnings",
-            report.errors,
-            report.warnings
-        );
-    }
-    Ok(())
-}
-
 pub fn stylize(gpu: &ContextOptions, o: &StylizeOptions) -> Result<RunSummary> {
     // Everything that can fail on the user's input is checked before the GPU starts.
     let mut style = Style::load(&o.style)?;
@@ -61,7 +39,7 @@ pub fn stylize(gpu: &ContextOptions, o: &StylizeOptions) -> Result<RunSummary> {
     let mut sink = io::open_output(&o.output, source.as_ref(), o.force)?;
     let ctx = Context::new(gpu).context("starting Vulkan")?;
     let result = run_chain(&ctx, &style, o, source.as_mut(), sink.as_mut());
-    let finished = finish_context(ctx);
+    let finished = ctx.finish_checked();
     let frames = result?;
     finished?;
     let destination = sink.finish()?;
@@ -234,7 +212,7 @@ pub fn render(gpu: &ContextOptions, o: &RenderOptions) -> Result<String> {
         renderer.destroy(&ctx);
         run_steps(&ctx, &style.post, style.precision, o.path, &composite?)
     })();
-    let finished = finish_context(ctx);
+    let finished = ctx.finish_checked();
     let frame = result?;
     finished?;
     sink.write(&frame)?;

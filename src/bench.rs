@@ -120,9 +120,9 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     } else {
         measure(&ctx, o, &sizes, json)
     };
-    let finished = crate::app::finish_context(ctx);
+    let finished = ctx.finish_checked();
     result?;
-    finished
+    Ok(finished?)
 }
 
 /// The device, printed, if it can time passes (bench needs timestamps).

@@ -37,6 +37,16 @@ enum PathArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum DemoFormatArg {
+    /// Decoded frames (what MJPEG cameras and files give).
+    Rgba,
+    Yuyv,
+    Nv12,
+    Rgb24,
+    Bgr24,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum PresentArg {
     /// Vertical sync, never tears (always available).
     Fifo,
@@ -228,6 +238,9 @@ enum Command {
         /// Test aid: resize the window every other frame, with fake minimizes.
         #[arg(long, hide = true)]
         resize_storm: bool,
+        /// Test aid: switch to the next built-in style every 7 frames.
+        #[arg(long, hide = true)]
+        style_storm: bool,
         /// Test aid: the source vanishes after N frames for 1.5 s, then returns.
         #[arg(long, hide = true)]
         unplug_after: Option<u64>,
@@ -236,6 +249,12 @@ enum Command {
         /// Overwrite existing --trace, --summary-json and --screenshot-at files.
         #[arg(long)]
         force: bool,
+        /// Frames the CPU records ahead of the GPU: 1 (no overlap), 2 or 3.
+        #[arg(long, default_value_t = 2)]
+        frames_in_flight: usize,
+        /// Pixel format of the demo camera, as a webcam delivers it (converted on the GPU).
+        #[arg(long, value_enum, default_value = "yuyv")]
+        demo_format: DemoFormatArg,
     },
     /// List the bundled models.
     Models,
@@ -552,9 +571,12 @@ fn run(cli: Cli) -> Result<()> {
             summary_json,
             info,
             resize_storm,
+            style_storm,
             unplug_after,
             path,
             force,
+            frames_in_flight,
+            demo_format,
         } => {
             let screenshot_at = match screenshot_at.as_deref() {
                 Some([n, file]) => {
@@ -592,9 +614,21 @@ fn run(cli: Cli) -> Result<()> {
                 summary_json,
                 info,
                 resize_storm,
+                style_storm,
                 unplug_after,
                 path: path_choice(path),
                 force,
+                frames_in_flight,
+                demo_format: {
+                    use npr_ar::capture::convert::PixelFormat as F;
+                    match demo_format {
+                        DemoFormatArg::Rgba => None,
+                        DemoFormatArg::Yuyv => Some(F::Yuyv),
+                        DemoFormatArg::Nv12 => Some(F::Nv12),
+                        DemoFormatArg::Rgb24 => Some(F::Rgb24),
+                        DemoFormatArg::Bgr24 => Some(F::Bgr24),
+                    }
+                },
             };
             let summary = npr_ar::live::run(&gpu, &o)?;
             eprintln!("npr-ar: {summary}");

@@ -3,7 +3,7 @@
 use npr_ar::capture::convert::{to_rgba, yuv_to_rgb, PixelFormat};
 use npr_ar::capture::ring::FrameRing;
 use npr_ar::capture::source::{
-    CaptureStatus, CaptureThread, CapturedFrame, LiveSource, SourceError,
+    CaptureStatus, CaptureThread, CapturedFrame, LiveSource, Pixels, SourceError,
 };
 use npr_ar::frame::Frame;
 use std::sync::{Arc, Mutex};
@@ -186,7 +186,7 @@ impl LiveSource for FakeCamera {
         }
         self.sent += 1;
         Ok(CapturedFrame {
-            frame: Frame::new(8, 8),
+            pixels: Pixels::Rgba(Frame::new(8, 8)),
             captured: Instant::now(),
             sequence: self.sent,
         })
@@ -294,6 +294,6 @@ fn the_demo_camera_is_tracked_from_pixels() {
         .ring
         .wait_newest(Duration::from_secs(10))
         .expect("a demo frame");
-    assert_eq!((f.frame.width, f.frame.height), (640, 480));
+    assert_eq!(f.pixels.size(), (640, 480));
     t.stop();
 }

@@ -237,9 +237,89 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
             .filter(|e| e["ph"] == "X" && e["tid"] == tid)
             .count()
     };
+    // Per frame: wait for the slot, record + submit, present, the frame.
     assert!(spans(1) >= 120 * 3, "render-thread spans");
     assert!(spans(2) > 50, "tracking spans");
     assert!(spans(4) >= 120 * 3, "GPU spans");
+}
+
+/// Every filter in one style (pre and post), for the frames-in-flight runs.
+const EVERY_FILTER: &str = r#"
+name = "every-filter"
+[[pre]]
+filter = "mean"
+iterations = 2
+[[pre]]
+filter = "snn"
+iterations = 1
+[[pre]]
+filter = "gooch"
+[[pre]]
+filter = "sobel"
+[[pre]]
+filter = "thicken"
+[[post]]
+filter = "toon"
+[[post]]
+filter = "mean"
+"#;
+
+/// The frame on the GPU: one submission per frame, the camera's native
+/// bytes up (YUYV 640x480 = 614,400), pixels back only for the screenshot,
+/// at 1, 2 and 3 frames in flight; a style with every filter, with the
+/// overlay shown and the style switched (Tab) every 7 frames.
+#[test]
+fn frames_in_flight_keep_the_frame_on_the_gpu() {
+    let d = xvfb(4);
+    let every = tmp("every-filter.toml");
+    std::fs::write(&every, EVERY_FILTER).unwrap();
+    let runs: [(&str, &[&str]); 4] = [
+        ("1", &["--style", "thesis"]),
+        ("2", &["--style", "thesis"]),
+        ("3", &["--style", "thesis"]),
+        (
+            "3",
+            &[
+                "--style",
+                every.to_str().unwrap(),
+                "--info",
+                "--style-storm",
+            ],
+        ),
+    ];
+    for (i, (n, extra)) in runs.iter().enumerate() {
+        let summary = tmp(&format!("in-flight-{i}.json"));
+        let shot = tmp(&format!("in-flight-{i}.png"));
+        let mut args = vec![
+            "--frames-in-flight",
+            n,
+            "--screenshot-at",
+            "10",
+            shot.to_str().unwrap(),
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = live_demo(&d, 24, &args);
+        assert_clean(&o);
+        let s = read_json(&summary);
+        let frames = s["gpu_frames"].as_f64().unwrap();
+        assert_eq!(s["frames"], 24, "{n}");
+        assert_eq!(frames, 24.0, "{n}");
+        assert_eq!(s["frames_in_flight"], n.parse::<u64>().unwrap());
+        assert_eq!(s["submits_per_frame"], 1.0, "{n}");
+        assert_eq!(s["upload_bytes_per_frame"], 614_400.0, "{n}");
+        // One frame's pixels came back, for the screenshot.
+        let back = s["readback_bytes_per_frame"].as_f64().unwrap() * frames;
+        assert!(
+            (back - 1_228_800.0).abs() < 1.0,
+            "{n}: {back} bytes read back"
+        );
+        assert!(s["fence_waits_per_frame"].as_f64().unwrap() <= 1.0);
+        assert!(s["render_thread_cpu_ms"]["p50"].as_f64().unwrap() > 0.0);
+        let img = image::open(&shot).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (640, 480));
+    }
 }
 
 #[test]
@@ -418,7 +498,8 @@ fn a_real_camera_streams() {
     cam.open().expect("open the camera");
     for _ in 0..3 {
         let f = cam.next().expect("a camera frame");
-        assert!(f.frame.width > 0 && f.frame.height > 0);
+        let (w, h) = f.pixels.size();
+        assert!(w > 0 && h > 0);
     }
 }
 

@@ -70,6 +70,82 @@ pub fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
     ]
 }
 
+/// RGB to BT.601 limited-range YCbCr, the inverse of [`yuv_to_rgb`] up to rounding.
+fn rgb_to_yuv(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
+    let y = 0.299 * r + 0.587 * g + 0.114 * b;
+    (
+        16.0 + y * (219.0 / 255.0),
+        128.0 + (b - y) / 1.772 * (224.0 / 255.0),
+        128.0 + (r - y) / 1.402 * (224.0 / 255.0),
+    )
+}
+
+/// Packs an RGBA frame into a camera format (the demo camera's output, so
+/// the native upload and GPU conversion run without a webcam). Chroma is the
+/// mean over each 2x1 (YUYV) or 2x2 (NV12) block, as sensors subsample.
+pub fn from_rgba(format: PixelFormat, f: &Frame) -> Option<Vec<u8>> {
+    let (w, h) = (f.width as usize, f.height as usize);
+    let mut out = vec![0u8; format.frame_bytes(w, h)?];
+    let px = |x: usize, y: usize| {
+        let i = (y.min(h - 1) * w + x.min(w - 1)) * 4;
+        [f.rgba[i] as f32, f.rgba[i + 1] as f32, f.rgba[i + 2] as f32]
+    };
+    let q = |v: f32| v.round().clamp(0.0, 255.0) as u8;
+    match format {
+        PixelFormat::Rgb24 | PixelFormat::Bgr24 => {
+            for (o, p) in out.chunks_exact_mut(3).zip(f.rgba.chunks_exact(4)) {
+                o.copy_from_slice(&if format == PixelFormat::Bgr24 {
+                    [p[2], p[1], p[0]]
+                } else {
+                    [p[0], p[1], p[2]]
+                });
+            }
+        }
+        PixelFormat::Yuyv => {
+            let row = w.div_ceil(2) * 4;
+            for y in 0..h {
+                for x2 in 0..w.div_ceil(2) {
+                    let (a, b) = (px(2 * x2, y), px(2 * x2 + 1, y));
+                    let (ya, ua, va) = rgb_to_yuv(a[0], a[1], a[2]);
+                    let (yb, ub, vb) = rgb_to_yuv(b[0], b[1], b[2]);
+                    let m = y * row + x2 * 4;
+                    out[m..m + 4].copy_from_slice(&[
+                        q(ya),
+                        q((ua + ub) / 2.0),
+                        q(yb),
+                        q((va + vb) / 2.0),
+                    ]);
+                }
+            }
+        }
+        PixelFormat::Nv12 => {
+            for y in 0..h {
+                for x in 0..w {
+                    let p = px(x, y);
+                    out[y * w + x] = q(rgb_to_yuv(p[0], p[1], p[2]).0);
+                }
+            }
+            let cw = w.div_ceil(2) * 2;
+            for cy in 0..h.div_ceil(2) {
+                for cx in 0..w.div_ceil(2) {
+                    let (mut u, mut v) = (0.0, 0.0);
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let p = px(2 * cx + dx, 2 * cy + dy);
+                        let (_, pu, pv) = rgb_to_yuv(p[0], p[1], p[2]);
+                        u += pu / 4.0;
+                        v += pv / 4.0;
+                    }
+                    let c = w * h + cy * cw + cx * 2;
+                    out[c] = q(u);
+                    out[c + 1] = q(v);
+                }
+            }
+        }
+        PixelFormat::Mjpeg => return None,
+    }
+    Some(out)
+}
+
 pub fn to_rgba(
     format: PixelFormat,
     data: &[u8],

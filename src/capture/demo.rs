@@ -4,7 +4,8 @@
 //! the marker from pixels; the true pose is kept for tests.
 #![forbid(unsafe_code)]
 
-use super::source::{CapturedFrame, LiveSource, SourceError};
+use super::convert::{from_rgba, PixelFormat};
+use super::source::{CapturedFrame, LiveSource, Pixels, SourceError};
 use crate::tracking::apriltag;
 use crate::tracking::intrinsics::Intrinsics;
 use glam::{DMat3, DVec3};
@@ -46,6 +47,8 @@ pub struct DemoCamera {
     table: std::sync::Arc<std::sync::OnceLock<Vec<u32>>>,
     tag: (Vec<bool>, usize, usize),
     frame: u64,
+    /// Native camera format to deliver (None: RGBA).
+    format: Option<PixelFormat>,
     /// The sensor clock's start and the last slot delivered (paced).
     start: Option<Instant>,
     slot: u64,
@@ -240,7 +243,15 @@ impl DemoCamera {
             frame: 0,
             start: None,
             slot: 0,
+            format: None,
         })
+    }
+
+    /// Delivers frames in a camera's native format (YUYV, NV12, RGB24,
+    /// BGR24) like a webcam, or RGBA (None, or MJPEG: decoded frames).
+    pub fn with_format(mut self, format: Option<PixelFormat>) -> DemoCamera {
+        self.format = format.filter(|f| *f != PixelFormat::Mjpeg);
+        self
     }
 
     /// The frame at index `i` and its true marker pose.
@@ -375,8 +386,17 @@ impl LiveSource for DemoCamera {
         }
         let (frame, _, _) = self.render(self.frame)?;
         self.frame += 1;
+        let pixels = match self.format.and_then(|f| Some((f, from_rgba(f, &frame)?))) {
+            Some((format, data)) => Pixels::Native {
+                format,
+                width: frame.width,
+                height: frame.height,
+                data,
+            },
+            None => Pixels::Rgba(frame),
+        };
         Ok(CapturedFrame {
-            frame,
+            pixels,
             captured: Instant::now(),
             sequence: self.frame,
         })

@@ -2,7 +2,7 @@
 //! at its frame rate (30 fps for stills and sequences).
 #![forbid(unsafe_code)]
 
-use super::source::{CapturedFrame, LiveSource, SourceError};
+use super::source::{CapturedFrame, LiveSource, Pixels, SourceError};
 use crate::io::{self, FrameSource};
 use std::time::{Duration, Instant};
 
@@ -91,7 +91,7 @@ impl LiveSource for FileLoop {
         let frame = self.read()?;
         self.sequence += 1;
         Ok(CapturedFrame {
-            frame,
+            pixels: Pixels::Rgba(frame),
             captured: Instant::now(),
             sequence: self.sequence,
         })

@@ -3,16 +3,59 @@
 //! device, and keeps trying to reconnect.
 #![forbid(unsafe_code)]
 
+use super::convert::{to_rgba, PixelFormat};
 use super::ring::FrameRing;
 use crate::frame::Frame;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// A frame's pixels as the source delivers them: RGBA (decoded MJPEG, files,
+/// the demo scene) or a camera's native format, which crosses the bus as is
+/// and is converted on the GPU.
+#[derive(Clone, Debug)]
+pub enum Pixels {
+    Rgba(Frame),
+    Native {
+        /// YUYV, NV12, RGB24 or BGR24 (never MJPEG).
+        format: PixelFormat,
+        width: u32,
+        height: u32,
+        /// Tightly packed, `format.frame_bytes(width, height)` bytes.
+        data: Vec<u8>,
+    },
+}
+
+impl Pixels {
+    pub fn size(&self) -> (u32, u32) {
+        match self {
+            Pixels::Rgba(f) => (f.width, f.height),
+            Pixels::Native { width, height, .. } => (*width, *height),
+        }
+    }
+
+    /// RGBA on the CPU (the tracker's input; the GPU converts for the picture).
+    pub fn to_rgba(&self) -> std::borrow::Cow<'_, Frame> {
+        match self {
+            Pixels::Rgba(f) => std::borrow::Cow::Borrowed(f),
+            Pixels::Native {
+                format,
+                width,
+                height,
+                data,
+            } => std::borrow::Cow::Owned(
+                to_rgba(*format, data, *width as usize, *height as usize)
+                    // Sizes are checked where the frame is made.
+                    .unwrap_or_else(|_| Frame::new(*width, *height)),
+            ),
+        }
+    }
+}
+
 /// A frame with the time it was captured.
 #[derive(Clone, Debug)]
 pub struct CapturedFrame {
-    pub frame: Frame,
+    pub pixels: Pixels,
     pub captured: Instant,
     pub sequence: u64,
 }

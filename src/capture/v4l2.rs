@@ -2,7 +2,7 @@
 #![forbid(unsafe_code)]
 
 use super::convert::{to_rgba, PixelFormat};
-use super::source::{CapturedFrame, LiveSource, SourceError};
+use super::source::{CapturedFrame, LiveSource, Pixels, SourceError};
 use std::time::{Duration, Instant};
 use v4l::buffer::Type;
 use v4l::io::mmap::Stream;
@@ -225,8 +225,31 @@ impl LiveSource for V4l2Camera {
         } else {
             data
         };
-        let frame = match to_rgba(pf, data, w, h) {
-            Ok(f) => f,
+        // Fixed-size formats cross the bus as they are (converted on the
+        // GPU); MJPEG is decoded here, off the render thread.
+        let pixels = if pf == PixelFormat::Mjpeg {
+            to_rgba(pf, data, w, h).map(Pixels::Rgba)
+        } else {
+            let want = pf.frame_bytes(w, h).unwrap_or(0);
+            if data.len() < want {
+                Err(super::convert::ConvertError::Size {
+                    format: pf,
+                    got: data.len(),
+                    expected: want,
+                    width: w,
+                    height: h,
+                })
+            } else {
+                Ok(Pixels::Native {
+                    format: pf,
+                    width: w as u32,
+                    height: h as u32,
+                    data: data[..want].to_vec(),
+                })
+            }
+        };
+        let pixels = match pixels {
+            Ok(p) => p,
             // Webcams send the odd corrupt MJPEG frame (often right after
             // start): skip it; only a run of them means the stream is gone.
             Err(e) if self.bad_in_a_row < 30 => {
@@ -245,7 +268,7 @@ impl LiveSource for V4l2Camera {
         self.bad_in_a_row = 0;
         self.sequence += 1;
         Ok(CapturedFrame {
-            frame,
+            pixels,
             captured,
             sequence: self.sequence,
         })

@@ -115,7 +115,8 @@ impl CameraConvert {
         let rgba = match ctx.create_buffer(
             "camera rgba",
             width as u64 * height as u64 * 4,
-            storage,
+            // Copied into the frame's picture.
+            storage | vk::BufferUsageFlags::TRANSFER_SRC,
             MemoryLocation::GpuToCpu,
         ) {
             Ok(b) => b,
@@ -165,6 +166,16 @@ impl CameraConvert {
     /// Records the conversion of `b.raw` into `b.rgba` (written by the host
     /// before the submission) and makes the result visible to `next`.
     pub fn record(&self, rec: &mut Recorder<'_>, b: &ConvertBuffers, next: &[Access]) {
+        self.record_dispatch(rec, b);
+        rec.barrier(&[Barrier::Memory {
+            from: &[Access::ComputeWrite],
+            to: next,
+        }]);
+    }
+
+    /// The conversion's dispatch alone, for a frame recorder that writes
+    /// the barriers (`raw` read as a storage buffer, `rgba` written).
+    pub fn record_dispatch(&self, rec: &mut Recorder<'_>, b: &ConvertBuffers) {
         let mut push = Vec::with_capacity(20);
         for v in [
             b.width,
@@ -178,10 +189,6 @@ impl CameraConvert {
         rec.bind(&self.pipeline, b.set);
         rec.push_constants(&self.layout, &push);
         rec.dispatch(b.width.div_ceil(16), b.height.div_ceil(16));
-        rec.barrier(&[Barrier::Memory {
-            from: &[Access::ComputeWrite],
-            to: next,
-        }]);
     }
 
     /// Uploads one frame, converts it and reads it back: for tests and
@@ -225,6 +232,16 @@ impl CameraConvert {
 }
 
 impl ConvertBuffers {
+    /// Whether these buffers are for this format and size.
+    pub fn matches(&self, format: CameraFormat, width: u32, height: u32) -> bool {
+        (self.format, self.width, self.height) == (format, width, height)
+    }
+
+    /// Bytes of one native frame (what crosses the bus).
+    pub fn bytes(&self) -> u64 {
+        self.format.frame_bytes(self.width, self.height) as u64
+    }
+
     pub fn destroy(self, ctx: &Context) {
         ctx.destroy_descriptor_pool(self.pool);
         ctx.destroy_buffer(self.raw);

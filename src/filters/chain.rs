@@ -11,14 +11,16 @@
 //! - `Fragment`: the thesis' approach, full-screen triangles into the other
 //!   image; kept for comparison in `bench` and as a reference.
 //!
-//! Everything size-dependent (targets, staging, descriptor sets, the recorded
-//! command buffer) is built once per frame size; a frame only copies pixels
-//! in, resubmits the recorded commands and copies pixels out.
+//! A chain records into a frame ([`FilterChain::record`]) over the frame's
+//! picture: copied into the chain's targets (the path's own layout), filtered,
+//! copied back, all on the GPU; the frame recorder writes the barriers.
+//! Size-dependent targets and descriptor sets are built once per frame size
+//! and frame slot. [`FilterChain::run`] wraps that in a one-frame round trip.
 
 use crate::frame::Frame;
 use crate::gpu::{
-    self, vk, Access, Barrier, Binding, Buffer, BufferView, CommandStream, Context, DescriptorPool,
-    Image, MemoryLocation, Pipeline, PipelineLayout, TimestampPool,
+    self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
+    MemoryLocation, Pipeline, PipelineLayout, RoundTrip,
 };
 use crate::shaders;
 use crate::style::{Precision, Step, Style};
@@ -99,29 +101,23 @@ const BUFFER_BLOCK: (u32, u32) = (8 * 8, 16 * 2);
 const IMAGE_BLOCK: (u32, u32) = (16, 16);
 const PUSH_BYTES: u32 = 96;
 
-/// The size-dependent part.
+/// The size-dependent part, one per frame slot.
 struct Targets {
     width: u32,
     height: u32,
     stride: u32,
-    staging: Buffer,
-    readback: Buffer,
     storage: Storage,
-    pool: DescriptorPool,
+    pool: Option<DescriptorPool>,
     /// `sets[k]` reads target k and writes target 1-k.
-    sets: [vk::DescriptorSet; 2],
-    stream: CommandStream,
-    timestamps: TimestampPool,
+    sets: Vec<vk::DescriptorSet>,
 }
 
+/// Two ping-pong targets (vectors so that a half-made set is destroyed the same way).
 enum Storage {
-    Images {
-        ping: [Image; 2],
-        io: Option<Image>,
-    },
+    Images(Vec<Image>),
     Buffers {
-        ping: [Buffer; 2],
-        views: [BufferView; 2],
+        ping: Vec<Buffer>,
+        views: Vec<BufferView>,
     },
 }
 
@@ -134,8 +130,10 @@ pub struct FilterChain {
     keys: Vec<(&'static str, bool)>,
     passes: Vec<Pass>,
     dispatches: Vec<Dispatch>,
-    targets: Option<Targets>,
-    timed: bool,
+    /// Indexed by frame slot.
+    targets: Vec<Option<Targets>>,
+    /// For [`FilterChain::run`], made on first use.
+    round_trip: Option<RoundTrip>,
 }
 
 fn format_of(p: Precision) -> vk::Format {
@@ -231,8 +229,8 @@ impl FilterChain {
             keys: Vec::new(),
             passes: Vec::new(),
             dispatches: Vec::new(),
-            targets: None,
-            timed: info.timestamps,
+            targets: Vec::new(),
+            round_trip: None,
         };
         if let Err(e) = chain.plan(ctx, steps, Vec::new()) {
             chain.destroy(ctx);
@@ -243,9 +241,10 @@ impl FilterChain {
 
     /// The same chain with new steps (same precision and path), keeping the
     /// pipelines it already has: a key press in `live` compiles at most the
-    /// filters that were not in the chain before.
+    /// filters that were not in the chain before. The caller makes sure no
+    /// frame using the chain is in flight.
     pub fn rebuild(mut self, ctx: &Context, steps: &[Step]) -> Result<FilterChain> {
-        if let Some(t) = self.targets.take() {
+        for t in std::mem::take(&mut self.targets).into_iter().flatten() {
             destroy_targets(ctx, t);
         }
         let old: Vec<((&'static str, bool), Pipeline)> = std::mem::take(&mut self.keys)
@@ -352,76 +351,160 @@ impl FilterChain {
         &self.passes
     }
 
-    /// Filters one frame: upload, every pass, read back into `output`.
+    /// Filters one frame: upload, every pass, read back into `output`
+    /// (waits; a frame loop records the chain with [`FilterChain::record`]).
     pub fn run(&mut self, ctx: &Context, input: &Frame, output: &mut Frame) -> Result<()> {
-        self.prepare(ctx, input.width, input.height)?;
-        let t = self.targets.as_mut().unwrap();
-        let row = input.width as usize * 4;
-        let stride_bytes = t.stride as usize * 4;
-        {
-            let staging = t.staging.mapped_mut().expect("staging is host-visible");
-            for (y, src) in input.rgba.chunks_exact(row).enumerate() {
-                staging[y * stride_bytes..y * stride_bytes + row].copy_from_slice(src);
-            }
-        }
-        ctx.submit(&t.stream)?;
-        ctx.wait(&t.stream)?;
-        if output.width != input.width || output.height != input.height {
-            *output = Frame::new(input.width, input.height);
-        }
-        let readback = t.readback.mapped().expect("readback is host-visible");
-        for (y, dst) in output.rgba.chunks_exact_mut(row).enumerate() {
-            dst.copy_from_slice(&readback[y * stride_bytes..y * stride_bytes + row]);
-        }
-        Ok(())
+        let mut rt = match self.round_trip.take() {
+            Some(r) => r,
+            None => ctx.create_round_trip("filter chain")?,
+        };
+        let r = rt.run(ctx, input, output, |fr, picture| {
+            self.record(ctx, fr, picture, "filters")
+        });
+        self.round_trip = Some(rt);
+        r
     }
 
-    /// GPU times of the last frame (`None` where the device has no timestamps).
-    pub fn last_timing(&self, ctx: &Context) -> Result<Option<FrameTiming>> {
-        let Some(t) = &self.targets else {
+    /// GPU times of the last [`FilterChain::run`] (`None` where the device
+    /// has no timestamps).
+    pub fn last_timing(&mut self, ctx: &Context) -> Result<Option<FrameTiming>> {
+        let Some(rt) = &mut self.round_trip else {
             return Ok(None);
         };
-        if !self.timed {
+        let marks = rt.times(ctx)?;
+        if marks.is_empty() {
             return Ok(None);
         }
         let n = self.dispatches.len();
-        let ts = ctx.read_timestamps_ms(&t.timestamps, n as u32 + 3)?;
-        // A fused dispatch counts as its passes, each half of its time.
-        let pass_ms = self
-            .dispatches
-            .iter()
-            .enumerate()
-            .flat_map(|(i, d)| {
-                std::iter::repeat_n((ts[i + 2] - ts[i + 1]) / d.count as f64, d.count as usize)
-            })
-            .collect();
-        Ok(Some(FrameTiming {
-            upload_ms: ts[1] - ts[0],
-            pass_ms,
-            readback_ms: ts[n + 2] - ts[n + 1],
-            total_ms: ts[n + 2] - ts[0],
-        }))
+        let ms = |i: usize| marks.get(i).map_or(0.0, |m| m.2);
+        let timing = if n == 0 {
+            FrameTiming {
+                upload_ms: ms(0),
+                pass_ms: Vec::new(),
+                readback_ms: ms(1),
+                total_ms: ms(0) + ms(1),
+            }
+        } else {
+            // Round-trip upload, chain input, the dispatches, chain output,
+            // round-trip readback. A fused dispatch counts as its passes,
+            // each half of its time.
+            let pass_ms = self
+                .dispatches
+                .iter()
+                .enumerate()
+                .flat_map(|(i, d)| {
+                    std::iter::repeat_n(ms(i + 2) / d.count as f64, d.count as usize)
+                })
+                .collect();
+            FrameTiming {
+                upload_ms: ms(0) + ms(1),
+                pass_ms,
+                readback_ms: ms(n + 2) + ms(n + 3),
+                total_ms: marks.iter().map(|m| m.2).sum(),
+            }
+        };
+        Ok(Some(timing))
     }
 
-    /// Creates size-dependent resources and records the frame's commands.
-    fn prepare(&mut self, ctx: &Context, width: u32, height: u32) -> Result<()> {
-        if let Some(t) = &self.targets {
+    /// Records the chain over `picture` (RGBA8, [`gpu::PICTURE_USAGE`]) in
+    /// place: copied into the chain's targets, filtered, copied back. GPU
+    /// times are marked "{stage} upload", "{stage}: {filter}", "{stage} readback".
+    pub fn record(
+        &mut self,
+        ctx: &Context,
+        fr: &mut FrameRecorder<'_, '_>,
+        picture: &Image,
+        stage: &str,
+    ) -> Result<()> {
+        if self.dispatches.is_empty() {
+            return Ok(());
+        }
+        let slot = fr.slot();
+        self.prepare(ctx, slot, picture.width, picture.height)?;
+        let t = self.targets[slot].as_ref().expect("prepared");
+        let label = |d: &Dispatch| format!("{stage}: {}", self.passes[d.pass].step.filter.name);
+        match &t.storage {
+            Storage::Buffers { ping, .. } => {
+                fr.image(picture, Access::TransferRead);
+                fr.buffer(&ping[0], Access::TransferWrite);
+                fr.rec().copy_image_to_buffer(picture, &ping[0], t.stride);
+                fr.mark(format!("{stage} upload"), 0);
+                let mut cur = 0;
+                for d in &self.dispatches {
+                    fr.buffer(&ping[cur], Access::ComputeRead);
+                    fr.buffer(&ping[1 - cur], Access::ComputeWrite);
+                    let rec = fr.rec();
+                    rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
+                    rec.push_constants(&self.layout, &self.push_block(t, &self.passes[d.pass]));
+                    rec.dispatch(
+                        t.width.div_ceil(BUFFER_BLOCK.0),
+                        t.height.div_ceil(BUFFER_BLOCK.1),
+                    );
+                    fr.mark(label(d), d.count);
+                    cur = 1 - cur;
+                }
+                fr.buffer(&ping[cur], Access::TransferRead);
+                fr.image_discard(picture, Access::TransferWrite);
+                fr.rec().copy_buffer_to_image(&ping[cur], picture, t.stride);
+            }
+            Storage::Images(ping) => {
+                let fragment = self.path == ExecPath::Fragment;
+                let (read, write) = if fragment {
+                    (Access::FragmentRead, Access::ColorAttachmentWrite)
+                } else {
+                    (Access::ComputeRead, Access::ComputeWrite)
+                };
+                // A blit converts 8-bit pixels to half floats and back; at
+                // rgba8 it is a plain copy.
+                fr.image(picture, Access::TransferRead);
+                fr.image_discard(&ping[0], Access::TransferWrite);
+                fr.rec().blit(picture, &ping[0]);
+                fr.mark(format!("{stage} upload"), 0);
+                let mut cur = 0;
+                for d in &self.dispatches {
+                    let other = 1 - cur;
+                    fr.image(&ping[cur], read);
+                    fr.image_discard(&ping[other], write);
+                    let rec = fr.rec();
+                    rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
+                    rec.push_constants(&self.layout, &self.push_block(t, &self.passes[d.pass]));
+                    if fragment {
+                        rec.draw_fullscreen(&ping[other]);
+                    } else {
+                        rec.dispatch(
+                            t.width.div_ceil(IMAGE_BLOCK.0),
+                            t.height.div_ceil(IMAGE_BLOCK.1),
+                        );
+                    }
+                    fr.mark(label(d), d.count);
+                    cur = other;
+                }
+                fr.image(&ping[cur], Access::TransferRead);
+                fr.image_discard(picture, Access::TransferWrite);
+                fr.rec().blit(&ping[cur], picture);
+            }
+        }
+        fr.mark(format!("{stage} readback"), 0);
+        Ok(())
+    }
+
+    /// Creates the slot's size-dependent resources.
+    fn prepare(&mut self, ctx: &Context, slot: usize, width: u32, height: u32) -> Result<()> {
+        if self.targets.len() <= slot {
+            self.targets.resize_with(slot + 1, || None);
+        }
+        if let Some(t) = &self.targets[slot] {
             if t.width == width && t.height == height {
                 return Ok(());
             }
         }
-        if let Some(t) = self.targets.take() {
+        if let Some(t) = self.targets[slot].take() {
+            // A new size: the old targets may be in a frame still running.
+            ctx.wait_idle()?;
             destroy_targets(ctx, t);
         }
-        let targets = self.create_targets(ctx, width, height)?;
-        self.targets = Some(targets);
-        let recorded = self.record(ctx);
-        if recorded.is_err() {
-            if let Some(t) = self.targets.take() {
-                destroy_targets(ctx, t);
-            }
-        }
-        recorded
+        self.targets[slot] = Some(self.create_targets(ctx, width, height)?);
+        Ok(())
     }
 
     fn create_targets(&self, ctx: &Context, width: u32, height: u32) -> Result<Targets> {
@@ -431,7 +514,6 @@ impl FilterChain {
             ExecPath::ComputeBuffer => width.div_ceil(BUFFER_BLOCK.0) * BUFFER_BLOCK.0,
             _ => width,
         };
-        let bytes = stride as u64 * height as u64 * 4;
         if self.path == ExecPath::ComputeBuffer {
             let info = ctx.info();
             let padded =
@@ -445,40 +527,32 @@ impl FilterChain {
                 )));
             }
         }
-        // Built step by step; on error everything made so far is destroyed.
-        let mut made = Partial::default();
-        let r = self.fill_targets(ctx, width, height, stride, bytes, &mut made);
-        match r {
-            Ok(t) => Ok(t),
+        let mut t = Targets {
+            width,
+            height,
+            stride,
+            storage: match self.path {
+                ExecPath::ComputeBuffer => Storage::Buffers {
+                    ping: Vec::new(),
+                    views: Vec::new(),
+                },
+                _ => Storage::Images(Vec::new()),
+            },
+            pool: None,
+            sets: Vec::new(),
+        };
+        // On error everything made so far goes with the half-made targets.
+        match self.fill_targets(ctx, &mut t) {
+            Ok(()) => Ok(t),
             Err(e) => {
-                made.destroy(ctx);
+                destroy_targets(ctx, t);
                 Err(e)
             }
         }
     }
 
-    fn fill_targets(
-        &self,
-        ctx: &Context,
-        width: u32,
-        height: u32,
-        stride: u32,
-        bytes: u64,
-        made: &mut Partial,
-    ) -> Result<Targets> {
+    fn fill_targets(&self, ctx: &Context, t: &mut Targets) -> Result<()> {
         let usage_t = vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST;
-        made.buffers.push(ctx.create_buffer(
-            "staging (upload)",
-            bytes,
-            usage_t,
-            MemoryLocation::CpuToGpu,
-        )?);
-        made.buffers.push(ctx.create_buffer(
-            "readback",
-            bytes,
-            usage_t,
-            MemoryLocation::GpuToCpu,
-        )?);
         let format = format_of(self.precision);
         let pool_sizes: &[(vk::DescriptorType, u32)] = match self.path {
             ExecPath::ComputeImage => &[
@@ -491,48 +565,43 @@ impl FilterChain {
             ],
             ExecPath::Fragment => &[(vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 2)],
         };
-        made.pool = Some(ctx.create_descriptor_pool("filter sets", 2, pool_sizes)?);
-        let pool = made.pool.as_ref().unwrap();
-        let sets = match self.path {
-            ExecPath::ComputeBuffer => {
+        let pool = t
+            .pool
+            .insert(ctx.create_descriptor_pool("filter sets", 2, pool_sizes)?);
+        match &mut t.storage {
+            Storage::Buffers { ping, views } => {
                 let usage = vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER
                     | vk::BufferUsageFlags::STORAGE_BUFFER
                     | usage_t;
                 // Whole workgroups of rows too: the last ones store padding.
-                let padded_rows = height.div_ceil(BUFFER_BLOCK.1) * BUFFER_BLOCK.1;
-                let ping_bytes = stride as u64 * padded_rows as u64 * 4;
+                let padded_rows = t.height.div_ceil(BUFFER_BLOCK.1) * BUFFER_BLOCK.1;
+                let ping_bytes = t.stride as u64 * padded_rows as u64 * 4;
                 for k in 0..2 {
-                    let b = ctx.create_buffer(
+                    ping.push(ctx.create_buffer(
                         &format!("ping-pong buffer {k}"),
                         ping_bytes,
                         usage,
                         MemoryLocation::GpuOnly,
-                    )?;
-                    made.buffers.push(b);
-                    let view = ctx.create_texel_view(
+                    )?);
+                    views.push(ctx.create_texel_view(
                         &format!("ping-pong buffer {k} texels"),
-                        made.buffers.last().unwrap(),
+                        &ping[k],
                         vk::Format::R32G32B32A32_UINT,
-                    )?;
-                    made.views.push(view);
+                    )?);
                 }
-                let (b, v) = (&made.buffers[2..4], &made.views);
-                [
-                    ctx.create_descriptor_set(
-                        "0->1",
+                for k in 0..2 {
+                    t.sets.push(ctx.create_descriptor_set(
+                        &format!("{k}->{}", 1 - k),
                         pool,
                         &self.layout,
-                        &[Binding::TexelBuffer(&v[0]), Binding::StorageBuffer(&b[1])],
-                    )?,
-                    ctx.create_descriptor_set(
-                        "1->0",
-                        pool,
-                        &self.layout,
-                        &[Binding::TexelBuffer(&v[1]), Binding::StorageBuffer(&b[0])],
-                    )?,
-                ]
+                        &[
+                            Binding::TexelBuffer(&views[k]),
+                            Binding::StorageBuffer(&ping[1 - k]),
+                        ],
+                    )?);
+                }
             }
-            ExecPath::ComputeImage | ExecPath::Fragment => {
+            Storage::Images(ping) => {
                 let work = if self.path == ExecPath::Fragment {
                     vk::ImageUsageFlags::COLOR_ATTACHMENT
                 } else {
@@ -543,24 +612,12 @@ impl FilterChain {
                     | vk::ImageUsageFlags::TRANSFER_SRC
                     | vk::ImageUsageFlags::TRANSFER_DST;
                 for k in 0..2 {
-                    made.images.push(ctx.create_image(
+                    ping.push(ctx.create_image(
                         &format!("ping-pong image {k}"),
-                        width,
-                        height,
+                        t.width,
+                        t.height,
                         format,
                         usage,
-                    )?);
-                }
-                if self.precision != Precision::Rgba8 {
-                    // 8-bit pixels cross the bus; a blit converts to and from half floats.
-                    let io_usage =
-                        vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST;
-                    made.images.push(ctx.create_image(
-                        "rgba8 io image",
-                        width,
-                        height,
-                        vk::Format::R8G8B8A8_UNORM,
-                        io_usage,
                     )?);
                 }
                 let read_layout = if self.path == ExecPath::Fragment {
@@ -568,66 +625,23 @@ impl FilterChain {
                 } else {
                     Access::ComputeRead.layout()
                 };
-                let i = &made.images;
-                let set = |k: usize| -> gpu::Result<vk::DescriptorSet> {
+                for k in 0..2 {
                     let name = format!("{k}->{}", 1 - k);
-                    if self.path == ExecPath::Fragment {
-                        ctx.create_descriptor_set(
-                            &name,
-                            pool,
-                            &self.layout,
-                            &[Binding::Sampled(&i[k], read_layout)],
-                        )
+                    let sampled = Binding::Sampled(&ping[k], read_layout);
+                    t.sets.push(if self.path == ExecPath::Fragment {
+                        ctx.create_descriptor_set(&name, pool, &self.layout, &[sampled])?
                     } else {
                         ctx.create_descriptor_set(
                             &name,
                             pool,
                             &self.layout,
-                            &[
-                                Binding::Sampled(&i[k], read_layout),
-                                Binding::StorageImage(&i[1 - k]),
-                            ],
-                        )
-                    }
-                };
-                [set(0)?, set(1)?]
-            }
-        };
-        made.stream = Some(ctx.create_stream("filter frame")?);
-        made.timestamps =
-            Some(ctx.create_timestamps("filter timestamps", self.dispatches.len() as u32 + 3)?);
-
-        let mut buffers = std::mem::take(&mut made.buffers).into_iter();
-        let staging = buffers.next().unwrap();
-        let readback = buffers.next().unwrap();
-        let storage = match self.path {
-            ExecPath::ComputeBuffer => {
-                let mut views = std::mem::take(&mut made.views).into_iter();
-                Storage::Buffers {
-                    ping: [buffers.next().unwrap(), buffers.next().unwrap()],
-                    views: [views.next().unwrap(), views.next().unwrap()],
+                            &[sampled, Binding::StorageImage(&ping[1 - k])],
+                        )?
+                    });
                 }
             }
-            _ => {
-                let mut images = std::mem::take(&mut made.images).into_iter();
-                Storage::Images {
-                    ping: [images.next().unwrap(), images.next().unwrap()],
-                    io: images.next(),
-                }
-            }
-        };
-        Ok(Targets {
-            width,
-            height,
-            stride,
-            staging,
-            readback,
-            storage,
-            pool: made.pool.take().unwrap(),
-            sets,
-            stream: made.stream.take().unwrap(),
-            timestamps: made.timestamps.take().unwrap(),
-        })
+        }
+        Ok(())
     }
 
     fn push_block(&self, t: &Targets, pass: &Pass) -> [u8; PUSH_BYTES as usize] {
@@ -649,168 +663,12 @@ impl FilterChain {
         b
     }
 
-    /// Records the whole frame once; every frame resubmits it.
-    fn record(&mut self, ctx: &Context) -> Result<()> {
-        let targets = self.targets.take().unwrap();
-        let r = ctx.record(&targets.stream, |rec| {
-            let t = &targets;
-            rec.reset_timestamps(&t.timestamps);
-            rec.timestamp(&t.timestamps, 0);
-            match &t.storage {
-                Storage::Buffers { ping, .. } => {
-                    let bytes = t.staging.size();
-                    // The previous frame's passes and readback are done
-                    // (fence), but the device must order them before this
-                    // frame's overwrite of buffer 0 (WAR).
-                    rec.barrier(&[Barrier::Memory {
-                        from: &[Access::AnyPrevious],
-                        to: &[Access::TransferWrite],
-                    }]);
-                    rec.copy_buffer(&t.staging, &ping[0], bytes);
-                    rec.timestamp(&t.timestamps, 1);
-                    let mut last = Access::TransferWrite;
-                    let mut cur = 0;
-                    for (i, d) in self.dispatches.iter().enumerate() {
-                        let pass = &self.passes[d.pass];
-                        // One global barrier orders the previous pass' write
-                        // before this pass' reads (RAW) and its reads before
-                        // this pass' writes (WAR).
-                        let from: &[Access] = if last == Access::TransferWrite {
-                            &[Access::TransferWrite]
-                        } else {
-                            &[Access::ComputeRead, Access::ComputeWrite]
-                        };
-                        rec.barrier(&[Barrier::Memory {
-                            from,
-                            to: &[Access::ComputeRead, Access::ComputeWrite],
-                        }]);
-                        rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
-                        rec.push_constants(&self.layout, &self.push_block(t, pass));
-                        rec.dispatch(
-                            t.width.div_ceil(BUFFER_BLOCK.0),
-                            t.height.div_ceil(BUFFER_BLOCK.1),
-                        );
-                        rec.timestamp(&t.timestamps, i as u32 + 2);
-                        last = Access::ComputeWrite;
-                        cur = 1 - cur;
-                    }
-                    rec.barrier(&[Barrier::Memory {
-                        from: &[last],
-                        to: &[Access::TransferRead],
-                    }]);
-                    rec.copy_buffer(&ping[cur], &t.readback, bytes);
-                }
-                Storage::Images { ping, io } => {
-                    let fragment = self.path == ExecPath::Fragment;
-                    let (read, write) = if fragment {
-                        (Access::FragmentRead, Access::ColorAttachmentWrite)
-                    } else {
-                        (Access::ComputeRead, Access::ComputeWrite)
-                    };
-                    // Frame start: both targets' old contents are discarded.
-                    rec.barrier(&[
-                        Barrier::Image {
-                            image: &ping[0],
-                            from: &[Access::AnyPrevious],
-                            to: &[Access::TransferWrite],
-                        },
-                        Barrier::Image {
-                            image: &ping[1],
-                            from: &[Access::AnyPrevious],
-                            to: &[write],
-                        },
-                    ]);
-                    let mut last = [Access::TransferWrite, write];
-                    if let Some(io) = io {
-                        rec.barrier(&[Barrier::Image {
-                            image: io,
-                            from: &[Access::AnyPrevious],
-                            to: &[Access::TransferWrite],
-                        }]);
-                        rec.copy_buffer_to_image(&t.staging, io, t.stride);
-                        rec.barrier(&[Barrier::Image {
-                            image: io,
-                            from: &[Access::TransferWrite],
-                            to: &[Access::TransferRead],
-                        }]);
-                        rec.blit(io, &ping[0]);
-                    } else {
-                        rec.copy_buffer_to_image(&t.staging, &ping[0], t.stride);
-                    }
-                    rec.timestamp(&t.timestamps, 1);
-                    let mut cur = 0;
-                    for (i, d) in self.dispatches.iter().enumerate() {
-                        let pass = &self.passes[d.pass];
-                        let other = 1 - cur;
-                        let mut barriers = Vec::with_capacity(2);
-                        if last[cur] != read {
-                            barriers.push(Barrier::Image {
-                                image: &ping[cur],
-                                from: std::slice::from_ref(&last[cur]),
-                                to: std::slice::from_ref(&read),
-                            });
-                        }
-                        // The target was read by the previous pass (WAR) or
-                        // written two passes ago; either way order it.
-                        barriers.push(Barrier::Image {
-                            image: &ping[other],
-                            from: std::slice::from_ref(&last[other]),
-                            to: std::slice::from_ref(&write),
-                        });
-                        rec.barrier(&barriers);
-                        rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
-                        rec.push_constants(&self.layout, &self.push_block(t, pass));
-                        if fragment {
-                            rec.draw_fullscreen(&ping[other]);
-                        } else {
-                            rec.dispatch(
-                                t.width.div_ceil(IMAGE_BLOCK.0),
-                                t.height.div_ceil(IMAGE_BLOCK.1),
-                            );
-                        }
-                        rec.timestamp(&t.timestamps, i as u32 + 2);
-                        last[cur] = read;
-                        last[other] = write;
-                        cur = other;
-                    }
-                    rec.barrier(&[Barrier::Image {
-                        image: &ping[cur],
-                        from: std::slice::from_ref(&last[cur]),
-                        to: &[Access::TransferRead],
-                    }]);
-                    if let Some(io) = io {
-                        rec.barrier(&[Barrier::Image {
-                            image: io,
-                            from: &[Access::TransferRead],
-                            to: &[Access::TransferWrite],
-                        }]);
-                        rec.blit(&ping[cur], io);
-                        rec.barrier(&[Barrier::Image {
-                            image: io,
-                            from: &[Access::TransferWrite],
-                            to: &[Access::TransferRead],
-                        }]);
-                        rec.copy_image_to_buffer(io, &t.readback, t.stride);
-                    } else {
-                        rec.copy_image_to_buffer(&ping[cur], &t.readback, t.stride);
-                    }
-                }
-            }
-            // Make the readback visible to the host after the fence.
-            rec.barrier(&[Barrier::Memory {
-                from: &[Access::TransferWrite],
-                to: &[Access::HostRead],
-            }]);
-            rec.timestamp(&t.timestamps, self.dispatches.len() as u32 + 2);
-            Ok(())
-        });
-        self.targets = Some(targets);
-        Ok(r?)
-    }
-
-    /// Destroys everything; the chain's frames must be finished (`run` waits).
+    /// Destroys everything; no frame using the chain may be in flight.
     pub fn destroy(mut self, ctx: &Context) {
-        if let Some(t) = self.targets.take() {
+        if let Some(rt) = self.round_trip.take() {
+            ctx.destroy_round_trip(rt);
+        }
+        for t in std::mem::take(&mut self.targets).into_iter().flatten() {
             destroy_targets(ctx, t);
         }
         for p in self.pipelines.drain(..) {
@@ -848,13 +706,12 @@ fn build_pipeline(
 }
 
 fn destroy_targets(ctx: &Context, t: Targets) {
-    // The stream waits for its pending work before anything it uses goes.
-    ctx.destroy_stream(t.stream);
-    ctx.destroy_timestamps(t.timestamps);
-    ctx.destroy_descriptor_pool(t.pool);
+    if let Some(p) = t.pool {
+        ctx.destroy_descriptor_pool(p);
+    }
     match t.storage {
-        Storage::Images { ping, io } => {
-            for i in ping.into_iter().chain(io) {
+        Storage::Images(ping) => {
+            for i in ping {
                 ctx.destroy_image(i);
             }
         }
@@ -865,42 +722,6 @@ fn destroy_targets(ctx: &Context, t: Targets) {
             for b in ping {
                 ctx.destroy_buffer(b);
             }
-        }
-    }
-    ctx.destroy_buffer(t.readback);
-    ctx.destroy_buffer(t.staging);
-}
-
-/// What `fill_targets` has made so far, destroyed if it fails midway.
-#[derive(Default)]
-struct Partial {
-    buffers: Vec<Buffer>,
-    views: Vec<BufferView>,
-    images: Vec<Image>,
-    pool: Option<DescriptorPool>,
-    stream: Option<CommandStream>,
-    timestamps: Option<TimestampPool>,
-}
-
-impl Partial {
-    fn destroy(mut self, ctx: &Context) {
-        if let Some(s) = self.stream.take() {
-            ctx.destroy_stream(s);
-        }
-        if let Some(t) = self.timestamps.take() {
-            ctx.destroy_timestamps(t);
-        }
-        if let Some(p) = self.pool.take() {
-            ctx.destroy_descriptor_pool(p);
-        }
-        for v in self.views.drain(..) {
-            ctx.destroy_texel_view(v);
-        }
-        for i in self.images.drain(..) {
-            ctx.destroy_image(i);
-        }
-        for b in self.buffers.drain(..) {
-            ctx.destroy_buffer(b);
         }
     }
 }

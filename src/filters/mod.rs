@@ -4,6 +4,7 @@
 
 pub mod camera;
 mod chain;
+pub mod history;
 pub mod registry;
 
 pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, Pass, PathChoice};

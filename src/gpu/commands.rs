@@ -15,6 +15,10 @@ pub enum Access {
     ComputeRead,
     /// Storage write in a compute shader; images in GENERAL.
     ComputeWrite,
+    /// Storage-buffer or storage-image read in a compute shader.
+    ComputeStorageRead,
+    /// Storage read and write of the same image or buffer (in-place passes).
+    ComputeReadWrite,
     /// Sampled read in a fragment shader.
     FragmentRead,
     ColorAttachmentWrite,
@@ -35,12 +39,18 @@ impl Access {
             Access::AnyPrevious => (S::ALL_COMMANDS, A::NONE, L::UNDEFINED),
             Access::TransferRead => (S::COPY | S::BLIT, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL),
             Access::TransferWrite => (
-                S::COPY | S::BLIT,
+                S::COPY | S::BLIT | S::CLEAR,
                 A::TRANSFER_WRITE,
                 L::TRANSFER_DST_OPTIMAL,
             ),
             Access::ComputeRead => (S::COMPUTE_SHADER, A::SHADER_SAMPLED_READ, L::GENERAL),
             Access::ComputeWrite => (S::COMPUTE_SHADER, A::SHADER_STORAGE_WRITE, L::GENERAL),
+            Access::ComputeStorageRead => (S::COMPUTE_SHADER, A::SHADER_STORAGE_READ, L::GENERAL),
+            Access::ComputeReadWrite => (
+                S::COMPUTE_SHADER,
+                A::SHADER_STORAGE_READ | A::SHADER_STORAGE_WRITE,
+                L::GENERAL,
+            ),
             Access::FragmentRead => (
                 S::FRAGMENT_SHADER,
                 A::SHADER_SAMPLED_READ,
@@ -78,6 +88,25 @@ impl Access {
 
     pub fn layout(self) -> vk::ImageLayout {
         self.info().2
+    }
+
+    /// Whether the access writes (a later access must wait for it).
+    pub fn is_write(self) -> bool {
+        matches!(
+            self,
+            Access::TransferWrite
+                | Access::ComputeWrite
+                | Access::ComputeReadWrite
+                | Access::ColorAttachmentWrite
+                | Access::ColorAttachmentLoad
+                | Access::DepthAttachment
+                | Access::HostWrite
+        )
+    }
+
+    pub(crate) fn stages_access(self) -> (vk::PipelineStageFlags2, vk::AccessFlags2) {
+        let (s, a, _) = self.info();
+        (s, a)
     }
 }
 
@@ -173,11 +202,11 @@ impl Context {
     }
 
     /// Records `f` into the stream's command buffer (replacing what it held).
-    pub fn record<T>(
+    pub fn record<T, E: From<super::GpuError>>(
         &self,
         stream: &CommandStream,
-        f: impl FnOnce(&mut Recorder<'_>) -> Result<T>,
-    ) -> Result<T> {
+        f: impl FnOnce(&mut Recorder<'_>) -> std::result::Result<T, E>,
+    ) -> std::result::Result<T, E> {
         self.wait(stream)?;
         // SAFETY: the buffer is not pending (waited above); pool allows reset.
         unsafe {
@@ -308,7 +337,26 @@ impl Context {
     }
 }
 
+impl CommandStream {
+    pub(crate) fn is_pending(&self) -> bool {
+        self.pending.get()
+    }
+}
+
 impl Recorder<'_> {
+    /// Barriers made by the frame recorder.
+    pub(crate) fn raw_barrier(
+        &mut self,
+        memory: &[vk::MemoryBarrier2<'_>],
+        images: &[vk::ImageMemoryBarrier2<'_>],
+    ) {
+        let dep = vk::DependencyInfo::default()
+            .memory_barriers(memory)
+            .image_memory_barriers(images);
+        // SAFETY: recording state; the images are live (the recorder's callers hold them).
+        unsafe { self.ctx.device.cmd_pipeline_barrier2(self.cb, &dep) };
+    }
+
     pub fn barrier(&mut self, barriers: &[Barrier<'_>]) {
         let mut memory = Vec::new();
         let mut images = Vec::new();
@@ -444,6 +492,21 @@ impl Recorder<'_> {
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
                 &region,
                 vk::Filter::NEAREST,
+            )
+        };
+    }
+
+    /// Fills `image` (in TRANSFER_DST layout) with one colour.
+    pub fn clear(&mut self, image: &Image, rgba: [f32; 4]) {
+        let colour = vk::ClearColorValue { float32: rgba };
+        // SAFETY: layout set by the caller's barrier.
+        unsafe {
+            self.ctx.device.cmd_clear_color_image(
+                self.cb,
+                image.raw,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &colour,
+                &[image.range()],
             )
         };
     }

@@ -514,6 +514,32 @@ impl Context {
         (self.validation_report(), leaks)
     }
 
+    /// [`Context::finish`] for callers that fail on any validation message
+    /// or leak (the CLI, the tests): prints the validation count when
+    /// validating and turns a message or a leak into an error.
+    pub fn finish_checked(self) -> Result<()> {
+        let validating = self.validating();
+        let (report, leaks) = self.finish();
+        if validating {
+            eprintln!(
+                "validation: {} errors, {} warnings (VK_LAYER_KHRONOS_validation with synchronization validation)",
+                report.errors, report.warnings
+            );
+        }
+        if leaks > 0 {
+            return Err(super::GpuError::Teardown(format!(
+                "{leaks} GPU allocations were leaked"
+            )));
+        }
+        if report.total() > 0 {
+            return Err(super::GpuError::Teardown(format!(
+                "validation reported {} errors and {} warnings",
+                report.errors, report.warnings
+            )));
+        }
+        Ok(())
+    }
+
     fn teardown(&mut self) -> usize {
         if self.command_pool == vk::CommandPool::null() {
             return 0;

@@ -18,6 +18,7 @@
 
 mod commands;
 mod context;
+mod frame;
 mod pipeline;
 mod present;
 mod resources;
@@ -27,11 +28,14 @@ pub use commands::{Access, Barrier, CommandStream, Recorder, TimestampPool};
 pub use context::{
     list_devices, Context, ContextOptions, DeviceInfo, ListedDevice, ValidationReport,
 };
+pub use frame::{
+    FrameCounters, FrameLoop, FrameRecorder, Mark, RoundTrip, SyncState, PICTURE_USAGE,
+};
 pub use gpu_allocator::MemoryLocation;
 pub use pipeline::{
     Binding, DepthTest, DescriptorPool, GraphicsPipelineDesc, Pipeline, PipelineLayout,
 };
-pub use present::{fit_rect, PresentMode, PresentOutcome, Presenter};
+pub use present::{fit_rect, Acquired, PresentMode, PresentOutcome, Presenter};
 pub use resources::{Buffer, BufferView, Image};
 
 /// Errors of the Vulkan layer.
@@ -58,6 +62,9 @@ pub enum GpuError {
     MissingShader(String),
     #[error("{0}")]
     Unsupported(String),
+    /// A leak or a validation message found at the end of a run.
+    #[error("{0}")]
+    Teardown(String),
 }
 
 pub type Result<T> = std::result::Result<T, GpuError>;

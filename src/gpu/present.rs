@@ -1,16 +1,17 @@
 //! Window presentation: surface, swapchain and frames in flight.
 //!
-//! Each frame is an RGBA8 picture made by the renderer; it is copied into a
-//! per-slot image and blitted (scaled to fit, letterboxed, any format
-//! conversion done by the blit) onto the swapchain image. Two frames in
-//! flight, each with its own command buffer, fence and acquire semaphore;
-//! one "rendered" semaphore per swapchain image, since the presentation
-//! engine holds it until that image comes back.
-use super::{check, Buffer, CommandStream, Context, GpuError, Image, MemoryLocation, Result};
+//! The frame's picture (an RGBA8 image on the GPU) is blitted (scaled to
+//! fit, letterboxed, any format conversion done by the blit) onto the
+//! swapchain image at the end of the frame's own command buffer: acquire
+//! ([`Context::acquire`]), record ([`Context::record_blit`]), submit the
+//! frame waiting on [`Presenter::acquired`] and signalling
+//! [`Presenter::rendered`], then [`Context::queue_present`]. One acquire
+//! semaphore per frame slot; one "rendered" semaphore per swapchain image,
+//! since the presentation engine holds it until that image comes back.
+use super::{check, Access, Context, FrameRecorder, GpuError, Image, Result};
 use ash::vk;
 use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
 
-const FRAMES_IN_FLIGHT: usize = 2;
 /// How long to wait for a swapchain image before calling the display lost.
 const ACQUIRE_TIMEOUT_NS: u64 = 2_000_000_000;
 
@@ -32,7 +33,7 @@ impl PresentMode {
     }
 }
 
-/// What [`Presenter::present`] did with a frame.
+/// What happened to a frame on its way to the window.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PresentOutcome {
     Presented,
@@ -42,11 +43,13 @@ pub enum PresentOutcome {
     Rebuilt,
 }
 
-struct Slot {
-    stream: CommandStream,
-    acquired: vk::Semaphore,
-    staging: Option<Buffer>,
-    picture: Option<Image>,
+/// What [`Context::acquire`] got.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Acquired {
+    /// The swapchain image to blit into and present.
+    Image(u32),
+    /// Nothing to draw into this frame.
+    Skipped(PresentOutcome),
 }
 
 struct Chain {
@@ -62,8 +65,9 @@ pub struct Presenter {
     swapchain_fn: ash::khr::swapchain::Device,
     surface: vk::SurfaceKHR,
     chain: Option<Chain>,
-    slots: Vec<Slot>,
-    next_slot: usize,
+    /// One per frame slot: signalled by the acquire, waited by the frame.
+    acquired: Vec<vk::Semaphore>,
+    in_flight: usize,
     /// The window's size as last reported; 0 when minimized.
     window_size: (u32, u32),
     wanted_mode: PresentMode,
@@ -91,6 +95,7 @@ impl Context {
         window: RawWindowHandle,
         size: (u32, u32),
         mode: PresentMode,
+        in_flight: usize,
     ) -> Result<Presenter> {
         let surface_fn = ash::khr::surface::Instance::new(&self.entry, &self.instance);
         // SAFETY: the handles come from a live winit window that outlives the
@@ -120,77 +125,51 @@ impl Context {
             swapchain_fn,
             surface,
             chain: None,
-            slots: Vec::new(),
-            next_slot: 0,
+            acquired: Vec::new(),
+            in_flight,
             window_size: size,
             wanted_mode: mode,
             mode: vk::PresentModeKHR::FIFO,
             stale: true,
             rebuilds: 0,
         };
-        for i in 0..FRAMES_IN_FLIGHT {
-            match self.create_slot(i) {
-                Ok(s) => p.slots.push(s),
+        for i in 0..in_flight {
+            // SAFETY: valid device.
+            match unsafe {
+                self.device
+                    .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
+            } {
+                Ok(sem) => {
+                    self.name(sem, &format!("present slot {i} acquired"));
+                    p.acquired.push(sem);
+                }
                 Err(e) => {
                     self.destroy_presenter(p);
-                    return Err(e);
+                    return check("vkCreateSemaphore", Err(e));
                 }
             }
         }
         Ok(p)
     }
 
-    fn create_slot(&self, i: usize) -> Result<Slot> {
-        let stream = self.create_stream(&format!("present slot {i}"))?;
-        // SAFETY: valid device.
-        let sem = unsafe {
-            self.device
-                .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
-        };
-        let acquired = match sem {
-            Ok(s) => s,
-            Err(e) => {
-                self.destroy_stream(stream);
-                return check("vkCreateSemaphore", Err(e));
-            }
-        };
-        self.name(acquired, &format!("present slot {i} acquired"));
-        Ok(Slot {
-            stream,
-            acquired,
-            staging: None,
-            picture: None,
-        })
-    }
-
-    /// Waits for the presenter's frames, then destroys it and its surface.
+    /// Destroys the presenter and its surface once the queue is idle.
     pub fn destroy_presenter(&self, mut p: Presenter) {
-        self.wait_slots(&mut p);
+        self.wait_queue();
         if let Some(c) = p.chain.take() {
             self.destroy_chain(&p, c);
         }
-        for s in p.slots.drain(..) {
-            // SAFETY: the slot's work is finished (waited above).
-            unsafe { self.device.destroy_semaphore(s.acquired, None) };
-            self.destroy_stream(s.stream);
-            if let Some(b) = s.staging {
-                self.destroy_buffer(b);
-            }
-            if let Some(i) = s.picture {
-                self.destroy_image(i);
-            }
+        for s in p.acquired.drain(..) {
+            // SAFETY: no submission waits on it any more (queue idle).
+            unsafe { self.device.destroy_semaphore(s, None) };
         }
         // SAFETY: the swapchain using it is gone.
         unsafe { p.surface_fn.destroy_surface(p.surface, None) };
     }
 
-    fn wait_slots(&self, p: &mut Presenter) {
-        for s in &p.slots {
-            // A failure (device lost) leaves nothing better to do than go on.
-            let _ = self.wait(&s.stream);
-        }
-        // Presentation may still read the images; the queue going idle
-        // covers that (swapchain maintenance fences are not on lavapipe 22).
+    fn wait_queue(&self) {
+        // Frames and presentation may still use the images; the queue going
+        // idle covers both (swapchain maintenance fences are not on lavapipe
+        // 22). A failure (device lost) leaves nothing better to do than go on.
         // SAFETY: valid queue.
         unsafe {
             let _ = self.device.queue_wait_idle(self.queue);
@@ -210,7 +189,7 @@ impl Context {
     /// (Re)creates the swapchain for the current window size; `false` when
     /// the window has no area.
     fn rebuild(&self, p: &mut Presenter) -> Result<bool> {
-        self.wait_slots(p);
+        self.wait_queue();
         // SAFETY: valid physical device and surface.
         let caps = check("vkGetPhysicalDeviceSurfaceCapabilitiesKHR", unsafe {
             p.surface_fn
@@ -268,7 +247,7 @@ impl Context {
             }
             vk::PresentModeKHR::FIFO
         };
-        let mut count = caps.min_image_count.max(FRAMES_IN_FLIGHT as u32 + 1);
+        let mut count = caps.min_image_count.max(p.in_flight as u32 + 1);
         if caps.max_image_count > 0 {
             count = count.min(caps.max_image_count);
         }
@@ -339,67 +318,52 @@ impl Context {
         Ok(true)
     }
 
-    /// Copies `rgba` (`width` x `height`, tightly packed) to the window.
-    pub fn present(
-        &self,
-        p: &mut Presenter,
-        rgba: &[u8],
-        width: u32,
-        height: u32,
-    ) -> Result<PresentOutcome> {
+    /// A swapchain image for the frame in `slot`, rebuilding the swapchain
+    /// first where the window changed.
+    pub fn acquire(&self, p: &mut Presenter, slot: usize) -> Result<Acquired> {
         if p.window_size.0 == 0 || p.window_size.1 == 0 {
-            return Ok(PresentOutcome::Minimized);
+            return Ok(Acquired::Skipped(PresentOutcome::Minimized));
         }
         if (p.stale || p.chain.is_none()) && !self.rebuild(p)? {
-            return Ok(PresentOutcome::Minimized);
+            return Ok(Acquired::Skipped(PresentOutcome::Minimized));
         }
-        let si = p.next_slot;
-        // The slot's previous frame must be done before its buffers change.
-        self.wait(&p.slots[si].stream)?;
-        self.prepare_slot(&mut p.slots[si], width, height)?;
-        {
-            let s = &mut p.slots[si];
-            let bytes = (width * height * 4) as usize;
-            s.staging
-                .as_mut()
-                .unwrap()
-                .mapped_mut()
-                .expect("host-visible")[..bytes]
-                .copy_from_slice(&rgba[..bytes]);
-        }
-        let chain = p.chain.as_ref().unwrap();
-        // SAFETY: the slot's acquire semaphore is unsignalled (its last use
-        // was waited on by the slot's finished submission).
+        let chain = p.chain.as_ref().expect("built");
+        // SAFETY: the slot's acquire semaphore is unsignalled: its last
+        // signal was waited on by the slot's previous frame, which the
+        // caller's fence wait has seen finish.
         let acquired = unsafe {
             p.swapchain_fn.acquire_next_image(
                 chain.raw,
                 ACQUIRE_TIMEOUT_NS,
-                p.slots[si].acquired,
+                p.acquired[slot],
                 vk::Fence::null(),
             )
         };
-        let (index, suboptimal) = match acquired {
-            Ok(v) => v,
+        match acquired {
+            // Suboptimal still presents; the chain is rebuilt after.
+            Ok((index, suboptimal)) => {
+                p.stale |= suboptimal;
+                Ok(Acquired::Image(index))
+            }
             Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
                 p.stale = true;
-                return Ok(if self.rebuild(p)? {
+                Ok(Acquired::Skipped(if self.rebuild(p)? {
                     PresentOutcome::Rebuilt
                 } else {
                     PresentOutcome::Minimized
-                });
+                }))
             }
-            Err(vk::Result::TIMEOUT) | Err(vk::Result::NOT_READY) => {
-                return Err(GpuError::Unsupported(
-                    "the display gave no image to draw into for 2 s (display lost?)".into(),
-                ))
-            }
-            Err(e) => return check("vkAcquireNextImageKHR", Err(e)),
-        };
-        self.record_present(p, si, index as usize)?;
-        let chain = p.chain.as_ref().unwrap();
-        let s = &p.slots[si];
-        self.submit_with(&s.stream, &[s.acquired], &[chain.rendered[index as usize]])?;
-        p.next_slot = (si + 1) % p.slots.len();
+            Err(vk::Result::TIMEOUT) | Err(vk::Result::NOT_READY) => Err(GpuError::Unsupported(
+                "the display gave no image to draw into for 2 s (display lost?)".into(),
+            )),
+            Err(e) => check("vkAcquireNextImageKHR", Err(e)),
+        }
+    }
+
+    /// Presents swapchain image `index`, rendered by a frame that signals
+    /// [`Presenter::rendered`].
+    pub fn queue_present(&self, p: &mut Presenter, index: u32) -> Result<PresentOutcome> {
+        let chain = p.chain.as_ref().expect("acquired from it");
         let swapchains = [chain.raw];
         let indices = [index];
         let wait = [chain.rendered[index as usize]];
@@ -407,11 +371,11 @@ impl Context {
             .wait_semaphores(&wait)
             .swapchains(&swapchains)
             .image_indices(&indices);
-        // SAFETY: the image was acquired and its commands submitted.
+        // SAFETY: the image was acquired and its frame submitted.
         let presented = unsafe { p.swapchain_fn.queue_present(self.queue, &info) };
         match presented {
-            Ok(false) if !suboptimal => Ok(PresentOutcome::Presented),
-            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+            Ok(false) => Ok(PresentOutcome::Presented),
+            Ok(true) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
                 // Rebuilt before the next frame.
                 p.stale = true;
                 Ok(PresentOutcome::Presented)
@@ -423,62 +387,21 @@ impl Context {
         }
     }
 
-    fn prepare_slot(&self, s: &mut Slot, width: u32, height: u32) -> Result<()> {
-        if let Some(img) = &s.picture {
-            if img.width == width && img.height == height {
-                return Ok(());
-            }
-        }
-        if let Some(b) = s.staging.take() {
-            self.destroy_buffer(b);
-        }
-        if let Some(i) = s.picture.take() {
-            self.destroy_image(i);
-        }
-        s.staging = Some(self.create_buffer(
-            "present staging",
-            width as u64 * height as u64 * 4,
-            vk::BufferUsageFlags::TRANSFER_SRC,
-            MemoryLocation::CpuToGpu,
-        )?);
-        s.picture = Some(self.create_image(
-            "present picture",
-            width,
-            height,
-            vk::Format::R8G8B8A8_UNORM,
-            vk::ImageUsageFlags::TRANSFER_SRC | vk::ImageUsageFlags::TRANSFER_DST,
-        )?);
-        Ok(())
-    }
-
-    fn record_present(&self, p: &Presenter, si: usize, index: usize) -> Result<()> {
-        use super::{Access, Barrier};
-        let chain = p.chain.as_ref().unwrap();
-        let s = &p.slots[si];
-        let picture = s.picture.as_ref().unwrap();
-        let staging = s.staging.as_ref().unwrap();
-        let target = chain.images[index];
+    /// Records the letterboxed blit of `picture` onto swapchain image `index`.
+    pub fn record_blit(
+        &self,
+        p: &Presenter,
+        fr: &mut FrameRecorder<'_, '_>,
+        picture: &Image,
+        index: u32,
+    ) {
+        let chain = p.chain.as_ref().expect("acquired from it");
+        let target = chain.images[index as usize];
         let range = super::resources::COLOR_RANGE;
         let d = &self.device;
-        self.record(&s.stream, |rec| {
-            rec.barrier(&[
-                Barrier::Image {
-                    image: picture,
-                    from: &[Access::AnyPrevious],
-                    to: &[Access::TransferWrite],
-                },
-                // The mapped staging buffer was written by the host.
-                Barrier::Memory {
-                    from: &[Access::HostWrite],
-                    to: &[Access::TransferRead],
-                },
-            ]);
-            rec.copy_buffer_to_image(staging, picture, picture.width);
-            rec.barrier(&[Barrier::Image {
-                image: picture,
-                from: &[Access::TransferWrite],
-                to: &[Access::TransferRead],
-            }]);
+        fr.image(picture, Access::TransferRead);
+        let rec = fr.rec();
+        {
             let to_dst = vk::ImageMemoryBarrier2::default()
                 .src_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
                 .src_access_mask(vk::AccessFlags2::NONE)
@@ -567,12 +490,21 @@ impl Context {
                     &vk::DependencyInfo::default().image_memory_barriers(&[to_present]),
                 );
             }
-            Ok(())
-        })
+        }
     }
 }
 
 impl Presenter {
+    /// The semaphore the frame in `slot` waits on (its image was acquired).
+    pub fn acquired(&self, slot: usize) -> vk::Semaphore {
+        self.acquired[slot]
+    }
+
+    /// The semaphore the frame signals for swapchain image `index`.
+    pub fn rendered(&self, index: u32) -> vk::Semaphore {
+        self.chain.as_ref().expect("acquired from it").rendered[index as usize]
+    }
+
     /// The window changed size (0 x 0 when minimized).
     pub fn resize(&mut self, width: u32, height: u32) {
         if (width, height) != self.window_size {

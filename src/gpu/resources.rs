@@ -6,6 +6,8 @@ use gpu_allocator::MemoryLocation;
 /// A buffer and its memory. Destroy with [`Context::destroy_buffer`].
 pub struct Buffer {
     pub(crate) raw: vk::Buffer,
+    /// Unique for the process: the frame recorder's key (handles get reused).
+    pub(crate) id: u64,
     allocation: Allocation,
     size: u64,
 }
@@ -35,6 +37,7 @@ pub struct BufferView {
 /// A 2D colour image with one view. Destroy with [`Context::destroy_image`].
 pub struct Image {
     pub(crate) raw: vk::Image,
+    pub(crate) id: u64,
     pub(crate) view: vk::ImageView,
     allocation: Allocation,
     pub width: u32,
@@ -44,12 +47,21 @@ pub struct Image {
 }
 
 impl Image {
+    /// Unique for the process (raw handles are reused after a destroy).
+    pub fn id(&self) -> u64 {
+        self.id
+    }
     pub(crate) fn range(&self) -> vk::ImageSubresourceRange {
         vk::ImageSubresourceRange {
             aspect_mask: self.aspect,
             ..COLOR_RANGE
         }
     }
+}
+
+fn next_id() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 fn aspect_of(format: vk::Format) -> vk::ImageAspectFlags {
@@ -143,6 +155,7 @@ impl Context {
         self.name(raw, name);
         Ok(Buffer {
             raw,
+            id: next_id(),
             allocation,
             size,
         })
@@ -312,6 +325,7 @@ impl Context {
         }
         Ok(Image {
             raw,
+            id: next_id(),
             view,
             allocation,
             width,

@@ -7,33 +7,37 @@
 //! loop; Vulkan is used from the render thread only.
 #![forbid(unsafe_code)]
 
+mod driver;
+mod events;
+pub mod keys;
 pub mod look;
 pub mod overlay;
+mod report;
 pub mod timing;
 pub mod tracker;
 
+pub use keys::{action_for, Action, HELP};
+
+use crate::capture::convert::PixelFormat;
 use crate::capture::source::{CaptureStatus, CaptureThread, LiveSource};
 use crate::filters::{FilterChain, PathChoice};
 use crate::frame::Frame;
-use crate::gpu::{Context, ContextOptions, PresentMode, PresentOutcome, Presenter};
+use crate::gpu::{Context, ContextOptions, PresentMode, Presenter};
 use crate::io::OutputFile;
 use crate::scene::renderer::{DrawParams, ObjectRenderer};
 use crate::tracking::intrinsics::Intrinsics;
 use crate::tracking::pose::{self, MarkerPose};
 use anyhow::{bail, Context as _, Result};
+use driver::FrameGpu;
 use glam::{Mat4, Vec3};
-use look::{Edit, Look};
-use std::collections::BTreeMap;
-use std::sync::Arc;
+use look::Look;
+use report::PassTotals;
 use std::time::{Duration, Instant};
-use timing::{percentiles, Timing};
+use timing::Timing;
 use tracker::{Tracked, Tracker, TrackerConfig};
-use winit::application::ApplicationHandler;
-use winit::event::{ElementState, MouseButton, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
-use winit::keyboard::{Key, NamedKey};
-use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
-use winit::window::{Window, WindowId};
+use winit::event_loop::EventLoop;
+use winit::raw_window_handle::HasDisplayHandle;
+use winit::window::Window;
 
 /// Options of `npr-ar live`.
 #[derive(Clone, Debug)]
@@ -63,88 +67,24 @@ pub struct LiveOptions {
     pub info: bool,
     /// Test aid: resize (and fake-minimize) the window every few frames.
     pub resize_storm: bool,
+    /// Test aid: the next built-in style (Tab) every 7 frames.
+    pub style_storm: bool,
     /// Test aid: the source vanishes after this many frames for 1.5 s.
     pub unplug_after: Option<u64>,
     pub path: PathChoice,
     pub force: bool,
+    /// Frames the CPU may record ahead of the GPU (1..=3).
+    pub frames_in_flight: usize,
+    /// The demo camera's output format (None: RGBA), as a webcam's.
+    pub demo_format: Option<PixelFormat>,
 }
-
-/// Keyboard and mouse actions.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Action {
-    Edit(Edit),
-    ToggleMarker,
-    NextObject,
-    ToggleInfo,
-    ToggleHelp,
-    Screenshot,
-    /// Light azimuth / elevation change, degrees.
-    Light(f32, f32),
-    Quit,
-}
-
-/// The thesis' key map (German layout: y where US keyboards have z, so
-/// both work), plus help, screenshot, style and quit keys.
-pub fn action_for(key: &Key) -> Option<Action> {
-    use Edit::*;
-    Some(match key {
-        Key::Character(c) => match c.as_str() {
-            "a" => Action::Edit(PreMean(true)),
-            "y" | "z" => Action::Edit(PreMean(false)),
-            "s" => Action::Edit(PostMean(true)),
-            "x" => Action::Edit(PostMean(false)),
-            "d" => Action::Edit(Snn(true)),
-            "c" => Action::Edit(Snn(false)),
-            "f" => Action::Edit(Silhouette(true)),
-            "v" => Action::Edit(Silhouette(false)),
-            "g" => Action::Edit(Thicken(true)),
-            "b" => Action::Edit(Thicken(false)),
-            "m" => Action::ToggleMarker,
-            "h" => Action::Edit(NextShading),
-            "j" => Action::Edit(NextEdgeMode),
-            "k" => Action::Edit(NextColouring),
-            "l" => Action::NextObject,
-            "o" => Action::Edit(NextToonColours),
-            "i" => Action::ToggleInfo,
-            "?" => Action::ToggleHelp,
-            "q" => Action::Quit,
-            _ => return None,
-        },
-        Key::Named(n) => match n {
-            NamedKey::F1 => Action::ToggleHelp,
-            NamedKey::Tab => Action::Edit(NextStyle),
-            NamedKey::F12 | NamedKey::PrintScreen => Action::Screenshot,
-            NamedKey::ArrowLeft => Action::Light(-10.0, 0.0),
-            NamedKey::ArrowRight => Action::Light(10.0, 0.0),
-            NamedKey::ArrowUp => Action::Light(0.0, 10.0),
-            NamedKey::ArrowDown => Action::Light(0.0, -10.0),
-            NamedKey::Escape => Action::Quit,
-            _ => return None,
-        },
-        _ => return None,
-    })
-}
-
-pub const HELP: &[&str] = &[
-    "npr-ar live - keys (F1 or ? closes)",
-    "a / y,z  pre mean +1 / reset     s / x  post mean +1 / reset",
-    "d / c    SNN +1 / reset          g / b  edge thickening +1 / reset",
-    "f / v    silhouette thicker / reset",
-    "j  next edge mode (off, image, white, paper)",
-    "k  next video colouring (toon, gooch, off)",
-    "h  next object shader   l  next object   o  next toon colours",
-    "m  marker detection on/off   Tab  next built-in style",
-    "i  frame-rate and GPU-time overlay",
-    "arrows  rotate the light   mouse drag  rotate the object",
-    "F12 / Print  screenshot   Esc / q  quit",
-];
 
 /// Where a source name points.
 fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsics>)> {
     use crate::capture::{demo::DemoCamera, file::FileLoop, v4l2};
     let (w, h) = o.camera_size;
     let demo = || -> Result<(Box<dyn LiveSource>, Option<Intrinsics>)> {
-        let cam = DemoCamera::new(w, h, o.camera_fps as f64, true)?;
+        let cam = DemoCamera::new(w, h, o.camera_fps as f64, true)?.with_format(o.demo_format);
         let k = cam.intrinsics.clone();
         Ok((Box::new(cam), Some(k)))
     };
@@ -175,24 +115,6 @@ fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsic
 struct Object {
     name: String,
     renderer: ObjectRenderer,
-}
-
-/// GPU time per label over the run (for the share of each pass).
-#[derive(Default)]
-struct PassTotals {
-    ms: BTreeMap<String, (f64, u32)>,
-    order: Vec<String>,
-}
-
-impl PassTotals {
-    fn add(&mut self, label: &str, ms: f64) {
-        if !self.ms.contains_key(label) {
-            self.order.push(label.to_string());
-        }
-        let e = self.ms.entry(label.to_string()).or_default();
-        e.0 += ms;
-        e.1 += 1;
-    }
 }
 
 struct ScreenshotInfo {
@@ -231,9 +153,9 @@ struct App<'o> {
     show_help: bool,
     show_info: bool,
     frames: u64,
-    last_picture: Option<Frame>,
-    /// Frames to reuse as stage outputs.
-    spare: Vec<Frame>,
+    gpu: FrameGpu,
+    /// F12 was pressed: the next frame is copied out and saved.
+    want_shot: bool,
     last_status: CaptureStatus,
     last_lost_present: Instant,
     timing: Timing,
@@ -245,6 +167,8 @@ struct App<'o> {
     shots: u32,
     window_size: (u32, u32),
     storm_ticks: u64,
+    /// The frame the style storm last switched at.
+    storm_styled: u64,
     error: Option<anyhow::Error>,
     started: Instant,
 }
@@ -272,6 +196,12 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         summary: reserve(o.summary_json.as_ref())?,
         screenshot: reserve(o.screenshot_at.as_ref().map(|s| &s.1))?,
     };
+    if !(1..=3).contains(&o.frames_in_flight) {
+        bail!(
+            "--frames-in-flight must be 1, 2 or 3, got {}",
+            o.frames_in_flight
+        );
+    }
     if !(1..=240).contains(&o.camera_fps) {
         bail!("--camera-fps must be 1..240, got {}", o.camera_fps);
     }
@@ -308,8 +238,12 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
     .context("starting Vulkan")?;
     // Pipelines first (seconds on lavapipe), so the camera does not start
     // into a backlog.
-    let mut gpu_parts: (Option<FilterChain>, Option<FilterChain>, Vec<Object>) =
-        (None, None, Vec::new());
+    let mut gpu_parts: (
+        Option<FilterChain>,
+        Option<FilterChain>,
+        Vec<Object>,
+        Option<FrameGpu>,
+    ) = (None, None, Vec::new(), None);
     // The source is made first (the demo starts drawing its table in the
     // background) but opened after the pipelines.
     let made = open_source(o);
@@ -330,6 +264,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
             name: o.model.clone(),
             renderer: ObjectRenderer::new(&ctx, &first.mesh)?,
         });
+        gpu_parts.3 = Some(FrameGpu::new(&ctx, o.frames_in_flight)?);
         Ok(())
     })();
     let opened = built.and(made).and_then(|(mut s, k)| {
@@ -345,17 +280,23 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         s.open()?;
         Ok((s, k))
     });
-    let (pre, post, objects) = gpu_parts;
-    let (source, source_intrinsics) = match opened {
-        Ok(s) => s,
-        Err(e) => {
+    let (pre, post, objects, frame_gpu) = gpu_parts;
+    let (source, source_intrinsics, gpu) = match (opened, frame_gpu) {
+        (Ok((s, k)), Some(g)) => (s, k, g),
+        (opened, frame_gpu) => {
+            let e = opened
+                .err()
+                .unwrap_or_else(|| anyhow::anyhow!("frame setup failed"));
+            if let Some(g) = frame_gpu {
+                g.destroy(&ctx);
+            }
             for c in [pre, post].into_iter().flatten() {
                 c.destroy(&ctx);
             }
             for ob in objects {
                 ob.renderer.destroy(&ctx);
             }
-            crate::app::finish_context(ctx)?;
+            ctx.finish_checked()?;
             return Err(e);
         }
     };
@@ -400,8 +341,8 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         show_help: false,
         show_info: o.info,
         frames: 0,
-        last_picture: None,
-        spare: Vec::new(),
+        gpu,
+        want_shot: false,
         last_status: CaptureStatus::Starting,
         last_lost_present: Instant::now(),
         timing: Timing::new(o.trace.is_some()),
@@ -413,6 +354,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         shots: 0,
         window_size: o.camera_size,
         storm_ticks: 0,
+        storm_styled: 0,
         error: None,
         started: Instant::now(),
     };
@@ -421,123 +363,11 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
 }
 
 impl App<'_> {
-    fn fail(&mut self, el: &ActiveEventLoop, e: anyhow::Error) {
+    fn fail(&mut self, el: &winit::event_loop::ActiveEventLoop, e: anyhow::Error) {
         if self.error.is_none() {
             self.error = Some(e);
         }
         el.exit();
-    }
-
-    /// Tears everything down (GPU objects before the window), writes the
-    /// trace and summary, and checks validation and leaks.
-    fn finish(mut self, loop_error: Option<anyhow::Error>) -> Result<String> {
-        let _ = self.ctx.wait_idle();
-        let rebuilds = self.presenter.as_ref().map_or(0, |p| p.rebuilds());
-        if let Some(p) = self.presenter.take() {
-            self.ctx.destroy_presenter(p);
-        }
-        if let Some(c) = self.pre.take() {
-            c.destroy(&self.ctx);
-        }
-        if let Some(c) = self.post.take() {
-            c.destroy(&self.ctx);
-        }
-        for ob in self.objects.drain(..) {
-            ob.renderer.destroy(&self.ctx);
-        }
-        self.window.take();
-        self.tracker.take();
-        let ring = self.capture.ring.stats();
-        let elapsed = self.started.elapsed().as_secs_f64();
-        let App {
-            ctx,
-            timing,
-            totals,
-            frames,
-            screenshot,
-            outputs,
-            error,
-            o,
-            intrinsics,
-            ..
-        } = self;
-        let finished = crate::app::finish_context(ctx);
-        if let Some(e) = error.or(loop_error) {
-            return Err(e);
-        }
-        finished?;
-        let [f50, f95, f99] = percentiles(&timing.frame_ms);
-        let [l50, l95, l99] = percentiles(&timing.latency_ms);
-        let gpu_total: f64 = totals
-            .order
-            .iter()
-            .map(|k| totals.ms[k].0 / totals.ms[k].1.max(1) as f64)
-            .sum();
-        let mut shares = Vec::new();
-        for k in &totals.order {
-            let (sum, n) = totals.ms[k];
-            let mean = sum / n.max(1) as f64;
-            shares.push(serde_json::json!({
-                "pass": k, "gpu_ms": mean,
-                "share": if gpu_total > 0.0 { mean / gpu_total } else { 0.0 },
-            }));
-        }
-        let mut text = format!(
-            "{frames} frames in {elapsed:.1} s; frame time p50/p95/p99 {f50:.1}/{f95:.1}/{f99:.1} ms ({:.1} fps); \
-             capture-to-present p50/p95/p99 {l50:.1}/{l95:.1}/{l99:.1} ms; dropped {} of {} captured frames",
-            1e3 / f50,
-            ring.dropped,
-            ring.pushed
-        );
-        text.push_str(&format!("\nGPU per frame {gpu_total:.2} ms:"));
-        for s in &shares {
-            text.push_str(&format!(
-                " {} {:.2} ms ({:.0}%);",
-                s["pass"].as_str().unwrap_or(""),
-                s["gpu_ms"].as_f64().unwrap_or(0.0),
-                100.0 * s["share"].as_f64().unwrap_or(0.0)
-            ));
-        }
-        if let (Some((n, path)), Some(_)) = (&o.screenshot_at, &outputs.screenshot) {
-            text.push_str(&format!(
-                "\n--screenshot-at {n} was not reached ({frames} frames); {path} was not written"
-            ));
-        }
-        if let Some(out) = outputs.trace {
-            let path = out.path().display().to_string();
-            out.write_whole(timing.chrome_trace().as_bytes())?;
-            text.push_str(&format!("\ntrace written to {path}"));
-        }
-        if let Some(out) = outputs.summary {
-            let shot = screenshot.as_ref().map(|s| {
-                let t = s.tracked.as_ref();
-                let corners = t.and_then(|t| t.pose).and_then(|p| {
-                    intrinsics.as_ref().map(|k| {
-                        pose::marker_corners(o.marker_size)
-                            .map(|c| k.project(p.rotation * c + p.translation))
-                    })
-                });
-                serde_json::json!({
-                    "path": s.path, "frame": s.frame, "sequence": s.sequence,
-                    "tracked_sequence": t.map(|t| t.sequence),
-                    "marker_id": t.and_then(|t| t.id),
-                    "detected_corners": t.and_then(|t| t.corners),
-                    "pose_corners": corners,
-                })
-            });
-            let v = serde_json::json!({
-                "frames": frames, "seconds": elapsed,
-                "frame_ms": {"p50": f50, "p95": f95, "p99": f99,
-                             "max": timing.frame_ms.iter().copied().fold(0.0, f64::max)},
-                "latency_ms": {"p50": l50, "p95": l95, "p99": l99},
-                "captured": ring.pushed, "dropped": ring.dropped,
-                "gpu_ms_per_frame": gpu_total, "passes": shares,
-                "swapchain_builds": rebuilds,
-                "screenshot": shot,
-            });
-            out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
-        }
-        Ok(text)
     }
 
     fn ensure_chains(&mut self) -> Result<()> {
@@ -580,47 +410,8 @@ impl App<'_> {
         Ok(0)
     }
 
-    fn on_resize(&mut self, w: u32, h: u32) {
-        self.window_size = (w, h);
-        if let Some(p) = &mut self.presenter {
-            p.resize(w, h);
-        }
-    }
-
-    fn act(&mut self, el: &ActiveEventLoop, a: Action) {
-        match a {
-            Action::Edit(e) => self.look.apply(e, self.style_silhouette),
-            Action::ToggleMarker => {
-                self.marker_on = !self.marker_on;
-                if !self.marker_on {
-                    self.pose = None;
-                }
-            }
-            Action::NextObject => {
-                self.object_index = (self.object_index + 1) % self.object_names.len()
-            }
-            Action::ToggleInfo => self.show_info = !self.show_info,
-            Action::ToggleHelp => self.show_help = !self.show_help,
-            Action::Screenshot => match self.save_screenshot() {
-                Ok(p) => eprintln!("npr-ar: screenshot {p}"),
-                Err(e) => eprintln!("npr-ar: screenshot failed: {e:#}"),
-            },
-            Action::Light(da, de) => {
-                self.light.0 += da;
-                self.light.1 = (self.light.1 + de).clamp(-85.0, 85.0);
-            }
-            Action::Quit => el.exit(),
-        }
-        if let Some(w) = &self.window {
-            w.set_title(&format!("npr-ar - {}", self.look.style.name));
-        }
-    }
-
     /// Next free `screenshots/npr-ar-NNNN.png`; never overwrites.
-    fn save_screenshot(&mut self) -> Result<String> {
-        let Some(pic) = &self.last_picture else {
-            bail!("no frame yet");
-        };
+    fn save_screenshot(&mut self, pic: &Frame) -> Result<String> {
         std::fs::create_dir_all(&self.o.screenshots)
             .with_context(|| format!("creating {}", self.o.screenshots))?;
         loop {
@@ -687,380 +478,6 @@ impl App<'_> {
         self.intrinsics = Some(k.clone());
         Ok(k)
     }
-
-    /// One camera frame through the whole loop.
-    fn process(&mut self, cf: crate::capture::source::CapturedFrame) -> Result<()> {
-        let t_frame = Instant::now();
-        self.timing
-            .span_between("captured", "capture", cf.captured, cf.captured);
-        let (w, h) = (cf.frame.width, cf.frame.height);
-        let k = self.intrinsics_for(w, h)?;
-        let frame = Arc::new(cf.frame);
-        if self.marker_on {
-            if let Some(t) = &self.tracker {
-                t.submit(frame.clone(), cf.sequence, cf.captured);
-            }
-        }
-        self.ensure_chains()?;
-        let minimized = self.window_size.0 == 0 || self.window_size.1 == 0;
-        if minimized {
-            // Nothing to show: skip the GPU work, keep the loop going
-            // (the frame still counts for --frames).
-            self.frames += 1;
-            return Ok(());
-        }
-        self.last_gpu.clear();
-        let t = Instant::now();
-        // Frames are recycled through `spare`: no 1.2 MB allocation per stage.
-        let mut picture = self.spare.pop().unwrap_or_else(|| Frame::new(1, 1));
-        match &mut self.pre {
-            Some(chain) if !chain.passes().is_empty() => {
-                chain.run(&self.ctx, &frame, &mut picture)?;
-            }
-            _ => {
-                // Vec::clone_from reuses the allocation.
-                (picture.width, picture.height) = (frame.width, frame.height);
-                picture.rgba.clone_from(&frame.rgba);
-            }
-        }
-        self.timing.span("pre filters", "render", t);
-        self.record_chain_gpu(true, Instant::now())?;
-        // The newest pose the tracker has (this frame's or an earlier one).
-        let tracked = if self.marker_on {
-            self.tracker.as_ref().and_then(|t| t.latest())
-        } else {
-            None
-        };
-        if let Some(tr) = &tracked {
-            if tr.sequence != self.last_tracked_seq {
-                self.last_tracked_seq = tr.sequence;
-                self.last_tracking_ms = (tr.finished - tr.started).as_secs_f64() * 1e3;
-                self.timing
-                    .span_between("detect + pose", "tracking", tr.started, tr.finished);
-                match tr.pose {
-                    Some(_) => {
-                        self.pose = Some(tr.clone());
-                        self.misses = 0;
-                    }
-                    None => {
-                        self.misses += 1;
-                        if self.misses > self.o.hold_frames {
-                            self.pose = None;
-                        }
-                    }
-                }
-            }
-        }
-        if let Some(pose) = self.pose.as_ref().and_then(|t| t.pose) {
-            let i = self.object()?;
-            let params = self.params(&pose, &k);
-            let t = Instant::now();
-            let drawn = self.objects[i]
-                .renderer
-                .render(&self.ctx, &picture, &params)?;
-            self.spare.push(std::mem::replace(&mut picture, drawn));
-            self.timing.span("objects", "render", t);
-            if let Some(ms) = self.objects[i].renderer.last_object_ms(&self.ctx)? {
-                self.last_gpu.push(("objects".into(), ms));
-                self.timing
-                    .gpu_spans(&[("objects".into(), ms)], Instant::now());
-            }
-        }
-        if let Some(chain) = self.post.as_mut().filter(|c| !c.passes().is_empty()) {
-            let t = Instant::now();
-            let mut out = self.spare.pop().unwrap_or_else(|| Frame::new(1, 1));
-            chain.run(&self.ctx, &picture, &mut out)?;
-            self.spare.push(std::mem::replace(&mut picture, out));
-            self.timing.span("post filters", "render", t);
-        }
-        self.record_chain_gpu(false, Instant::now())?;
-        for (label, ms) in &self.last_gpu {
-            self.totals.add(label, *ms);
-        }
-        self.frames += 1;
-        if let Some(old) = self.last_picture.replace(picture) {
-            self.spare.push(old);
-        }
-        self.spare.truncate(3);
-        if let Some((n, path)) = &self.o.screenshot_at {
-            if let Some(out) = self.outputs.screenshot.take_if(|_| *n == self.frames) {
-                let pic = self.last_picture.as_ref().unwrap();
-                let mut bytes = Vec::new();
-                encode_png(pic, &mut bytes)?;
-                out.write_whole(&bytes)?;
-                self.screenshot = Some(ScreenshotInfo {
-                    frame: self.frames,
-                    sequence: cf.sequence,
-                    tracked: self.pose.clone(),
-                    path: path.clone(),
-                });
-            }
-        }
-        self.show(Some(cf.captured))?;
-        self.timing.span("frame", "render", t_frame);
-        Ok(())
-    }
-
-    fn record_chain_gpu(&mut self, pre: bool, done: Instant) -> Result<()> {
-        let (chain, stage) = if pre {
-            (self.pre.as_ref(), "pre")
-        } else {
-            (self.post.as_ref(), "post")
-        };
-        let Some(chain) = chain.filter(|c| !c.passes().is_empty()) else {
-            return Ok(());
-        };
-        let spans = chain_spans(&self.ctx, chain, stage)?;
-        self.timing.gpu_spans(&spans, done);
-        self.last_gpu.extend(spans);
-        Ok(())
-    }
-
-    /// Overlays, then the window; `captured` is `None` when an old picture
-    /// is shown again (camera lost), which does not count as a frame.
-    fn show(&mut self, captured: Option<Instant>) -> Result<()> {
-        let Some(pic) = &self.last_picture else {
-            return Ok(());
-        };
-        let mut lines_top: Vec<String> = Vec::new();
-        if self.show_help {
-            lines_top.extend(HELP.iter().map(|s| s.to_string()));
-        } else if self.show_info {
-            lines_top = self.info_lines();
-        }
-        let status = match &self.last_status {
-            CaptureStatus::Lost(m) => Some(format!("{m} - reconnecting...")),
-            _ => None,
-        };
-        let mut shown;
-        let pic = if lines_top.is_empty() && status.is_none() {
-            pic
-        } else {
-            shown = pic.clone();
-            overlay::draw_box(&mut shown, &lines_top, false);
-            if let Some(s) = status {
-                overlay::draw_box(&mut shown, &[s], true);
-            }
-            &shown
-        };
-        let t = Instant::now();
-        let Some(p) = &mut self.presenter else {
-            return Ok(());
-        };
-        let outcome = self.ctx.present(p, &pic.rgba, pic.width, pic.height)?;
-        self.timing.span("present", "render", t);
-        if let (PresentOutcome::Presented, Some(c)) = (outcome, captured) {
-            self.timing.presented(c);
-        }
-        Ok(())
-    }
-
-    fn info_lines(&self) -> Vec<String> {
-        let recent = &self.timing.frame_ms[self.timing.frame_ms.len().saturating_sub(30)..];
-        let [p50, _, p99] = percentiles(recent);
-        let lat = self.timing.latency_ms.last().copied().unwrap_or(f64::NAN);
-        let ring = self.capture.ring.stats();
-        let mut v = vec![
-            format!(
-                "{:.1} fps  frame p50 {p50:.1} ms p99 {p99:.1} ms  latency {lat:.1} ms  dropped {}",
-                1e3 / p50,
-                ring.dropped
-            ),
-            self.look.describe(),
-        ];
-        let gpu: f64 = self.last_gpu.iter().map(|g| g.1).sum();
-        v.push(format!("GPU {gpu:.2} ms per frame:"));
-        for (label, ms) in &self.last_gpu {
-            v.push(format!("  {label:<22} {ms:6.2} ms"));
-        }
-        let marker = match (&self.pose, self.marker_on) {
-            (_, false) => "marker detection off".to_string(),
-            (Some(t), _) => format!(
-                "marker {} at {:.2} m, tracking {:.1} ms",
-                t.id.unwrap_or(0),
-                t.pose.map_or(0.0, |p| p.translation.length()),
-                self.last_tracking_ms
-            ),
-            (None, _) => format!("no marker, tracking {:.1} ms", self.last_tracking_ms),
-        };
-        v.push(format!(
-            "{}  object {}  {}",
-            marker,
-            self.object_names[self.object_index],
-            self.presenter
-                .as_ref()
-                .map(|p| p.mode_name())
-                .unwrap_or_default()
-        ));
-        v
-    }
-
-    fn tick(&mut self, el: &ActiveEventLoop) -> Result<()> {
-        let status = self.capture.status();
-        if status != self.last_status {
-            match &status {
-                CaptureStatus::Lost(m) => eprintln!("npr-ar: {m}; reconnecting"),
-                CaptureStatus::Running if matches!(self.last_status, CaptureStatus::Lost(_)) => {
-                    eprintln!("npr-ar: the source is back")
-                }
-                _ => {}
-            }
-            self.last_status = status.clone();
-        }
-        if self.o.resize_storm {
-            self.storm();
-        }
-        match self.capture.ring.wait_newest(Duration::from_millis(5)) {
-            Some(cf) => self.process(cf)?,
-            None => {
-                // Camera gone: keep the window alive with the last picture
-                // and the message, a few times a second.
-                if matches!(status, CaptureStatus::Lost(_))
-                    && self.last_lost_present.elapsed() > Duration::from_millis(200)
-                {
-                    self.last_lost_present = Instant::now();
-                    if self.last_picture.is_none() {
-                        let (w, h) = self.o.camera_size;
-                        self.last_picture = Some(Frame::new(w, h));
-                    }
-                    self.show(None)?;
-                }
-            }
-        }
-        if self.o.frames.is_some_and(|n| self.frames >= n) {
-            el.exit();
-        }
-        Ok(())
-    }
-
-    /// Test aid: a new window size every other frame, a fake minimize
-    /// (0 x 0, as Windows and some Wayland compositors report it) now and then.
-    fn storm(&mut self) {
-        const SIZES: [(u32, u32); 6] = [
-            (320, 240),
-            (800, 600),
-            (1, 1),
-            (0, 0),
-            (1024, 300),
-            (640, 480),
-        ];
-        self.storm_ticks += 1;
-        if self.storm_ticks % 2 == 1 {
-            return;
-        }
-        let (w, h) = SIZES[(self.storm_ticks / 2) as usize % SIZES.len()];
-        if w == 0 {
-            self.on_resize(0, 0);
-        } else if let Some(win) = &self.window {
-            if let Some(s) = win.request_inner_size(winit::dpi::PhysicalSize::new(w, h)) {
-                self.on_resize(s.width, s.height);
-            } else if self.window_size.0 == 0 {
-                // No Resized event will undo the fake minimize.
-                let s = win.inner_size();
-                self.on_resize(s.width, s.height);
-            }
-        }
-    }
-}
-
-impl ApplicationHandler for App<'_> {
-    fn resumed(&mut self, el: &ActiveEventLoop) {
-        if self.window.is_some() {
-            return;
-        }
-        el.set_control_flow(ControlFlow::Poll);
-        let (w, h) = self.o.camera_size;
-        let attrs = Window::default_attributes()
-            .with_title(format!("npr-ar - {}", self.look.style.name))
-            .with_inner_size(winit::dpi::PhysicalSize::new(w, h));
-        let made = (|| -> Result<(Window, Presenter)> {
-            let window = el.create_window(attrs).context("creating the window")?;
-            let size = window.inner_size();
-            let presenter = self.ctx.create_presenter(
-                window.display_handle()?.as_raw(),
-                window.window_handle()?.as_raw(),
-                (size.width, size.height),
-                self.o.present_mode,
-            )?;
-            Ok((window, presenter))
-        })();
-        match made {
-            Ok((w, p)) => {
-                let s = w.inner_size();
-                self.window_size = (s.width, s.height);
-                self.window = Some(w);
-                self.presenter = Some(p);
-            }
-            Err(e) => self.fail(el, e),
-        }
-    }
-
-    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        match event {
-            WindowEvent::CloseRequested => el.exit(),
-            WindowEvent::Resized(s) => self.on_resize(s.width, s.height),
-            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
-                if let Some(a) = action_for(&event.logical_key) {
-                    self.act(el, a);
-                }
-            }
-            WindowEvent::MouseInput {
-                state,
-                button: MouseButton::Left,
-                ..
-            } => {
-                self.drag = (state == ElementState::Pressed).then_some(self.cursor);
-            }
-            WindowEvent::CursorMoved { position, .. } => {
-                self.cursor = (position.x, position.y);
-                if let Some((x0, _)) = self.drag {
-                    self.spin += (position.x - x0) as f32 * 0.5;
-                    self.drag = Some((position.x, position.y));
-                }
-            }
-            _ => {}
-        }
-    }
-
-    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
-        if self.error.is_some() || self.presenter.is_none() {
-            return;
-        }
-        if let Err(e) = self.tick(el) {
-            self.fail(el, e);
-        }
-    }
-}
-
-/// GPU times of a chain's last frame; the passes of one step summed under
-/// "stage: filter xN".
-fn chain_spans(ctx: &Context, chain: &FilterChain, stage: &str) -> Result<Vec<(String, f64)>> {
-    let Some(t) = chain.last_timing(ctx)? else {
-        return Ok(Vec::new());
-    };
-    let mut spans: Vec<(String, f64)> = vec![(format!("{stage} upload"), t.upload_ms)];
-    let passes = chain.passes();
-    let mut i = 0;
-    while i < passes.len() {
-        let filter = passes[i].step.filter;
-        let (mut ms, mut n) = (0.0, 0);
-        while i < passes.len()
-            && std::ptr::eq(passes[i].step.filter, filter)
-            && passes[i].iteration == n
-        {
-            ms += t.pass_ms[i];
-            n += 1;
-            i += 1;
-        }
-        let label = if n > 1 {
-            format!("{stage}: {} x{n}", filter.name)
-        } else {
-            format!("{stage}: {}", filter.name)
-        };
-        spans.push((label, ms));
-    }
-    spans.push((format!("{stage} readback"), t.readback_ms));
-    Ok(spans)
 }
 
 fn encode_png(f: &Frame, w: impl std::io::Write) -> Result<()> {
@@ -1072,55 +489,4 @@ fn encode_png(f: &Frame, w: impl std::io::Write) -> Result<()> {
         image::ExtendedColorType::Rgba8,
     )?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn thesis_key_map() {
-        let ch = |c: &str| action_for(&Key::Character(c.into()));
-        assert_eq!(ch("a"), Some(Action::Edit(Edit::PreMean(true))));
-        // German y and US z reset the pre mean.
-        assert_eq!(ch("y"), Some(Action::Edit(Edit::PreMean(false))));
-        assert_eq!(ch("z"), ch("y"));
-        for (k, e) in [
-            ("s", Edit::PostMean(true)),
-            ("x", Edit::PostMean(false)),
-            ("d", Edit::Snn(true)),
-            ("c", Edit::Snn(false)),
-            ("f", Edit::Silhouette(true)),
-            ("v", Edit::Silhouette(false)),
-            ("g", Edit::Thicken(true)),
-            ("b", Edit::Thicken(false)),
-            ("h", Edit::NextShading),
-            ("j", Edit::NextEdgeMode),
-            ("k", Edit::NextColouring),
-            ("o", Edit::NextToonColours),
-        ] {
-            assert_eq!(ch(k), Some(Action::Edit(e)), "{k}");
-        }
-        assert_eq!(ch("m"), Some(Action::ToggleMarker));
-        assert_eq!(ch("l"), Some(Action::NextObject));
-        assert_eq!(ch("i"), Some(Action::ToggleInfo));
-        assert_eq!(ch("?"), Some(Action::ToggleHelp));
-        let named = |n| action_for(&Key::Named(n));
-        assert_eq!(named(NamedKey::F1), Some(Action::ToggleHelp));
-        assert_eq!(named(NamedKey::PrintScreen), Some(Action::Screenshot));
-        assert_eq!(named(NamedKey::Tab), Some(Action::Edit(Edit::NextStyle)));
-        assert!(matches!(
-            named(NamedKey::ArrowLeft),
-            Some(Action::Light(..))
-        ));
-        assert_eq!(ch("w"), None);
-        // Every key is in the help text.
-        let help = HELP.join("\n");
-        for k in [
-            "a / y,z", "s / x", "d / c", "f / v", "g / b", "j ", "k ", "h ", "l ", "o ", "m ",
-            "i ", "F1", "F12",
-        ] {
-            assert!(help.contains(k), "{k} missing from the help");
-        }
-    }
 }

@@ -1,10 +1,217 @@
-//! Text over the frame (help, timings, camera messages), drawn on the CPU
-//! into the finished picture just before it goes to the window: a few
-//! hundred glyphs cost microseconds, far less than a text pipeline.
+//! Text over the frame (help, timings, camera messages). [`OverlayPass`]
+//! draws it into the frame's picture on the GPU (`glsl/overlay/text.comp`),
+//! so the picture never comes back to the CPU to be written on; `draw_box`
+//! is the CPU reference it matches byte for byte.
 #![forbid(unsafe_code)]
 
 use crate::frame::Frame;
+use crate::gpu::{
+    self, vk, Access, Binding, Buffer, Context, DescriptorPool, FrameRecorder, Image,
+    MemoryLocation, Pipeline, PipelineLayout,
+};
 use font8x8::legacy::BASIC_LEGACY;
+
+/// Characters per frame the overlay holds (both boxes).
+const MAX_CHARS: usize = 64 * 160;
+const FONT_WORDS: usize = 256;
+
+/// A box's place and size in a frame (`draw_box`'s arithmetic).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct BoxGeometry {
+    y0: u32,
+    w: u32,
+    h: u32,
+    scale: u32,
+    cols: u32,
+}
+
+fn box_geometry(width: u32, height: u32, lines: &[String], bottom: bool) -> Option<BoxGeometry> {
+    if lines.is_empty() || width < 8 || height < 8 {
+        return None;
+    }
+    let s = scale_for(width);
+    let cols = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32;
+    let w = (cols * 8 * s + 8 * s).min(width);
+    let h = (lines.len() as u32 * 10 * s + 6 * s).min(height);
+    let y0 = if bottom { height - h } else { 0 };
+    Some(BoxGeometry {
+        y0,
+        w,
+        h,
+        scale: s,
+        cols,
+    })
+}
+
+struct SlotState {
+    text: Buffer,
+    /// The picture the set binds, by id.
+    bound: Option<(u64, DescriptorPool, vk::DescriptorSet)>,
+}
+
+/// The overlay's compute pass, with a text buffer per frame slot.
+pub struct OverlayPass {
+    layout: PipelineLayout,
+    pipeline: Pipeline,
+    slots: Vec<SlotState>,
+}
+
+impl OverlayPass {
+    pub fn new(ctx: &Context) -> gpu::Result<OverlayPass> {
+        let spirv = crate::shaders::spirv("text.comp")
+            .ok_or_else(|| gpu::GpuError::MissingShader("text.comp".into()))?;
+        let layout = ctx.create_pipeline_layout(
+            "overlay",
+            &[
+                vk::DescriptorType::STORAGE_IMAGE,
+                vk::DescriptorType::STORAGE_BUFFER,
+            ],
+            vk::ShaderStageFlags::COMPUTE,
+            28,
+        )?;
+        match ctx.create_compute_pipeline("overlay text", &layout, spirv) {
+            Ok(pipeline) => Ok(OverlayPass {
+                layout,
+                pipeline,
+                slots: Vec::new(),
+            }),
+            Err(e) => {
+                ctx.destroy_pipeline_layout(layout);
+                Err(e)
+            }
+        }
+    }
+
+    fn slot(&mut self, ctx: &Context, slot: usize, picture: &Image) -> gpu::Result<()> {
+        while self.slots.len() <= slot {
+            let mut text = ctx.create_buffer(
+                "overlay text",
+                ((FONT_WORDS + MAX_CHARS) * 4) as u64,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                MemoryLocation::CpuToGpu,
+            )?;
+            let words = text.mapped_mut().expect("host-visible");
+            for (i, glyph) in BASIC_LEGACY.iter().enumerate() {
+                words[i * 8..i * 8 + 8].copy_from_slice(glyph);
+            }
+            self.slots.push(SlotState { text, bound: None });
+        }
+        let st = &mut self.slots[slot];
+        if st.bound.as_ref().is_some_and(|b| b.0 == picture.id()) {
+            return Ok(());
+        }
+        if let Some((_, pool, _)) = st.bound.take() {
+            // The set may be in a frame still running.
+            ctx.wait_idle()?;
+            ctx.destroy_descriptor_pool(pool);
+        }
+        let pool = ctx.create_descriptor_pool(
+            "overlay",
+            1,
+            &[
+                (vk::DescriptorType::STORAGE_IMAGE, 1),
+                (vk::DescriptorType::STORAGE_BUFFER, 1),
+            ],
+        )?;
+        match ctx.create_descriptor_set(
+            "overlay",
+            &pool,
+            &self.layout,
+            &[
+                Binding::StorageImage(picture),
+                Binding::StorageBuffer(&st.text),
+            ],
+        ) {
+            Ok(set) => {
+                st.bound = Some((picture.id(), pool, set));
+                Ok(())
+            }
+            Err(e) => {
+                ctx.destroy_descriptor_pool(pool);
+                Err(e)
+            }
+        }
+    }
+
+    /// Records `top` (a box at the top) and `bottom` over `picture`, as
+    /// `draw_box` would draw them; nothing when both are empty.
+    pub fn record(
+        &mut self,
+        ctx: &Context,
+        fr: &mut FrameRecorder<'_, '_>,
+        picture: &Image,
+        top: &[String],
+        bottom: &[String],
+    ) -> gpu::Result<()> {
+        let (w, h) = (picture.width, picture.height);
+        let boxes: Vec<(BoxGeometry, &[String])> = [(top, false), (bottom, true)]
+            .into_iter()
+            .filter_map(|(l, b)| box_geometry(w, h, l, b).map(|g| (g, l)))
+            .collect();
+        if boxes.is_empty() {
+            return Ok(());
+        }
+        let slot = fr.slot();
+        self.slot(ctx, slot, picture)?;
+        let st = &mut self.slots[slot];
+        let mut firsts = Vec::new();
+        {
+            let words = st.text.mapped_mut().expect("host-visible");
+            let mut at = 0usize;
+            for (g, lines) in &boxes {
+                let cols = g.cols as usize;
+                let n = lines.len() * cols;
+                if at + n > MAX_CHARS {
+                    break;
+                }
+                firsts.push(at as u32);
+                for (li, line) in lines.iter().enumerate() {
+                    let mut chars = line.chars();
+                    for k in 0..cols {
+                        let c = chars.next().map_or(0u32, |c| {
+                            if c.is_ascii() {
+                                c as u32
+                            } else {
+                                b'?' as u32
+                            }
+                        });
+                        let o = (FONT_WORDS + at + li * cols + k) * 4;
+                        words[o..o + 4].copy_from_slice(&c.to_le_bytes());
+                    }
+                }
+                at += n;
+            }
+        }
+        let (set, text) = (st.bound.as_ref().expect("bound").2, &st.text);
+        fr.buffer(text, Access::HostWrite);
+        for ((g, lines), first) in boxes.iter().zip(firsts) {
+            fr.buffer(text, Access::ComputeStorageRead);
+            fr.image(picture, Access::ComputeReadWrite);
+            let mut push = Vec::with_capacity(28);
+            for v in [g.y0, g.w, g.h, g.scale, lines.len() as u32, g.cols, first] {
+                push.extend_from_slice(&v.to_le_bytes());
+            }
+            let rec = fr.rec();
+            rec.bind(&self.pipeline, set);
+            rec.push_constants(&self.layout, &push);
+            rec.dispatch(g.w.div_ceil(16), g.h.div_ceil(16));
+        }
+        fr.mark("overlay", 1);
+        Ok(())
+    }
+
+    /// Destroys the pass; no frame using it may be in flight.
+    pub fn destroy(self, ctx: &Context) {
+        for st in self.slots {
+            if let Some((_, pool, _)) = st.bound {
+                ctx.destroy_descriptor_pool(pool);
+            }
+            ctx.destroy_buffer(st.text);
+        }
+        ctx.destroy_pipeline(self.pipeline);
+        ctx.destroy_pipeline_layout(self.layout);
+    }
+}
 
 /// Pixel scale of the 8x8 glyphs for a frame of this width.
 pub fn scale_for(width: u32) -> u32 {

@@ -3,7 +3,7 @@
 //! has (older ones are skipped) and publishes the newest pose.
 #![forbid(unsafe_code)]
 
-use crate::frame::Frame;
+use crate::capture::source::Pixels;
 use crate::tracking::{
     apriltag::AprilTagDetector,
     filter::{OneEuroConfig, PoseFilter},
@@ -38,7 +38,7 @@ pub struct Tracked {
 }
 
 struct Job {
-    frame: Arc<Frame>,
+    frame: Arc<Pixels>,
     sequence: u64,
     captured: Instant,
 }
@@ -84,7 +84,8 @@ impl Tracker {
                     };
                     let Some(job) = job else { continue };
                     let started = Instant::now();
-                    let f = &job.frame;
+                    // Native camera formats are unpacked here, off the render thread.
+                    let f = job.frame.to_rgba();
                     let gray = Gray::from_rgba(f.width as usize, f.height as usize, &f.rgba);
                     let found = match detector.detect(&gray) {
                         Ok(d) => d,
@@ -144,7 +145,7 @@ impl Tracker {
     }
 
     /// Gives the tracker a new frame (replacing one it has not started).
-    pub fn submit(&self, frame: Arc<Frame>, sequence: u64, captured: Instant) {
+    pub fn submit(&self, frame: Arc<Pixels>, sequence: u64, captured: Instant) {
         *self.shared.job.lock().unwrap_or_else(|e| e.into_inner()) = Some(Job {
             frame,
             sequence,

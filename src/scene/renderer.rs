@@ -10,8 +10,8 @@
 use super::mesh::Mesh;
 use crate::frame::Frame;
 use crate::gpu::{
-    self, vk, Access, Barrier, Binding, Buffer, CommandStream, Context, DepthTest, DescriptorPool,
-    GraphicsPipelineDesc, Image, MemoryLocation, Pipeline, PipelineLayout, TimestampPool,
+    self, vk, Access, Binding, Buffer, Context, DepthTest, DescriptorPool, FrameRecorder,
+    GraphicsPipelineDesc, Image, MemoryLocation, Pipeline, PipelineLayout, RoundTrip,
 };
 use crate::shaders;
 use glam::{Mat4, Vec3};
@@ -77,31 +77,32 @@ impl DrawParams {
 const COLOR_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
 const UBO_BYTES: u64 = 2 * 64 + 6 * 16;
+/// Uniform buffers and descriptor sets: one per frame slot.
+const SLOTS: usize = 3;
 
-struct Targets {
-    width: u32,
-    height: u32,
-    color: Image,
-    depth: Image,
-    staging: Buffer,
-    readback: Buffer,
-    stream: CommandStream,
-    timestamps: TimestampPool,
+/// The model's vertex and index buffers.
+struct Geometry {
+    vertices: Buffer,
+    indices: Buffer,
+    count: u32,
 }
 
+/// Built field by field; a half-built renderer is destroyed by the same
+/// [`ObjectRenderer::destroy`] as a whole one.
 pub struct ObjectRenderer {
     layout: PipelineLayout,
     /// Toon, Gooch, Phong.
     fill: Vec<Pipeline>,
     outline_lines: Option<Pipeline>,
-    outline_offset: Pipeline,
-    pool: DescriptorPool,
-    set: vk::DescriptorSet,
-    ubo: Buffer,
-    vertices: Buffer,
-    indices: Buffer,
-    index_count: u32,
-    targets: Option<Targets>,
+    outline_offset: Option<Pipeline>,
+    pool: Option<DescriptorPool>,
+    /// Per frame slot: the uniforms the host writes while recording.
+    ubos: Vec<Buffer>,
+    sets: Vec<vk::DescriptorSet>,
+    geometry: Option<Geometry>,
+    /// Per frame slot.
+    depth: Vec<Option<Image>>,
+    round_trip: Option<RoundTrip>,
     max_line_width: f32,
 }
 
@@ -119,6 +120,35 @@ fn vertex_bytes(mesh: &Mesh) -> Vec<u8> {
     v
 }
 
+fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
+    if mesh.indices.is_empty() {
+        return Err(gpu::GpuError::Unsupported(
+            "the model has no triangles".into(),
+        ));
+    }
+    let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let vertices = ctx.create_buffer_with_data(
+        "model vertices",
+        &vertex_bytes(mesh),
+        vk::BufferUsageFlags::VERTEX_BUFFER,
+    )?;
+    match ctx.create_buffer_with_data(
+        "model indices",
+        &index_bytes,
+        vk::BufferUsageFlags::INDEX_BUFFER,
+    ) {
+        Ok(indices) => Ok(Geometry {
+            vertices,
+            indices,
+            count: mesh.indices.len() as u32,
+        }),
+        Err(e) => {
+            ctx.destroy_buffer(vertices);
+            Err(e)
+        }
+    }
+}
+
 impl ObjectRenderer {
     pub fn new(ctx: &Context, mesh: &Mesh) -> gpu::Result<ObjectRenderer> {
         if mesh.indices.is_empty() {
@@ -133,22 +163,30 @@ impl ObjectRenderer {
             stages,
             8,
         )?;
-        // Built in order; `parts` owns what exists so far for error paths.
-        let mut parts = Parts {
-            layout: Some(layout),
-            ..Default::default()
+        let mut r = ObjectRenderer {
+            layout,
+            fill: Vec::new(),
+            outline_lines: None,
+            outline_offset: None,
+            pool: None,
+            ubos: Vec::new(),
+            sets: Vec::new(),
+            geometry: None,
+            depth: Vec::new(),
+            round_trip: None,
+            max_line_width: ctx.info().line_width_range[1],
         };
-        match Self::build(ctx, mesh, &mut parts) {
-            Ok(r) => Ok(r),
+        match r.build(ctx, mesh) {
+            Ok(()) => Ok(r),
             Err(e) => {
-                parts.destroy(ctx);
+                r.destroy(ctx);
                 Err(e)
             }
         }
     }
 
-    fn build(ctx: &Context, mesh: &Mesh, parts: &mut Parts) -> gpu::Result<ObjectRenderer> {
-        let layout = parts.layout.as_ref().unwrap();
+    fn build(&mut self, ctx: &Context, mesh: &Mesh) -> gpu::Result<()> {
+        let layout = &self.layout;
         let vs = spirv("object.vert")?;
         let desc =
             |name, fs, cull, polygon_mode, depth_compare, depth_write, dynamic_line_width| {
@@ -211,83 +249,42 @@ impl ObjectRenderer {
         }
         let made = ctx.build_pipelines(&descs, |d| ctx.create_graphics_pipeline(layout, d))?;
         let mut made = made.into_iter();
-        parts.pipelines.extend(made.by_ref().take(3));
-        parts.outline_offset = made.next();
-        parts.outline_lines = made.next();
-        parts.ubo = Some(ctx.create_buffer(
-            "object uniforms",
-            UBO_BYTES,
-            vk::BufferUsageFlags::UNIFORM_BUFFER,
-            MemoryLocation::CpuToGpu,
-        )?);
-        parts.pool = Some(ctx.create_descriptor_pool(
+        self.fill.extend(made.by_ref().take(3));
+        self.outline_offset = made.next();
+        self.outline_lines = made.next();
+        let pool = self.pool.insert(ctx.create_descriptor_pool(
             "object sets",
-            1,
-            &[(vk::DescriptorType::UNIFORM_BUFFER, 1)],
+            SLOTS as u32,
+            &[(vk::DescriptorType::UNIFORM_BUFFER, SLOTS as u32)],
         )?);
-        let set = ctx.create_descriptor_set(
-            "object set",
-            parts.pool.as_ref().unwrap(),
-            layout,
-            &[Binding::Uniform(parts.ubo.as_ref().unwrap())],
-        )?;
-        let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-        parts.vertices = Some(ctx.create_buffer_with_data(
-            "model vertices",
-            &vertex_bytes(mesh),
-            vk::BufferUsageFlags::VERTEX_BUFFER,
-        )?);
-        parts.indices = Some(ctx.create_buffer_with_data(
-            "model indices",
-            &index_bytes,
-            vk::BufferUsageFlags::INDEX_BUFFER,
-        )?);
-        Ok(ObjectRenderer {
-            layout: parts.layout.take().unwrap(),
-            fill: std::mem::take(&mut parts.pipelines),
-            outline_lines: parts.outline_lines.take(),
-            outline_offset: parts.outline_offset.take().unwrap(),
-            pool: parts.pool.take().unwrap(),
-            set,
-            ubo: parts.ubo.take().unwrap(),
-            vertices: parts.vertices.take().unwrap(),
-            indices: parts.indices.take().unwrap(),
-            index_count: mesh.indices.len() as u32,
-            targets: None,
-            max_line_width: info.line_width_range[1],
-        })
+        for i in 0..SLOTS {
+            self.ubos.push(ctx.create_buffer(
+                &format!("object uniforms {i}"),
+                UBO_BYTES,
+                vk::BufferUsageFlags::UNIFORM_BUFFER,
+                MemoryLocation::CpuToGpu,
+            )?);
+            self.sets.push(ctx.create_descriptor_set(
+                &format!("object set {i}"),
+                pool,
+                &self.layout,
+                &[Binding::Uniform(&self.ubos[i])],
+            )?);
+        }
+        self.geometry = Some(upload_geometry(ctx, mesh)?);
+        Ok(())
     }
 
     /// Draws another model from now on; the pipelines stay (they do not
     /// depend on the mesh), so switching objects compiles nothing.
     pub fn replace_mesh(&mut self, ctx: &Context, mesh: &Mesh) -> gpu::Result<()> {
-        if mesh.indices.is_empty() {
-            return Err(gpu::GpuError::Unsupported(
-                "the model has no triangles".into(),
-            ));
-        }
-        let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-        let vertices = ctx.create_buffer_with_data(
-            "model vertices",
-            &vertex_bytes(mesh),
-            vk::BufferUsageFlags::VERTEX_BUFFER,
-        )?;
-        let indices = match ctx.create_buffer_with_data(
-            "model indices",
-            &index_bytes,
-            vk::BufferUsageFlags::INDEX_BUFFER,
-        ) {
-            Ok(b) => b,
-            Err(e) => {
-                ctx.destroy_buffer(vertices);
-                return Err(e);
-            }
-        };
-        // The old buffers may be in a submitted frame.
+        let new = upload_geometry(ctx, mesh)?;
+        // The old buffers may be in a frame still in flight.
         ctx.wait_idle()?;
-        ctx.destroy_buffer(std::mem::replace(&mut self.vertices, vertices));
-        ctx.destroy_buffer(std::mem::replace(&mut self.indices, indices));
-        self.index_count = mesh.indices.len() as u32;
+        if let Some(old) = self.geometry.replace(new) {
+            ctx.destroy_buffer(old.vertices);
+            ctx.destroy_buffer(old.indices);
+        }
         Ok(())
     }
 
@@ -303,119 +300,105 @@ impl ObjectRenderer {
         }
     }
 
-    /// Draws the model over `background` and returns the composite.
+    /// Draws the model over `background` and returns the composite (a
+    /// one-frame round trip; a frame loop uses [`ObjectRenderer::record`]).
     pub fn render(
         &mut self,
         ctx: &Context,
         background: &Frame,
         params: &DrawParams,
     ) -> gpu::Result<Frame> {
-        self.prepare(ctx, background.width, background.height)?;
-        self.write_uniforms(params);
+        let mut rt = match self.round_trip.take() {
+            Some(r) => r,
+            None => ctx.create_round_trip("object")?,
+        };
+        let mut out = Frame::new(1, 1);
+        let r = rt.run(ctx, background, &mut out, |fr, picture| {
+            self.record(ctx, fr, picture, params)
+        });
+        self.round_trip = Some(rt);
+        r.map(|_| out)
+    }
+
+    /// Records the object drawn into `picture` (RGBA8, kept: the object
+    /// lands on what is there), with the slot's depth buffer; marked "objects".
+    pub fn record(
+        &mut self,
+        ctx: &Context,
+        fr: &mut FrameRecorder<'_, '_>,
+        picture: &Image,
+        params: &DrawParams,
+    ) -> gpu::Result<()> {
+        let slot = fr.slot();
+        if slot >= SLOTS {
+            return Err(gpu::GpuError::Unsupported(format!(
+                "frame slot {slot} (at most {SLOTS})"
+            )));
+        }
+        let (w, h) = (picture.width, picture.height);
+        self.prepare_depth(ctx, slot, w, h)?;
+        self.write_uniforms(slot, params);
         let method = self.outline_method(params);
-        let t = self.targets.as_mut().unwrap();
-        let bytes = background.rgba.len();
-        t.staging.mapped_mut().expect("host-visible")[..bytes].copy_from_slice(&background.rgba);
-        let (w, h) = (t.width, t.height);
         let offsets = match method {
             OutlineMethod::OffsetBackFaces => disc_offsets(params.silhouette * 0.5, w, h),
             OutlineMethod::WideLines => Vec::new(),
         };
-        let this = &*self;
-        let t = this.targets.as_ref().unwrap();
-        ctx.record(&t.stream, |rec| {
-            rec.reset_timestamps(&t.timestamps);
-            rec.timestamp(&t.timestamps, 0);
-            rec.barrier(&[
-                Barrier::Image {
-                    image: &t.color,
-                    from: &[Access::AnyPrevious],
-                    to: &[Access::TransferWrite],
-                },
-                Barrier::Image {
-                    image: &t.depth,
-                    from: &[Access::AnyPrevious],
-                    to: &[Access::DepthAttachment],
-                },
-                // Uniforms written by the host before this submission.
-                Barrier::Memory {
-                    from: &[Access::HostWrite],
-                    to: &[Access::AnyShaderRead],
-                },
-            ]);
-            rec.copy_buffer_to_image(&t.staging, &t.color, w);
-            rec.barrier(&[Barrier::Image {
-                image: &t.color,
-                from: &[Access::TransferWrite],
-                to: &[Access::ColorAttachmentLoad],
-            }]);
-            rec.timestamp(&t.timestamps, 1);
-            rec.begin_rendering(&t.color, Some(&t.depth), vk::AttachmentLoadOp::LOAD);
-            let fill = match params.shading {
-                Shading::Toon => &this.fill[0],
-                Shading::Gooch => &this.fill[1],
-                Shading::Phong => &this.fill[2],
-            };
-            rec.bind(fill, this.set);
-            rec.bind_geometry(&this.vertices, &this.indices);
-            rec.push_constants(&this.layout, &[0u8; 8]);
-            rec.draw_indexed(this.index_count);
-            if params.silhouette > 0.0 {
-                match method {
-                    OutlineMethod::WideLines => {
-                        rec.bind(this.outline_lines.as_ref().unwrap(), this.set);
-                        rec.set_line_width(params.silhouette);
-                        rec.push_constants(&this.layout, &[0u8; 8]);
-                        rec.draw_indexed(this.index_count);
-                    }
-                    OutlineMethod::OffsetBackFaces => {
-                        rec.bind(&this.outline_offset, this.set);
-                        for o in &offsets {
-                            let mut b = [0u8; 8];
-                            b[..4].copy_from_slice(&o[0].to_le_bytes());
-                            b[4..].copy_from_slice(&o[1].to_le_bytes());
-                            rec.push_constants(&this.layout, &b);
-                            rec.draw_indexed(this.index_count);
-                        }
+        let depth = self.depth[slot].as_ref().expect("prepared");
+        let g = self.geometry.as_ref().expect("built");
+        let set = self.sets[slot];
+        fr.buffer(&self.ubos[slot], Access::HostWrite);
+        fr.image(picture, Access::ColorAttachmentLoad);
+        fr.image_discard(depth, Access::DepthAttachment);
+        let rec = fr.rec();
+        rec.begin_rendering(picture, Some(depth), vk::AttachmentLoadOp::LOAD);
+        let fill = match params.shading {
+            Shading::Toon => &self.fill[0],
+            Shading::Gooch => &self.fill[1],
+            Shading::Phong => &self.fill[2],
+        };
+        rec.bind(fill, set);
+        rec.bind_geometry(&g.vertices, &g.indices);
+        rec.push_constants(&self.layout, &[0u8; 8]);
+        rec.draw_indexed(g.count);
+        if params.silhouette > 0.0 {
+            match method {
+                OutlineMethod::WideLines => {
+                    rec.bind(self.outline_lines.as_ref().expect("wide lines"), set);
+                    rec.set_line_width(params.silhouette);
+                    rec.push_constants(&self.layout, &[0u8; 8]);
+                    rec.draw_indexed(g.count);
+                }
+                OutlineMethod::OffsetBackFaces => {
+                    rec.bind(self.outline_offset.as_ref().expect("built"), set);
+                    for o in &offsets {
+                        let mut b = [0u8; 8];
+                        b[..4].copy_from_slice(&o[0].to_le_bytes());
+                        b[4..].copy_from_slice(&o[1].to_le_bytes());
+                        rec.push_constants(&self.layout, &b);
+                        rec.draw_indexed(g.count);
                     }
                 }
             }
-            rec.end_rendering();
-            rec.timestamp(&t.timestamps, 2);
-            rec.barrier(&[Barrier::Image {
-                image: &t.color,
-                from: &[Access::ColorAttachmentLoad],
-                to: &[Access::TransferRead],
-            }]);
-            rec.copy_image_to_buffer(&t.color, &t.readback, w);
-            rec.barrier(&[Barrier::Memory {
-                from: &[Access::TransferWrite],
-                to: &[Access::HostRead],
-            }]);
-            rec.timestamp(&t.timestamps, 3);
-            Ok(())
-        })?;
-        ctx.submit(&t.stream)?;
-        ctx.wait(&t.stream)?;
-        let mut out = Frame::new(w, h);
-        out.rgba
-            .copy_from_slice(&t.readback.mapped().expect("host-visible")[..bytes]);
-        Ok(out)
+        }
+        rec.end_rendering();
+        fr.mark("objects", 1);
+        Ok(())
     }
 
-    /// GPU time of the object passes (fill + silhouette) of the last frame, ms.
-    pub fn last_object_ms(&self, ctx: &Context) -> gpu::Result<Option<f64>> {
-        let Some(t) = &self.targets else {
+    /// GPU time of the object passes (fill + silhouette) of the last
+    /// [`ObjectRenderer::render`], ms.
+    pub fn last_object_ms(&mut self, ctx: &Context) -> gpu::Result<Option<f64>> {
+        let Some(rt) = &mut self.round_trip else {
             return Ok(None);
         };
-        if !ctx.info().timestamps {
-            return Ok(None);
-        }
-        let ts = ctx.read_timestamps_ms(&t.timestamps, 4)?;
-        Ok(Some(ts[2] - ts[1]))
+        Ok(rt
+            .times(ctx)?
+            .into_iter()
+            .find(|m| m.0 == "objects")
+            .map(|m| m.2))
     }
 
-    fn write_uniforms(&mut self, p: &DrawParams) {
+    fn write_uniforms(&mut self, slot: usize, p: &DrawParams) {
         let mut b = Vec::with_capacity(UBO_BYTES as usize);
         let mvp = p.proj * p.view;
         for m in [mvp, p.view] {
@@ -436,118 +419,59 @@ impl ObjectRenderer {
                 b.extend_from_slice(&f.to_le_bytes());
             }
         }
-        self.ubo.mapped_mut().expect("host-visible")[..b.len()].copy_from_slice(&b);
+        // The slot's previous frame has finished (its fence): safe to overwrite.
+        self.ubos[slot].mapped_mut().expect("host-visible")[..b.len()].copy_from_slice(&b);
     }
 
-    fn prepare(&mut self, ctx: &Context, width: u32, height: u32) -> gpu::Result<()> {
-        if let Some(t) = &self.targets {
-            if (t.width, t.height) == (width, height) {
+    fn prepare_depth(&mut self, ctx: &Context, slot: usize, w: u32, h: u32) -> gpu::Result<()> {
+        if self.depth.len() <= slot {
+            self.depth.resize_with(slot + 1, || None);
+        }
+        if let Some(d) = &self.depth[slot] {
+            if (d.width, d.height) == (w, h) {
                 return Ok(());
             }
         }
-        if let Some(t) = self.targets.take() {
-            destroy_targets(ctx, t);
+        if let Some(d) = self.depth[slot].take() {
+            ctx.wait_idle()?;
+            ctx.destroy_image(d);
         }
-        let bytes = width as u64 * height as u64 * 4;
-        let color = ctx.create_image(
-            "object colour target",
-            width,
-            height,
-            COLOR_FORMAT,
-            vk::ImageUsageFlags::COLOR_ATTACHMENT
-                | vk::ImageUsageFlags::TRANSFER_SRC
-                | vk::ImageUsageFlags::TRANSFER_DST,
-        )?;
-        let rest = (|| -> gpu::Result<_> {
-            let depth = ctx.create_image(
-                "object depth",
-                width,
-                height,
-                DEPTH_FORMAT,
-                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
-            )?;
-            let staging = ctx.create_buffer(
-                "object background",
-                bytes,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                MemoryLocation::CpuToGpu,
-            );
-            let staging = match staging {
-                Ok(s) => s,
-                Err(e) => {
-                    ctx.destroy_image(depth);
-                    return Err(e);
-                }
-            };
-            let readback = match ctx.create_buffer(
-                "object readback",
-                bytes,
-                vk::BufferUsageFlags::TRANSFER_DST,
-                MemoryLocation::GpuToCpu,
-            ) {
-                Ok(r) => r,
-                Err(e) => {
-                    ctx.destroy_buffer(staging);
-                    ctx.destroy_image(depth);
-                    return Err(e);
-                }
-            };
-            let stream = ctx.create_stream("object frame");
-            let timestamps = ctx.create_timestamps("object timestamps", 4);
-            match (stream, timestamps) {
-                (Ok(s), Ok(t)) => Ok((depth, staging, readback, s, t)),
-                (s, t) => {
-                    if let Ok(s) = s {
-                        ctx.destroy_stream(s);
-                    }
-                    if let Ok(t) = t {
-                        ctx.destroy_timestamps(t);
-                    }
-                    ctx.destroy_buffer(readback);
-                    ctx.destroy_buffer(staging);
-                    ctx.destroy_image(depth);
-                    Err(gpu::GpuError::Unsupported(
-                        "cannot create the object frame's command stream".into(),
-                    ))
-                }
-            }
-        })();
-        match rest {
-            Ok((depth, staging, readback, stream, timestamps)) => {
-                self.targets = Some(Targets {
-                    width,
-                    height,
-                    color,
-                    depth,
-                    staging,
-                    readback,
-                    stream,
-                    timestamps,
-                });
-                Ok(())
-            }
-            Err(e) => {
-                ctx.destroy_image(color);
-                Err(e)
-            }
-        }
+        self.depth[slot] = Some(ctx.create_image(
+            "object depth",
+            w,
+            h,
+            DEPTH_FORMAT,
+            vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+        )?);
+        Ok(())
     }
 
+    /// Destroys everything; no frame drawing the object may be in flight.
     pub fn destroy(mut self, ctx: &Context) {
-        if let Some(t) = self.targets.take() {
-            destroy_targets(ctx, t);
+        if let Some(rt) = self.round_trip.take() {
+            ctx.destroy_round_trip(rt);
         }
-        for p in self.fill.drain(..) {
+        for d in self.depth.drain(..).flatten() {
+            ctx.destroy_image(d);
+        }
+        for p in self
+            .fill
+            .drain(..)
+            .chain(self.outline_lines.take())
+            .chain(self.outline_offset.take())
+        {
             ctx.destroy_pipeline(p);
         }
-        if let Some(p) = self.outline_lines.take() {
-            ctx.destroy_pipeline(p);
+        if let Some(p) = self.pool.take() {
+            ctx.destroy_descriptor_pool(p);
         }
-        ctx.destroy_pipeline(self.outline_offset);
-        ctx.destroy_descriptor_pool(self.pool);
-        ctx.destroy_buffer(self.ubo);
-        ctx.destroy_buffer(self.vertices);
-        ctx.destroy_buffer(self.indices);
+        for b in self.ubos.drain(..) {
+            ctx.destroy_buffer(b);
+        }
+        if let Some(g) = self.geometry.take() {
+            ctx.destroy_buffer(g.vertices);
+            ctx.destroy_buffer(g.indices);
+        }
         ctx.destroy_pipeline_layout(self.layout);
     }
 }
@@ -568,51 +492,4 @@ fn disc_offsets(radius: f32, width: u32, height: u32) -> Vec<[f32; 2]> {
         }
     }
     out
-}
-
-fn destroy_targets(ctx: &Context, t: Targets) {
-    ctx.destroy_stream(t.stream);
-    ctx.destroy_timestamps(t.timestamps);
-    ctx.destroy_buffer(t.readback);
-    ctx.destroy_buffer(t.staging);
-    ctx.destroy_image(t.depth);
-    ctx.destroy_image(t.color);
-}
-
-/// What `build` has made so far.
-#[derive(Default)]
-struct Parts {
-    layout: Option<PipelineLayout>,
-    pipelines: Vec<Pipeline>,
-    outline_lines: Option<Pipeline>,
-    outline_offset: Option<Pipeline>,
-    ubo: Option<Buffer>,
-    pool: Option<DescriptorPool>,
-    vertices: Option<Buffer>,
-    indices: Option<Buffer>,
-}
-
-impl Parts {
-    fn destroy(mut self, ctx: &Context) {
-        for p in self
-            .pipelines
-            .drain(..)
-            .chain(self.outline_lines.take())
-            .chain(self.outline_offset.take())
-        {
-            ctx.destroy_pipeline(p);
-        }
-        if let Some(p) = self.pool.take() {
-            ctx.destroy_descriptor_pool(p);
-        }
-        for b in [self.ubo.take(), self.vertices.take(), self.indices.take()]
-            .into_iter()
-            .flatten()
-        {
-            ctx.destroy_buffer(b);
-        }
-        if let Some(l) = self.layout.take() {
-            ctx.destroy_pipeline_layout(l);
-        }
-    }
 }

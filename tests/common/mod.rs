@@ -20,9 +20,9 @@ pub fn validating_context() -> Context {
 
 /// Destroys the context, asserting zero validation messages and no leaks.
 pub fn finish(ctx: Context) {
-    let (report, leaks) = ctx.finish();
-    assert_eq!(report.total(), 0, "validation messages: {report:?}");
-    assert_eq!(leaks, 0, "leaked GPU allocations");
+    if let Err(e) = ctx.finish_checked() {
+        panic!("{e}");
+    }
 }
 
 /// Per-channel comparison statistics of two frames.

@@ -1,0 +1,139 @@
+//! A pass that reads the previous frame's output: the picture becomes the
+//! integer mean of itself and the history image, which then holds the
+//! result for the next frame (`glsl/history/blend.comp`). One history image
+//! serves every frame slot, so frame N+1 reads what frame N wrote, perhaps
+//! while frame N is still in flight: the frame recorder orders the two.
+#![forbid(unsafe_code)]
+
+use crate::gpu::{
+    self, vk, Access, Binding, Context, DescriptorPool, FrameRecorder, Image, Pipeline,
+    PipelineLayout, PICTURE_USAGE,
+};
+use std::collections::HashMap;
+
+pub struct HistoryBlend {
+    layout: PipelineLayout,
+    pipeline: Pipeline,
+    history: Option<Image>,
+    /// Has the history image been written by an earlier frame?
+    primed: bool,
+    /// Descriptor sets by picture id.
+    sets: HashMap<u64, (DescriptorPool, vk::DescriptorSet)>,
+}
+
+impl HistoryBlend {
+    pub fn new(ctx: &Context) -> gpu::Result<HistoryBlend> {
+        let spirv = crate::shaders::spirv("blend.comp")
+            .ok_or_else(|| gpu::GpuError::MissingShader("blend.comp".into()))?;
+        let layout = ctx.create_pipeline_layout(
+            "history blend",
+            &[vk::DescriptorType::STORAGE_IMAGE; 2],
+            vk::ShaderStageFlags::COMPUTE,
+            12,
+        )?;
+        match ctx.create_compute_pipeline("history blend", &layout, spirv) {
+            Ok(pipeline) => Ok(HistoryBlend {
+                layout,
+                pipeline,
+                history: None,
+                primed: false,
+                sets: HashMap::new(),
+            }),
+            Err(e) => {
+                ctx.destroy_pipeline_layout(layout);
+                Err(e)
+            }
+        }
+    }
+
+    /// Records the blend over `picture` (RGBA8 storage, the frame's size).
+    pub fn record(
+        &mut self,
+        ctx: &Context,
+        fr: &mut FrameRecorder<'_, '_>,
+        picture: &Image,
+    ) -> gpu::Result<()> {
+        let (w, h) = (picture.width, picture.height);
+        if self
+            .history
+            .as_ref()
+            .is_some_and(|i| (i.width, i.height) != (w, h))
+        {
+            // A new size starts a new history; the old one may be in flight.
+            ctx.wait_idle()?;
+            self.clear_sets(ctx);
+            if let Some(i) = self.history.take() {
+                ctx.destroy_image(i);
+            }
+            self.primed = false;
+        }
+        if self.history.is_none() {
+            self.history = Some(ctx.create_image(
+                "history",
+                w,
+                h,
+                vk::Format::R8G8B8A8_UNORM,
+                PICTURE_USAGE,
+            )?);
+        }
+        let history = self.history.as_ref().expect("made");
+        if !self.sets.contains_key(&picture.id()) {
+            let pool = ctx.create_descriptor_pool(
+                "history blend",
+                1,
+                &[(vk::DescriptorType::STORAGE_IMAGE, 2)],
+            )?;
+            match ctx.create_descriptor_set(
+                "history blend",
+                &pool,
+                &self.layout,
+                &[
+                    Binding::StorageImage(picture),
+                    Binding::StorageImage(history),
+                ],
+            ) {
+                Ok(set) => {
+                    self.sets.insert(picture.id(), (pool, set));
+                }
+                Err(e) => {
+                    ctx.destroy_descriptor_pool(pool);
+                    return Err(e);
+                }
+            }
+        }
+        let set = self.sets[&picture.id()].1;
+        fr.image(picture, Access::ComputeReadWrite);
+        if self.primed {
+            fr.image(history, Access::ComputeReadWrite);
+        } else {
+            fr.image_discard(history, Access::ComputeWrite);
+        }
+        let mut push = Vec::with_capacity(12);
+        for v in [w, h, self.primed as u32] {
+            push.extend_from_slice(&v.to_le_bytes());
+        }
+        let rec = fr.rec();
+        rec.bind(&self.pipeline, set);
+        rec.push_constants(&self.layout, &push);
+        rec.dispatch(w.div_ceil(16), h.div_ceil(16));
+        fr.mark("history blend", 1);
+        self.primed = true;
+        Ok(())
+    }
+
+    fn clear_sets(&mut self, ctx: &Context) {
+        for (_, (pool, _)) in self.sets.drain() {
+            ctx.destroy_descriptor_pool(pool);
+        }
+    }
+
+    /// Destroys the pass; no frame using it may be in flight.
+    pub fn destroy(mut self, ctx: &Context) {
+        self.clear_sets(ctx);
+        if let Some(i) = self.history.take() {
+            ctx.destroy_image(i);
+        }
+        ctx.destroy_pipeline(self.pipeline);
+        ctx.destroy_pipeline_layout(self.layout);
+    }
+}

@@ -1,0 +1,577 @@
+//! The frame driver: one camera frame becomes one recorded command buffer,
+//! submitted once. Native camera bytes are uploaded into the slot's buffer,
+//! converted to RGBA on the GPU, filtered, drawn on, filtered again, copied
+//! out only when a screenshot wants the pixels, written on by the overlay
+//! (into a copy, so the picture stays clean) and blitted into the window.
+//! The CPU waits only for the slot it reuses; what that slot's last frame
+//! produced (readback, GPU times) is collected then.
+#![forbid(unsafe_code)]
+
+use super::overlay::OverlayPass;
+use super::{App, ScreenshotInfo};
+use crate::capture::source::{CapturedFrame, Pixels};
+use crate::filters::camera::{CameraConvert, CameraFormat, ConvertBuffers};
+use crate::frame::Frame;
+use crate::gpu::{
+    vk, Access, Acquired, Buffer, Context, FrameLoop, Image, MemoryLocation, PresentOutcome,
+    PICTURE_USAGE,
+};
+use crate::scene::renderer::DrawParams;
+use anyhow::{Context as _, Result};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A slot's upload buffer: RGBA copied into the picture, or a native
+/// format converted by a compute pass.
+enum Input {
+    Rgba(Buffer, (u32, u32)),
+    Native(ConvertBuffers),
+}
+
+/// What a frame's readback is for.
+pub(super) enum Shot {
+    /// `--screenshot-at`.
+    At(Box<ScreenshotInfo>),
+    /// F12 / Print.
+    Key,
+}
+
+#[derive(Default)]
+struct SlotIo {
+    input: Option<Input>,
+    picture: Option<Image>,
+    /// The picture with the overlay drawn on it (only while text shows).
+    display: Option<Image>,
+    readback: Option<Buffer>,
+    /// Readbacks recorded in the slot's frame, collected when it comes round.
+    pending: Vec<Shot>,
+}
+
+/// The GPU side of the live loop.
+pub(super) struct FrameGpu {
+    pub frames: FrameLoop,
+    convert: CameraConvert,
+    overlay: OverlayPass,
+    slots: Vec<SlotIo>,
+    /// The slot whose picture holds the newest frame.
+    last: Option<usize>,
+    /// Render-thread CPU time per frame, waits excluded.
+    pub cpu_ms: Vec<f64>,
+}
+
+/// Where a frame's picture comes from.
+enum Source<'p> {
+    Camera(&'p Pixels),
+    /// The newest picture again (the camera is gone; the message shows).
+    Again,
+}
+
+fn image(ctx: &Context, name: &str, w: u32, h: u32) -> Result<Image> {
+    Ok(ctx.create_image(name, w, h, vk::Format::R8G8B8A8_UNORM, PICTURE_USAGE)?)
+}
+
+/// Makes `slot` hold an image of `w` x `h` (the slot's old frame is done).
+fn sized(ctx: &Context, slot: &mut Option<Image>, name: &str, w: u32, h: u32) -> Result<()> {
+    if slot.as_ref().is_some_and(|i| (i.width, i.height) == (w, h)) {
+        return Ok(());
+    }
+    if let Some(old) = slot.take() {
+        ctx.destroy_image(old);
+    }
+    *slot = Some(image(ctx, name, w, h)?);
+    Ok(())
+}
+
+impl FrameGpu {
+    pub fn new(ctx: &Context, in_flight: usize) -> Result<FrameGpu> {
+        let frames = ctx.create_frame_loop("live frame", in_flight)?;
+        let convert = match CameraConvert::new(ctx) {
+            Ok(c) => c,
+            Err(e) => {
+                ctx.destroy_frame_loop(frames);
+                return Err(e.into());
+            }
+        };
+        let overlay = match OverlayPass::new(ctx) {
+            Ok(o) => o,
+            Err(e) => {
+                convert.destroy(ctx);
+                ctx.destroy_frame_loop(frames);
+                return Err(e.into());
+            }
+        };
+        Ok(FrameGpu {
+            frames,
+            convert,
+            overlay,
+            slots: (0..in_flight).map(|_| SlotIo::default()).collect(),
+            last: None,
+            cpu_ms: Vec::new(),
+        })
+    }
+
+    /// Destroys everything once the frames in flight are done.
+    pub fn destroy(mut self, ctx: &Context) {
+        let _ = self.frames.wait_all(ctx);
+        ctx.destroy_frame_loop(self.frames);
+        for s in self.slots {
+            match s.input {
+                Some(Input::Rgba(b, _)) => ctx.destroy_buffer(b),
+                Some(Input::Native(b)) => b.destroy(ctx),
+                None => {}
+            }
+            for i in [s.picture, s.display].into_iter().flatten() {
+                ctx.destroy_image(i);
+            }
+            if let Some(b) = s.readback {
+                ctx.destroy_buffer(b);
+            }
+        }
+        self.overlay.destroy(ctx);
+        self.convert.destroy(ctx);
+    }
+
+    /// Writes the camera's bytes into the slot's upload buffer.
+    fn write_input(&mut self, ctx: &Context, slot: usize, pixels: &Pixels) -> Result<()> {
+        let io = &mut self.slots[slot];
+        match pixels {
+            Pixels::Rgba(f) => {
+                let fits =
+                    matches!(&io.input, Some(Input::Rgba(_, s)) if *s == (f.width, f.height));
+                if !fits {
+                    self.drop_input(ctx, slot);
+                    let b = ctx.create_buffer(
+                        "camera rgba upload",
+                        f.rgba.len() as u64,
+                        vk::BufferUsageFlags::TRANSFER_SRC,
+                        MemoryLocation::CpuToGpu,
+                    )?;
+                    self.slots[slot].input = Some(Input::Rgba(b, (f.width, f.height)));
+                }
+                let Some(Input::Rgba(b, _)) = &mut self.slots[slot].input else {
+                    unreachable!("made above");
+                };
+                b.mapped_mut().expect("host-visible")[..f.rgba.len()].copy_from_slice(&f.rgba);
+            }
+            Pixels::Native {
+                format,
+                width,
+                height,
+                data,
+            } => {
+                let cf = CameraFormat::from_pixel_format(*format)
+                    .context("MJPEG frames arrive decoded")?;
+                let fits =
+                    matches!(&io.input, Some(Input::Native(b)) if b.matches(cf, *width, *height));
+                if !fits {
+                    self.drop_input(ctx, slot);
+                    let b = self.convert.buffers(ctx, cf, *width, *height)?;
+                    self.slots[slot].input = Some(Input::Native(b));
+                }
+                let Some(Input::Native(b)) = &mut self.slots[slot].input else {
+                    unreachable!("made above");
+                };
+                b.raw.mapped_mut().expect("host-visible")[..data.len()].copy_from_slice(data);
+            }
+        }
+        Ok(())
+    }
+
+    fn drop_input(&mut self, ctx: &Context, slot: usize) {
+        match self.slots[slot].input.take() {
+            Some(Input::Rgba(b, _)) => ctx.destroy_buffer(b),
+            Some(Input::Native(b)) => b.destroy(ctx),
+            None => {}
+        }
+    }
+
+    fn prepare_readback(&mut self, ctx: &Context, slot: usize, w: u32, h: u32) -> Result<()> {
+        let bytes = w as u64 * h as u64 * 4;
+        let io = &mut self.slots[slot];
+        if io.readback.as_ref().is_some_and(|b| b.size() == bytes) {
+            return Ok(());
+        }
+        if let Some(b) = io.readback.take() {
+            ctx.destroy_buffer(b);
+        }
+        io.readback = Some(ctx.create_buffer(
+            "screenshot readback",
+            bytes,
+            vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuToCpu,
+        )?);
+        Ok(())
+    }
+
+    /// The pixels the slot's finished frame copied out, with what they are for.
+    fn take_readback(&mut self, slot: usize) -> Option<(Frame, Vec<Shot>)> {
+        let io = &mut self.slots[slot];
+        if io.pending.is_empty() {
+            return None;
+        }
+        let pic = io.picture.as_ref()?;
+        let b = io.readback.as_ref()?;
+        let bytes = (pic.width * pic.height * 4) as usize;
+        let frame = Frame {
+            width: pic.width,
+            height: pic.height,
+            rgba: b.mapped().expect("host-readable")[..bytes].to_vec(),
+        };
+        Some((frame, std::mem::take(&mut io.pending)))
+    }
+
+    /// The newest picture's size.
+    fn last_size(&self) -> Option<(u32, u32)> {
+        let p = self.slots[self.last?].picture.as_ref()?;
+        Some((p.width, p.height))
+    }
+}
+
+impl App<'_> {
+    /// One camera frame through the whole loop.
+    pub(super) fn process(&mut self, cf: CapturedFrame) -> Result<()> {
+        let t_frame = Instant::now();
+        self.timing
+            .span_between("captured", "capture", cf.captured, cf.captured);
+        let (w, h) = cf.pixels.size();
+        let k = self.intrinsics_for(w, h)?;
+        let pixels = Arc::new(cf.pixels);
+        if self.marker_on {
+            if let Some(t) = &self.tracker {
+                t.submit(pixels.clone(), cf.sequence, cf.captured);
+            }
+        }
+        self.ensure_chains()?;
+        self.update_pose();
+        let minimized = self.window_size.0 == 0 || self.window_size.1 == 0;
+        self.frames += 1;
+        if minimized {
+            // Nothing to show: no GPU work, the loop goes on (the frame
+            // still counts for --frames).
+            return Ok(());
+        }
+        let mut shots = Vec::new();
+        if let Some((n, path)) = &self.o.screenshot_at {
+            if *n == self.frames && self.outputs.screenshot.is_some() {
+                shots.push(Shot::At(Box::new(ScreenshotInfo {
+                    frame: self.frames,
+                    sequence: cf.sequence,
+                    tracked: self.pose.clone(),
+                    path: path.clone(),
+                })));
+            }
+        }
+        if std::mem::take(&mut self.want_shot) {
+            shots.push(Shot::Key);
+        }
+        let draw = match self.pose.as_ref().and_then(|t| t.pose) {
+            Some(pose) => {
+                let i = self.object()?;
+                Some((i, self.params(&pose, &k)))
+            }
+            None => None,
+        };
+        self.render_frame(Source::Camera(&pixels), draw, shots, Some(cf.captured))?;
+        self.timing.span("frame", "render", t_frame);
+        Ok(())
+    }
+
+    /// The newest picture again, with the overlay (the camera is gone).
+    pub(super) fn show_again(&mut self) -> Result<()> {
+        let shots = if std::mem::take(&mut self.want_shot) {
+            vec![Shot::Key]
+        } else {
+            Vec::new()
+        };
+        self.render_frame(Source::Again, None, shots, None)
+    }
+
+    /// The newest tracking result: held for `hold_frames` misses.
+    fn update_pose(&mut self) {
+        let tracked = if self.marker_on {
+            self.tracker.as_ref().and_then(|t| t.latest())
+        } else {
+            None
+        };
+        let Some(tr) = tracked else { return };
+        if tr.sequence == self.last_tracked_seq {
+            return;
+        }
+        self.last_tracked_seq = tr.sequence;
+        self.last_tracking_ms = (tr.finished - tr.started).as_secs_f64() * 1e3;
+        self.timing
+            .span_between("detect + pose", "tracking", tr.started, tr.finished);
+        match tr.pose {
+            Some(_) => {
+                self.pose = Some(tr);
+                self.misses = 0;
+            }
+            None => {
+                self.misses += 1;
+                if self.misses > self.o.hold_frames {
+                    self.pose = None;
+                }
+            }
+        }
+    }
+
+    /// Records, submits and presents one frame.
+    fn render_frame(
+        &mut self,
+        source: Source<'_>,
+        draw: Option<(usize, DrawParams)>,
+        shots: Vec<Shot>,
+        captured: Option<Instant>,
+    ) -> Result<()> {
+        let t_wait = Instant::now();
+        let slot = self.gpu.frames.begin(&self.ctx)?;
+        let waited = t_wait.elapsed();
+        self.collect(slot)?;
+        let t_cpu = Instant::now();
+        let (w, h) = match &source {
+            Source::Camera(p) => p.size(),
+            Source::Again => self.gpu.last_size().unwrap_or(self.o.camera_size),
+        };
+        if let Source::Camera(p) = &source {
+            self.gpu.write_input(&self.ctx, slot, p)?;
+        }
+        let (top, bottom) = self.overlay_lines();
+        let with_text = !top.is_empty() || !bottom.is_empty();
+        {
+            let io = &mut self.gpu.slots[slot];
+            sized(&self.ctx, &mut io.picture, "picture", w, h)?;
+            if with_text {
+                sized(&self.ctx, &mut io.display, "picture with overlay", w, h)?;
+            }
+        }
+        if !shots.is_empty() {
+            self.gpu.prepare_readback(&self.ctx, slot, w, h)?;
+        }
+        let t_acquire = Instant::now();
+        let acquired = match &mut self.presenter {
+            Some(p) => self.ctx.acquire(p, slot)?,
+            None => Acquired::Skipped(PresentOutcome::Minimized),
+        };
+        let acquire_wait = t_acquire.elapsed();
+        let App {
+            ctx,
+            gpu,
+            pre,
+            post,
+            objects,
+            presenter,
+            ..
+        } = self;
+        let FrameGpu {
+            frames,
+            convert,
+            overlay,
+            slots,
+            last,
+            ..
+        } = gpu;
+        let previous = last.filter(|l| *l != slot);
+        let (io, prev) = if let Some(l) = previous {
+            let (a, b) = if l < slot {
+                let (lo, hi) = slots.split_at_mut(slot);
+                (&mut hi[0], lo[l].picture.as_ref())
+            } else {
+                let (lo, hi) = slots.split_at_mut(l);
+                (&mut lo[slot], hi[0].picture.as_ref())
+            };
+            (a, b)
+        } else {
+            (&mut slots[slot], None)
+        };
+        let fresh = last.is_none();
+        let want_readback = !shots.is_empty();
+        frames.record(ctx, slot, |fr| -> Result<()> {
+            let picture = io.picture.as_ref().expect("sized");
+            match (&source, &io.input) {
+                (Source::Camera(_), Some(Input::Rgba(b, _))) => {
+                    fr.buffer(b, Access::HostWrite);
+                    fr.count_upload(b.size());
+                    fr.buffer(b, Access::TransferRead);
+                    fr.image_discard(picture, Access::TransferWrite);
+                    fr.rec().copy_buffer_to_image(b, picture, w);
+                }
+                (Source::Camera(_), Some(Input::Native(b))) => {
+                    let (raw, rgba) = (&b.raw, &b.rgba);
+                    fr.buffer(raw, Access::HostWrite);
+                    fr.count_upload(b.bytes());
+                    fr.buffer(raw, Access::ComputeStorageRead);
+                    fr.buffer(rgba, Access::ComputeWrite);
+                    convert.record_dispatch(fr.rec(), b);
+                    fr.buffer(rgba, Access::TransferRead);
+                    fr.image_discard(picture, Access::TransferWrite);
+                    fr.rec().copy_buffer_to_image(rgba, picture, w);
+                }
+                (Source::Camera(_), None) => unreachable!("written before"),
+                (Source::Again, _) => match prev {
+                    Some(p) if (p.width, p.height) == (w, h) => {
+                        fr.image(p, Access::TransferRead);
+                        fr.image_discard(picture, Access::TransferWrite);
+                        fr.rec().blit(p, picture);
+                    }
+                    // The slot's own picture is the newest, or nothing was
+                    // shown yet (black).
+                    _ if !fresh && prev.is_none() => {}
+                    _ => {
+                        fr.image_discard(picture, Access::TransferWrite);
+                        fr.rec().clear(picture, [0.0, 0.0, 0.0, 1.0]);
+                    }
+                },
+            }
+            fr.mark("upload", 0);
+            if let Source::Camera(_) = source {
+                if let Some(c) = pre {
+                    c.record(ctx, fr, picture, "pre")?;
+                }
+                if let Some((i, params)) = &draw {
+                    objects[*i].renderer.record(ctx, fr, picture, params)?;
+                }
+                if let Some(c) = post {
+                    c.record(ctx, fr, picture, "post")?;
+                }
+            }
+            if want_readback {
+                let rb = io.readback.as_ref().expect("prepared");
+                fr.image(picture, Access::TransferRead);
+                fr.buffer(rb, Access::TransferWrite);
+                fr.rec().copy_image_to_buffer(picture, rb, w);
+                fr.count_readback(rb.size());
+                fr.buffer(rb, Access::HostRead);
+                fr.mark("readback", 0);
+            }
+            let shown = if with_text {
+                let d = io.display.as_ref().expect("sized");
+                fr.image(picture, Access::TransferRead);
+                fr.image_discard(d, Access::TransferWrite);
+                fr.rec().blit(picture, d);
+                overlay.record(ctx, fr, d, &top, &bottom)?;
+                d
+            } else {
+                picture
+            };
+            if let (Acquired::Image(index), Some(p)) = (acquired, presenter.as_ref()) {
+                ctx.record_blit(p, fr, shown, index);
+                fr.mark("present blit", 0);
+            }
+            Ok(())
+        })?;
+        let (waits, signals) = match (acquired, presenter.as_ref()) {
+            (Acquired::Image(i), Some(p)) => (vec![p.acquired(slot)], vec![p.rendered(i)]),
+            _ => (Vec::new(), Vec::new()),
+        };
+        frames.submit(ctx, slot, &waits, &signals)?;
+        io.pending = shots;
+        *last = Some(slot);
+        let cpu = t_cpu.elapsed().saturating_sub(acquire_wait);
+        gpu.cpu_ms.push(cpu.as_secs_f64() * 1e3);
+        self.timing.span("record + submit", "render", t_cpu);
+        self.timing.span_between(
+            "wait for slot",
+            "render",
+            t_wait,
+            t_wait + waited.max(Duration::from_nanos(1)),
+        );
+        let t_present = Instant::now();
+        let outcome = match (acquired, &mut self.presenter) {
+            (Acquired::Image(i), Some(p)) => {
+                let o = self.ctx.queue_present(p, i)?;
+                self.timing.span("present", "render", t_present);
+                o
+            }
+            (Acquired::Skipped(o), _) => o,
+            (Acquired::Image(_), None) => PresentOutcome::Minimized,
+        };
+        if let (PresentOutcome::Presented, Some(c)) = (outcome, captured) {
+            self.timing.presented(c);
+        }
+        Ok(())
+    }
+
+    /// What the frame that last ran in `slot` left: its GPU times and its readback.
+    pub(super) fn collect(&mut self, slot: usize) -> Result<()> {
+        let marks = self.gpu.frames.take_times(&self.ctx, slot)?;
+        if !marks.is_empty() {
+            let spans = group_marks(&marks);
+            self.timing.gpu_spans(&spans, Instant::now());
+            for (label, ms) in &spans {
+                self.totals.add(label, *ms);
+            }
+            self.last_gpu = spans;
+        }
+        if let Some((frame, shots)) = self.gpu.take_readback(slot) {
+            for shot in shots {
+                match shot {
+                    Shot::At(info) => {
+                        if let Some(out) = self.outputs.screenshot.take() {
+                            let mut bytes = Vec::new();
+                            super::encode_png(&frame, &mut bytes)?;
+                            out.write_whole(&bytes)?;
+                            self.screenshot = Some(*info);
+                        }
+                    }
+                    Shot::Key => match self.save_screenshot(&frame) {
+                        Ok(p) => eprintln!("npr-ar: screenshot {p}"),
+                        Err(e) => eprintln!("npr-ar: screenshot failed: {e:#}"),
+                    },
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Collects every slot (at the end of the run: a last screenshot is
+    /// still in flight).
+    pub(super) fn collect_all(&mut self) -> Result<()> {
+        self.gpu.frames.wait_all(&self.ctx)?;
+        for slot in 0..self.gpu.frames.in_flight() {
+            self.collect(slot)?;
+        }
+        Ok(())
+    }
+}
+
+/// GPU spans from a frame's marks: consecutive dispatches of one filter
+/// summed under "stage: filter xN".
+fn group_marks(marks: &[(String, u32, f64)]) -> Vec<(String, f64)> {
+    let mut out: Vec<(String, u32, f64)> = Vec::new();
+    for (label, passes, ms) in marks {
+        match out.last_mut() {
+            Some(l) if l.0 == *label && *passes > 0 => {
+                l.1 += passes;
+                l.2 += ms;
+            }
+            _ => out.push((label.clone(), *passes, *ms)),
+        }
+    }
+    out.into_iter()
+        .map(|(l, n, ms)| {
+            if n > 1 {
+                (format!("{l} x{n}"), ms)
+            } else {
+                (l, ms)
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn marks_group_by_filter() {
+        let m = |l: &str, n, ms| (l.to_string(), n, ms);
+        let g = super::group_marks(&[
+            m("upload", 0, 1.0),
+            m("pre: mean", 2, 2.0),
+            m("pre: mean", 1, 1.0),
+            m("pre: snn", 1, 3.0),
+            m("readback", 0, 0.5),
+        ]);
+        let labels: Vec<&str> = g.iter().map(|s| s.0.as_str()).collect();
+        assert_eq!(labels, ["upload", "pre: mean x3", "pre: snn", "readback"]);
+        assert_eq!(g[1].1, 3.0);
+    }
+}

@@ -1,0 +1,192 @@
+//! Window events, keys and the per-tick loop (new frame, or the last one
+//! again while the camera is gone).
+#![forbid(unsafe_code)]
+
+use super::keys::{action_for, Action};
+use super::App;
+use crate::capture::source::CaptureStatus;
+use crate::gpu::Presenter;
+use anyhow::{Context as _, Result};
+use std::time::{Duration, Instant};
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow};
+use winit::raw_window_handle::{HasDisplayHandle, HasWindowHandle};
+use winit::window::{Window, WindowId};
+
+impl App<'_> {
+    pub(super) fn on_resize(&mut self, w: u32, h: u32) {
+        self.window_size = (w, h);
+        if let Some(p) = &mut self.presenter {
+            p.resize(w, h);
+        }
+    }
+
+    pub(super) fn act(&mut self, el: &ActiveEventLoop, a: Action) {
+        match a {
+            Action::Edit(e) => self.look.apply(e, self.style_silhouette),
+            Action::ToggleMarker => {
+                self.marker_on = !self.marker_on;
+                if !self.marker_on {
+                    self.pose = None;
+                }
+            }
+            Action::NextObject => {
+                self.object_index = (self.object_index + 1) % self.object_names.len()
+            }
+            Action::ToggleInfo => self.show_info = !self.show_info,
+            Action::ToggleHelp => self.show_help = !self.show_help,
+            // The next frame's pixels are copied out and saved when its
+            // slot comes round (no stall).
+            Action::Screenshot => self.want_shot = true,
+            Action::Light(da, de) => {
+                self.light.0 += da;
+                self.light.1 = (self.light.1 + de).clamp(-85.0, 85.0);
+            }
+            Action::Quit => el.exit(),
+        }
+        if let Some(w) = &self.window {
+            w.set_title(&format!("npr-ar - {}", self.look.style.name));
+        }
+    }
+
+    pub(super) fn tick(&mut self, el: &ActiveEventLoop) -> Result<()> {
+        let status = self.capture.status();
+        if status != self.last_status {
+            match &status {
+                CaptureStatus::Lost(m) => eprintln!("npr-ar: {m}; reconnecting"),
+                CaptureStatus::Running if matches!(self.last_status, CaptureStatus::Lost(_)) => {
+                    eprintln!("npr-ar: the source is back")
+                }
+                _ => {}
+            }
+            self.last_status = status.clone();
+        }
+        if self.o.resize_storm {
+            self.storm();
+        }
+        if self.o.style_storm && self.frames % 7 == 6 && self.frames != self.storm_styled {
+            self.storm_styled = self.frames;
+            self.look
+                .apply(super::look::Edit::NextStyle, self.style_silhouette);
+        }
+        match self.capture.ring.wait_newest(Duration::from_millis(5)) {
+            Some(cf) => self.process(cf)?,
+            None => {
+                // Camera gone: keep the window alive with the last picture
+                // and the message, a few times a second.
+                if matches!(status, CaptureStatus::Lost(_))
+                    && self.last_lost_present.elapsed() > Duration::from_millis(200)
+                {
+                    self.last_lost_present = Instant::now();
+                    if self.window_size.0 > 0 && self.window_size.1 > 0 {
+                        self.show_again()?;
+                    }
+                }
+            }
+        }
+        if self.o.frames.is_some_and(|n| self.frames >= n) {
+            el.exit();
+        }
+        Ok(())
+    }
+
+    /// Test aid: a new window size every other frame, a fake minimize
+    /// (0 x 0, as Windows and some Wayland compositors report it) now and then.
+    fn storm(&mut self) {
+        const SIZES: [(u32, u32); 6] = [
+            (320, 240),
+            (800, 600),
+            (1, 1),
+            (0, 0),
+            (1024, 300),
+            (640, 480),
+        ];
+        self.storm_ticks += 1;
+        if self.storm_ticks % 2 == 1 {
+            return;
+        }
+        let (w, h) = SIZES[(self.storm_ticks / 2) as usize % SIZES.len()];
+        if w == 0 {
+            self.on_resize(0, 0);
+        } else if let Some(win) = &self.window {
+            if let Some(s) = win.request_inner_size(winit::dpi::PhysicalSize::new(w, h)) {
+                self.on_resize(s.width, s.height);
+            } else if self.window_size.0 == 0 {
+                // No Resized event will undo the fake minimize.
+                let s = win.inner_size();
+                self.on_resize(s.width, s.height);
+            }
+        }
+    }
+}
+
+impl ApplicationHandler for App<'_> {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.window.is_some() {
+            return;
+        }
+        el.set_control_flow(ControlFlow::Poll);
+        let (w, h) = self.o.camera_size;
+        let attrs = Window::default_attributes()
+            .with_title(format!("npr-ar - {}", self.look.style.name))
+            .with_inner_size(winit::dpi::PhysicalSize::new(w, h));
+        let made = (|| -> Result<(Window, Presenter)> {
+            let window = el.create_window(attrs).context("creating the window")?;
+            let size = window.inner_size();
+            let presenter = self.ctx.create_presenter(
+                window.display_handle()?.as_raw(),
+                window.window_handle()?.as_raw(),
+                (size.width, size.height),
+                self.o.present_mode,
+                self.o.frames_in_flight,
+            )?;
+            Ok((window, presenter))
+        })();
+        match made {
+            Ok((w, p)) => {
+                let s = w.inner_size();
+                self.window_size = (s.width, s.height);
+                self.window = Some(w);
+                self.presenter = Some(p);
+            }
+            Err(e) => self.fail(el, e),
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested => el.exit(),
+            WindowEvent::Resized(s) => self.on_resize(s.width, s.height),
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                if let Some(a) = action_for(&event.logical_key) {
+                    self.act(el, a);
+                }
+            }
+            WindowEvent::MouseInput {
+                state,
+                button: MouseButton::Left,
+                ..
+            } => {
+                self.drag = (state == ElementState::Pressed).then_some(self.cursor);
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                self.cursor = (position.x, position.y);
+                if let Some((x0, _)) = self.drag {
+                    self.spin += (position.x - x0) as f32 * 0.5;
+                    self.drag = Some((position.x, position.y));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
+        if self.error.is_some() || self.presenter.is_none() {
+            return;
+        }
+        if let Err(e) = self.tick(el) {
+            self.fail(el, e);
+        }
+    }
+}

@@ -1,0 +1,227 @@
+//! The end of a run (teardown, summary text and JSON, trace) and the
+//! timing overlay's lines.
+#![forbid(unsafe_code)]
+
+use super::timing::percentiles;
+use super::App;
+use crate::capture::source::CaptureStatus;
+use crate::tracking::pose;
+use anyhow::Result;
+use std::collections::BTreeMap;
+
+/// GPU time per label over the run (for the share of each pass).
+#[derive(Default)]
+pub(super) struct PassTotals {
+    ms: BTreeMap<String, (f64, u32)>,
+    order: Vec<String>,
+}
+
+impl PassTotals {
+    pub(super) fn add(&mut self, label: &str, ms: f64) {
+        if !self.ms.contains_key(label) {
+            self.order.push(label.to_string());
+        }
+        let e = self.ms.entry(label.to_string()).or_default();
+        e.0 += ms;
+        e.1 += 1;
+    }
+}
+
+impl App<'_> {
+    /// Tears everything down (GPU objects before the window), writes the
+    /// trace and summary, and checks validation and leaks.
+    pub(super) fn finish(mut self, loop_error: Option<anyhow::Error>) -> Result<String> {
+        // A screenshot of the last frames is still in flight.
+        let collected = match (&self.error, &loop_error) {
+            (None, None) => self.collect_all(),
+            _ => Ok(()),
+        };
+        let _ = self.ctx.wait_idle();
+        let rebuilds = self.presenter.as_ref().map_or(0, |p| p.rebuilds());
+        if let Some(p) = self.presenter.take() {
+            self.ctx.destroy_presenter(p);
+        }
+        if let Some(c) = self.pre.take() {
+            c.destroy(&self.ctx);
+        }
+        if let Some(c) = self.post.take() {
+            c.destroy(&self.ctx);
+        }
+        for ob in self.objects.drain(..) {
+            ob.renderer.destroy(&self.ctx);
+        }
+        self.window.take();
+        self.tracker.take();
+        let ring = self.capture.ring.stats();
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let App {
+            ctx,
+            gpu,
+            timing,
+            totals,
+            frames,
+            screenshot,
+            outputs,
+            error,
+            o,
+            intrinsics,
+            ..
+        } = self;
+        let counters = gpu.frames.counters;
+        let in_flight = gpu.frames.in_flight();
+        let [c50, c95, _] = percentiles(&gpu.cpu_ms);
+        gpu.destroy(&ctx);
+        let finished = ctx.finish_checked();
+        if let Some(e) = error.or(loop_error) {
+            return Err(e);
+        }
+        collected?;
+        finished?;
+        let per_frame = |v: u64| v as f64 / counters.frames.max(1) as f64;
+        let [f50, f95, f99] = percentiles(&timing.frame_ms);
+        let [l50, l95, l99] = percentiles(&timing.latency_ms);
+        let gpu_total: f64 = totals
+            .order
+            .iter()
+            .map(|k| totals.ms[k].0 / totals.ms[k].1.max(1) as f64)
+            .sum();
+        let mut shares = Vec::new();
+        for k in &totals.order {
+            let (sum, n) = totals.ms[k];
+            let mean = sum / n.max(1) as f64;
+            shares.push(serde_json::json!({
+                "pass": k, "gpu_ms": mean,
+                "share": if gpu_total > 0.0 { mean / gpu_total } else { 0.0 },
+            }));
+        }
+        let mut text = format!(
+            "{frames} frames in {elapsed:.1} s; frame time p50/p95/p99 {f50:.1}/{f95:.1}/{f99:.1} ms ({:.1} fps); \
+             capture-to-present p50/p95/p99 {l50:.1}/{l95:.1}/{l99:.1} ms; dropped {} of {} captured frames",
+            1e3 / f50,
+            ring.dropped,
+            ring.pushed
+        );
+        text.push_str(&format!(
+            "\n{in_flight} frames in flight; per frame: {:.2} submits, {:.2} fence waits, {:.0} bytes up, \
+             {:.0} bytes back, {:.1} barriers; render-thread CPU p50 {c50:.2} ms",
+            per_frame(counters.submits),
+            per_frame(counters.fence_waits),
+            per_frame(counters.upload_bytes),
+            per_frame(counters.readback_bytes),
+            per_frame(counters.barriers),
+        ));
+        text.push_str(&format!("\nGPU per frame {gpu_total:.2} ms:"));
+        for s in &shares {
+            text.push_str(&format!(
+                " {} {:.2} ms ({:.0}%);",
+                s["pass"].as_str().unwrap_or(""),
+                s["gpu_ms"].as_f64().unwrap_or(0.0),
+                100.0 * s["share"].as_f64().unwrap_or(0.0)
+            ));
+        }
+        if let (Some((n, path)), Some(_)) = (&o.screenshot_at, &outputs.screenshot) {
+            text.push_str(&format!(
+                "\n--screenshot-at {n} was not reached ({frames} frames); {path} was not written"
+            ));
+        }
+        if let Some(out) = outputs.trace {
+            let path = out.path().display().to_string();
+            out.write_whole(timing.chrome_trace().as_bytes())?;
+            text.push_str(&format!("\ntrace written to {path}"));
+        }
+        if let Some(out) = outputs.summary {
+            let shot = screenshot.as_ref().map(|s| {
+                let t = s.tracked.as_ref();
+                let corners = t.and_then(|t| t.pose).and_then(|p| {
+                    intrinsics.as_ref().map(|k| {
+                        pose::marker_corners(o.marker_size)
+                            .map(|c| k.project(p.rotation * c + p.translation))
+                    })
+                });
+                serde_json::json!({
+                    "path": s.path, "frame": s.frame, "sequence": s.sequence,
+                    "tracked_sequence": t.map(|t| t.sequence),
+                    "marker_id": t.and_then(|t| t.id),
+                    "detected_corners": t.and_then(|t| t.corners),
+                    "pose_corners": corners,
+                })
+            });
+            let v = serde_json::json!({
+                "frames": frames, "seconds": elapsed,
+                "frame_ms": {"p50": f50, "p95": f95, "p99": f99,
+                             "max": timing.frame_ms.iter().copied().fold(0.0, f64::max)},
+                "latency_ms": {"p50": l50, "p95": l95, "p99": l99},
+                "captured": ring.pushed, "dropped": ring.dropped,
+                "gpu_ms_per_frame": gpu_total, "passes": shares,
+                "swapchain_builds": rebuilds,
+                "frames_in_flight": in_flight,
+                "gpu_frames": counters.frames,
+                "submits_per_frame": per_frame(counters.submits),
+                "fence_waits_per_frame": per_frame(counters.fence_waits),
+                "upload_bytes_per_frame": per_frame(counters.upload_bytes),
+                "readback_bytes_per_frame": per_frame(counters.readback_bytes),
+                "barriers_per_frame": per_frame(counters.barriers),
+                "render_thread_cpu_ms": {"p50": c50, "p95": c95},
+                "screenshot": shot,
+            });
+            out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
+        }
+        Ok(text)
+    }
+
+    pub(super) fn info_lines(&self) -> Vec<String> {
+        let recent = &self.timing.frame_ms[self.timing.frame_ms.len().saturating_sub(30)..];
+        let [p50, _, p99] = percentiles(recent);
+        let lat = self.timing.latency_ms.last().copied().unwrap_or(f64::NAN);
+        let ring = self.capture.ring.stats();
+        let mut v = vec![
+            format!(
+                "{:.1} fps  frame p50 {p50:.1} ms p99 {p99:.1} ms  latency {lat:.1} ms  dropped {}",
+                1e3 / p50,
+                ring.dropped
+            ),
+            self.look.describe(),
+        ];
+        let gpu: f64 = self.last_gpu.iter().map(|g| g.1).sum();
+        v.push(format!("GPU {gpu:.2} ms per frame:"));
+        for (label, ms) in &self.last_gpu {
+            v.push(format!("  {label:<22} {ms:6.2} ms"));
+        }
+        let marker = match (&self.pose, self.marker_on) {
+            (_, false) => "marker detection off".to_string(),
+            (Some(t), _) => format!(
+                "marker {} at {:.2} m, tracking {:.1} ms",
+                t.id.unwrap_or(0),
+                t.pose.map_or(0.0, |p| p.translation.length()),
+                self.last_tracking_ms
+            ),
+            (None, _) => format!("no marker, tracking {:.1} ms", self.last_tracking_ms),
+        };
+        v.push(format!(
+            "{}  object {}  {}",
+            marker,
+            self.object_names[self.object_index],
+            self.presenter
+                .as_ref()
+                .map(|p| p.mode_name())
+                .unwrap_or_default()
+        ));
+        v
+    }
+
+    /// The overlay's boxes: help or timings at the top, the camera's state at the bottom.
+    pub(super) fn overlay_lines(&self) -> (Vec<String>, Vec<String>) {
+        let top = if self.show_help {
+            super::keys::HELP.iter().map(|s| s.to_string()).collect()
+        } else if self.show_info {
+            self.info_lines()
+        } else {
+            Vec::new()
+        };
+        let bottom = match &self.last_status {
+            CaptureStatus::Lost(m) => vec![format!("{m} - reconnecting...")],
+            _ => Vec::new(),
+        };
+        (top, bottom)
+    }
+}
