@@ -20,6 +20,8 @@ pub struct StylizeOptions {
     pub quiet: bool,
     /// Skip missing frames of a numbered input sequence.
     pub allow_gaps: bool,
+    /// Frames on the GPU while the next is decoded and the last encoded (1..=3).
+    pub frames_in_flight: usize,
 }
 
 /// Outcome of a run with the GPU: where output went, frames, validation.
@@ -31,6 +33,12 @@ pub struct RunSummary {
 /// Finishes a context: fails on any validation message or leaked allocation.
 pub fn stylize(gpu: &ContextOptions, o: &StylizeOptions) -> Result<RunSummary> {
     // Everything that can fail on the user's input is checked before the GPU starts.
+    if !(1..=3).contains(&o.frames_in_flight) {
+        bail!(
+            "--frames-in-flight must be 1, 2 or 3, got {}",
+            o.frames_in_flight
+        );
+    }
     let mut style = Style::load(&o.style)?;
     if let Some(p) = o.precision {
         style.precision = p;
@@ -57,6 +65,13 @@ fn run_chain(
     sink: &mut dyn io::FrameSink,
 ) -> Result<usize> {
     let mut chain = FilterChain::new(ctx, style, o.path)?;
+    let mut rt = match ctx.create_pipelined_round_trip("stylize", o.frames_in_flight) {
+        Ok(r) => r,
+        Err(e) => {
+            chain.destroy(ctx);
+            return Err(e.into());
+        }
+    };
     let bar =
         (!o.quiet && std::io::stderr().is_terminal() && source.len_hint() != Some(1)).then(|| {
             let bar = match source.len_hint() {
@@ -71,22 +86,35 @@ fn run_chain(
             );
             bar
         });
-    let mut out = Frame::new(1, 1);
     let mut frames = 0;
+    // Frame N is decoded while N-1 is on the GPU and N-2 is encoded: the
+    // round trip hands back each result once its slot comes round.
     let result = (|| -> Result<()> {
-        while let Some(frame) = source.next_frame()? {
-            chain.run(ctx, &frame, &mut out)?;
+        let mut write = |out: Frame| -> Result<()> {
             sink.write(&out)?;
             frames += 1;
             if let Some(b) = &bar {
                 b.inc(1);
             }
+            Ok(())
+        };
+        while let Some(frame) = source.next_frame()? {
+            let done = rt.push(ctx, &frame, |fr, picture| {
+                chain.record(ctx, fr, picture, "filters")
+            })?;
+            if let Some(out) = done {
+                write(out)?;
+            }
+        }
+        for out in rt.flush(ctx)? {
+            write(out)?;
         }
         Ok(())
     })();
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    ctx.destroy_round_trip(rt);
     chain.destroy(ctx);
     result.map(|_| frames)
 }

@@ -23,6 +23,9 @@ pub struct BenchOptions {
     pub objects: bool,
     /// Measure marker tracking (CPU only) on synthetic frames instead.
     pub tracking: bool,
+    /// Measure the live frame loop (headless, demo camera) at 1, 2 and 3
+    /// frames in flight instead.
+    pub live: bool,
     /// With `tracking`: also write the frames and their truth here, for
     /// comparing other detectors on the same frames (scripts/compare-opencv.py).
     pub export: Option<String>,
@@ -114,6 +117,9 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
         .as_ref()
         .map(|p| crate::io::OutputFile::create(p, o.force))
         .transpose()?;
+    if o.live {
+        return measure_live(gpu, o, &sizes, json);
+    }
     let ctx = Context::new(gpu).context("starting Vulkan")?;
     let result = if o.objects {
         measure_objects(&ctx, o, &sizes, json)
@@ -146,6 +152,82 @@ fn write_json(out: Option<crate::io::OutputFile>, doc: serde_json::Value) -> Res
         println!("wrote {path}");
     }
     Ok(())
+}
+
+/// The live loop without a window (demo camera asked for 240 fps, more
+/// than the loop reaches, so it never waits for a frame), at 1, 2 and 3
+/// frames in flight, one after another in this run. Frame time against
+/// max(GPU, render-thread CPU) shows how much of the frame overlaps.
+fn measure_live(
+    gpu: &ContextOptions,
+    o: &BenchOptions,
+    sizes: &[(u32, u32)],
+    json: Option<crate::io::OutputFile>,
+) -> Result<()> {
+    let frames = o.frames.max(30) as u64;
+    println!(
+        "live loop, headless, demo camera (YUYV) at 240 fps requested, thesis style, {frames} frames per run"
+    );
+    println!(
+        "{:>9} {:>9} {:>10} {:>9} {:>9} {:>7} {:>8} {:>7} {:>10} {:>9}",
+        "size",
+        "in-flight",
+        "frame p50",
+        "GPU/frm",
+        "CPU p50",
+        "ratio",
+        "submits",
+        "waits",
+        "up bytes",
+        "back"
+    );
+    let mut rows = Vec::new();
+    for &(w, h) in sizes {
+        for in_flight in 1..=3 {
+            let lo = crate::live::LiveOptions {
+                headless: true,
+                frames: Some(frames),
+                camera_size: (w, h),
+                camera_fps: 240,
+                frames_in_flight: in_flight,
+                ..crate::live::LiveOptions::demo()
+            };
+            let s = crate::live::run(gpu, &lo)?.json;
+            let f = |k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+            let frame = s["frame_ms"]["p50"].as_f64().unwrap_or(f64::NAN);
+            let cpu = s["render_thread_cpu_ms"]["p50"]
+                .as_f64()
+                .unwrap_or(f64::NAN);
+            let gpu_ms = f("gpu_ms_per_frame");
+            let ratio = frame / gpu_ms.max(cpu);
+            println!(
+                "{:>9} {:>9} {:>8.2}ms {:>7.2}ms {:>7.2}ms {:>7.2} {:>8.2} {:>7.2} {:>10.0} {:>9.0}",
+                format!("{w}x{h}"),
+                in_flight,
+                frame,
+                gpu_ms,
+                cpu,
+                ratio,
+                f("submits_per_frame"),
+                f("fence_waits_per_frame"),
+                f("upload_bytes_per_frame"),
+                f("readback_bytes_per_frame"),
+            );
+            rows.push(serde_json::json!({
+                "width": w, "height": h, "frames_in_flight": in_flight,
+                "frame_ms_p50": frame, "gpu_ms_per_frame": gpu_ms,
+                "render_thread_cpu_ms_p50": cpu,
+                "frame_over_max_gpu_cpu": ratio,
+                "submits_per_frame": f("submits_per_frame"),
+                "fence_waits_per_frame": f("fence_waits_per_frame"),
+                "upload_bytes_per_frame": f("upload_bytes_per_frame"),
+                "readback_bytes_per_frame": f("readback_bytes_per_frame"),
+                "barriers_per_frame": f("barriers_per_frame"),
+                "dropped": s["dropped"], "captured": s["captured"],
+            }));
+        }
+    }
+    write_json(json, serde_json::json!({ "live": rows }))
 }
 
 fn measure(

@@ -89,6 +89,9 @@ enum Command {
         /// A numbered input sequence may skip frames (else a gap is an error).
         #[arg(long)]
         allow_gaps: bool,
+        /// Frames on the GPU while the next is decoded and the last encoded.
+        #[arg(long, default_value_t = 2)]
+        frames_in_flight: usize,
     },
     /// Draw a glTF model with toon, Gooch or Phong shading and silhouettes
     /// over a stylized background (the thesis' virtual objects).
@@ -241,6 +244,10 @@ enum Command {
         /// Test aid: switch to the next built-in style every 7 frames.
         #[arg(long, hide = true)]
         style_storm: bool,
+        /// No window: the same frame loop without presenting (servers,
+        /// benchmarks); needs --frames.
+        #[arg(long)]
+        headless: bool,
         /// Test aid: the source vanishes after N frames for 1.5 s, then returns.
         #[arg(long, hide = true)]
         unplug_after: Option<u64>,
@@ -273,6 +280,11 @@ enum Command {
         /// synthetic 640x480 frames; --frames sets how many.
         #[arg(long)]
         tracking: bool,
+        /// Measure the live frame loop without a window at 1, 2 and 3 frames
+        /// in flight (frame time, GPU and CPU ms, submits, bytes per frame);
+        /// --sizes applies (default there: 640x480), --frames (at least 30).
+        #[arg(long)]
+        live: bool,
         /// With --tracking: also write the frames and their ground truth to this
         /// folder (for scripts/compare-opencv.py).
         #[arg(long)]
@@ -379,8 +391,10 @@ fn run(cli: Cli) -> Result<()> {
             precision,
             quiet,
             allow_gaps,
+            frames_in_flight,
         } => {
             let o = StylizeOptions {
+                frames_in_flight,
                 input,
                 output,
                 style,
@@ -572,6 +586,7 @@ fn run(cli: Cli) -> Result<()> {
             info,
             resize_storm,
             style_storm,
+            headless,
             unplug_after,
             path,
             force,
@@ -615,6 +630,7 @@ fn run(cli: Cli) -> Result<()> {
                 info,
                 resize_storm,
                 style_storm,
+                headless,
                 unplug_after,
                 path: path_choice(path),
                 force,
@@ -631,7 +647,7 @@ fn run(cli: Cli) -> Result<()> {
                 },
             };
             let summary = npr_ar::live::run(&gpu, &o)?;
-            eprintln!("npr-ar: {summary}");
+            eprintln!("npr-ar: {}", summary.text);
             Ok(())
         }
         Command::Devices => {
@@ -672,6 +688,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             objects,
             tracking,
+            live,
             export,
             sizes,
             filters,
@@ -681,8 +698,11 @@ fn run(cli: Cli) -> Result<()> {
             json,
             force,
         } => {
-            let sizes = if objects && sizes == ["320x240", "640x480"] {
+            let default_sizes = sizes == ["320x240", "640x480"];
+            let sizes = if objects && default_sizes {
                 vec!["640x480".to_string(), "1280x720".to_string()]
+            } else if live && default_sizes {
+                vec!["640x480".to_string()]
             } else {
                 sizes
             };
@@ -702,6 +722,7 @@ fn run(cli: Cli) -> Result<()> {
             let o = BenchOptions {
                 objects,
                 tracking,
+                live,
                 export,
                 sizes,
                 filters,

@@ -182,6 +182,52 @@ fn y4m_file_and_pipes() {
     assert_eq!(o.stdout.len(), header_end + 1 + 2 * (6 + 33 * 17 * 3));
 }
 
+/// Frames in flight overlap decoding, GPU work and encoding; the bytes out
+/// are the same, in order, whatever the depth (a 4:4:4 clip, so the frames
+/// differ and any reordering shows).
+#[test]
+fn stylize_frames_in_flight_give_identical_bytes_in_order() {
+    let d = tmp("in-flight");
+    let input = d.join("in.y4m");
+    std::fs::write(&input, y4m_bytes(160, 120, 7, "444")).unwrap();
+    let mut outs = Vec::new();
+    for n in ["1", "2", "3"] {
+        let out = d.join(format!("out{n}.y4m"));
+        ok(&npr(
+            &[
+                "--validate",
+                "stylize",
+                input.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+                "--style",
+                "thesis",
+                "--frames-in-flight",
+                n,
+                "--force",
+            ],
+            None,
+        ));
+        outs.push(std::fs::read(&out).unwrap());
+    }
+    assert_eq!(outs[0].windows(6).filter(|w| w == b"FRAME\n").count(), 7);
+    assert!(outs[0] == outs[1] && outs[1] == outs[2]);
+    fails_with(
+        &npr(
+            &[
+                "stylize",
+                "demo",
+                "-o",
+                d.join("x.png").to_str().unwrap(),
+                "--frames-in-flight",
+                "4",
+            ],
+            None,
+        ),
+        "--frames-in-flight must be 1, 2 or 3",
+    );
+}
+
 #[test]
 fn bad_images_fail_cleanly() {
     let d = tmp("bad-images");

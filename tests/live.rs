@@ -382,8 +382,49 @@ fn without_a_display_live_says_so_and_points_at_headless_commands() {
     let o = npr(None, &["live", "--source", "demo", "--frames", "1"]);
     assert_ne!(o.code, 0);
     assert!(o.stderr.contains("no display"), "{}", o.stderr);
+    assert!(o.stderr.contains("--headless"), "{}", o.stderr);
     assert!(o.stderr.contains("stylize"), "{}", o.stderr);
     assert_eq!(o.stderr.trim().lines().count(), 1, "{}", o.stderr);
+}
+
+/// The same frame loop without a window: no display needed, the summary
+/// and an asynchronous screenshot as in a window; --frames is required.
+#[test]
+fn headless_live_runs_the_frame_loop_without_a_display() {
+    let (summary, shot) = (tmp("headless.json"), tmp("headless.png"));
+    let o = npr(
+        None,
+        &[
+            "--validate",
+            "live",
+            "--headless",
+            "--source",
+            "demo",
+            "--frames",
+            "12",
+            "--screenshot-at",
+            "12",
+            shot.to_str().unwrap(),
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ],
+    );
+    assert_clean(&o);
+    let s = read_json(&summary);
+    assert_eq!(s["gpu_frames"], 12);
+    assert_eq!(s["submits_per_frame"], 1.0);
+    // The screenshot of the last frame was collected after the loop ended.
+    assert_eq!(
+        image::open(&shot).unwrap().to_rgba8().dimensions(),
+        (640, 480)
+    );
+    let o = npr(None, &["live", "--headless", "--source", "demo"]);
+    assert_ne!(o.code, 0);
+    assert!(
+        o.stderr.contains("--headless needs --frames"),
+        "{}",
+        o.stderr
+    );
 }
 
 #[test]

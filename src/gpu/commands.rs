@@ -321,17 +321,25 @@ impl Context {
     }
 
     /// Reads the first `n` timestamps (after the stream's fence), in ms.
+    /// No WAIT flag: the fence says they are written, and lavapipe's wait
+    /// covers the whole queue (it would stall on the frame in flight).
+    /// NOT_READY (never after the fence) gives no times rather than an error.
     pub fn read_timestamps_ms(&self, pool: &TimestampPool, n: u32) -> Result<Vec<f64>> {
         let mut ticks = vec![0u64; n.min(pool.count) as usize];
         // SAFETY: the queries were written by a finished submission.
-        check("vkGetQueryPoolResults", unsafe {
+        let r = unsafe {
             self.device.get_query_pool_results(
                 pool.raw,
                 0,
                 &mut ticks,
-                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                vk::QueryResultFlags::TYPE_64,
             )
-        })?;
+        };
+        match r {
+            Ok(()) => {}
+            Err(vk::Result::NOT_READY) => return Ok(Vec::new()),
+            Err(e) => return check("vkGetQueryPoolResults", Err(e)),
+        }
         let period = self.info().timestamp_period_ns as f64;
         Ok(ticks.iter().map(|t| *t as f64 * period / 1e6).collect())
     }
@@ -641,6 +649,26 @@ impl Recorder<'_> {
             self.ctx
                 .device
                 .cmd_reset_query_pool(self.cb, pool.raw, 0, pool.count)
+        };
+    }
+
+    /// Copies the first `n` timestamps into `dst` as u64s (waiting on the
+    /// GPU for each to be written), so the CPU reads them from memory after
+    /// the fence instead of asking the driver.
+    pub fn copy_timestamps(&mut self, pool: &TimestampPool, n: u32, dst: &Buffer) {
+        // SAFETY: the queries were reset and written earlier in this command
+        // buffer; dst is a transfer-destination buffer of n * 8 bytes or more.
+        unsafe {
+            self.ctx.device.cmd_copy_query_pool_results(
+                self.cb,
+                pool.raw,
+                0,
+                n.min(pool.count),
+                dst.raw,
+                0,
+                8,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )
         };
     }
 

@@ -380,6 +380,8 @@ fn merge(m: &mut Option<(S, A, S, A)>, add: (S, A, S, A)) {
 struct Slot {
     stream: CommandStream,
     timestamps: Option<TimestampPool>,
+    /// The slot's timestamps copied out by the frame (host-readable).
+    times: Option<Buffer>,
     /// The marks of the frame last recorded in this slot.
     marks: Vec<Mark>,
     /// That frame's number, while its times have not been read.
@@ -424,29 +426,37 @@ impl Context {
                     return Err(e);
                 }
             };
-            let timestamps = if self.info().timestamps {
-                match self.create_timestamps(&format!("{name} slot {i} times"), MARKS + 1) {
-                    Ok(t) => Some(t),
-                    Err(e) => {
-                        self.destroy_stream(stream);
-                        self.destroy_frame_loop(l);
-                        return Err(e);
-                    }
-                }
-            } else {
-                None
-            };
-            l.slots.push(Slot {
+            let mut slot = Slot {
                 stream,
-                timestamps,
+                timestamps: None,
+                times: None,
                 marks: Vec::new(),
                 frame: None,
                 frame_done: None,
-            });
+            };
+            if self.info().timestamps {
+                let made = self
+                    .create_timestamps(&format!("{name} slot {i} times"), MARKS + 1)
+                    .map(|t| slot.timestamps = Some(t))
+                    .and_then(|_| {
+                        self.create_buffer(
+                            &format!("{name} slot {i} times"),
+                            (MARKS as u64 + 1) * 8,
+                            vk::BufferUsageFlags::TRANSFER_DST,
+                            MemoryLocation::GpuToCpu,
+                        )
+                    })
+                    .map(|b| slot.times = Some(b));
+                if let Err(e) = made {
+                    l.slots.push(slot);
+                    self.destroy_frame_loop(l);
+                    return Err(e);
+                }
+            }
+            l.slots.push(slot);
         }
         Ok(l)
     }
-
     /// Waits for the loop's frames, then destroys it.
     pub fn destroy_frame_loop(&self, mut l: FrameLoop) {
         for s in l.slots.drain(..) {
@@ -454,6 +464,9 @@ impl Context {
             self.destroy_stream(s.stream);
             if let Some(t) = s.timestamps {
                 self.destroy_timestamps(t);
+            }
+            if let Some(b) = s.times {
+                self.destroy_buffer(b);
             }
         }
     }
@@ -494,14 +507,20 @@ impl FrameLoop {
     /// it): (label, passes, ms) per mark. Empty without timestamps.
     pub fn take_times(&mut self, ctx: &Context, slot: usize) -> Result<Vec<(String, u32, f64)>> {
         let s = &mut self.slots[slot];
-        let (Some(pool), Some(_)) = (&s.timestamps, s.frame.take()) else {
+        let (Some(buf), Some(_)) = (&s.times, s.frame.take()) else {
             return Ok(Vec::new());
         };
         if s.marks.is_empty() {
             return Ok(Vec::new());
         }
         ctx.wait(&s.stream)?;
-        let ts = ctx.read_timestamps_ms(pool, s.marks.len() as u32 + 1)?;
+        // Copied out by the frame itself: no driver query (lavapipe's
+        // query readback flushes the queue, stalling on the frame in flight).
+        let period = ctx.info().timestamp_period_ns as f64;
+        let ts: Vec<f64> = buf.mapped().expect("host-readable")[..(s.marks.len() + 1) * 8]
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as f64 * period / 1e6)
+            .collect();
         Ok(s.marks
             .iter()
             .enumerate()
@@ -526,7 +545,7 @@ impl FrameLoop {
         let s = &mut slots[slot];
         s.marks.clear();
         sync.frame = frame;
-        let (timestamps, marks) = (s.timestamps.as_ref(), &mut s.marks);
+        let (timestamps, marks, times) = (s.timestamps.as_ref(), &mut s.marks, s.times.as_ref());
         ctx.record(&s.stream, |rec| {
             if let Some(t) = timestamps {
                 rec.reset_timestamps(t);
@@ -544,6 +563,12 @@ impl FrameLoop {
                 frame,
             };
             let out = f(&mut fr)?;
+            if let (Some(pool), Some(buf)) = (timestamps, times) {
+                let n = fr.marks.len() as u32 + 1;
+                fr.buffer(buf, Access::TransferWrite);
+                fr.rec().copy_timestamps(pool, n, buf);
+                fr.buffer(buf, Access::HostRead);
+            }
             fr.flush();
             Ok(out)
         })

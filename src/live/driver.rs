@@ -241,8 +241,10 @@ impl App<'_> {
                 t.submit(pixels.clone(), cf.sequence, cf.captured);
             }
         }
+        let t = Instant::now();
         self.ensure_chains()?;
         self.update_pose();
+        self.timing.span("chains + pose", "render", t);
         let minimized = self.window_size.0 == 0 || self.window_size.1 == 0;
         self.frames += 1;
         if minimized {
@@ -326,7 +328,9 @@ impl App<'_> {
         let t_wait = Instant::now();
         let slot = self.gpu.frames.begin(&self.ctx)?;
         let waited = t_wait.elapsed();
+        let t_collect = Instant::now();
         self.collect(slot)?;
+        self.timing.span("collect", "render", t_collect);
         let t_cpu = Instant::now();
         let (w, h) = match &source {
             Source::Camera(p) => p.size(),
@@ -482,6 +486,8 @@ impl App<'_> {
                 self.timing.span("present", "render", t_present);
                 o
             }
+            // Headless, a frame is out when it is submitted.
+            (_, None) if self.o.headless => PresentOutcome::Presented,
             (Acquired::Skipped(o), _) => o,
             (Acquired::Image(_), None) => PresentOutcome::Minimized,
         };

@@ -50,7 +50,8 @@ impl App<'_> {
         }
     }
 
-    pub(super) fn tick(&mut self, el: &ActiveEventLoop) -> Result<()> {
+    /// One turn of the loop; true once `--frames` have been shown.
+    pub(super) fn tick(&mut self) -> Result<bool> {
         let status = self.capture.status();
         if status != self.last_status {
             match &status {
@@ -85,10 +86,7 @@ impl App<'_> {
                 }
             }
         }
-        if self.o.frames.is_some_and(|n| self.frames >= n) {
-            el.exit();
-        }
-        Ok(())
+        Ok(self.o.frames.is_some_and(|n| self.frames >= n))
     }
 
     /// Test aid: a new window size every other frame, a fake minimize
@@ -185,8 +183,10 @@ impl ApplicationHandler for App<'_> {
         if self.error.is_some() || self.presenter.is_none() {
             return;
         }
-        if let Err(e) = self.tick(el) {
-            self.fail(el, e);
+        match self.tick() {
+            Ok(true) => el.exit(),
+            Ok(false) => {}
+            Err(e) => self.fail(el, e),
         }
     }
 }

@@ -69,6 +69,9 @@ pub struct LiveOptions {
     pub resize_storm: bool,
     /// Test aid: the next built-in style (Tab) every 7 frames.
     pub style_storm: bool,
+    /// No window: the same frame loop without presentation (benchmarks,
+    /// servers); needs `frames`.
+    pub headless: bool,
     /// Test aid: the source vanishes after this many frames for 1.5 s.
     pub unplug_after: Option<u64>,
     pub path: PathChoice,
@@ -77,6 +80,41 @@ pub struct LiveOptions {
     pub frames_in_flight: usize,
     /// The demo camera's output format (None: RGBA), as a webcam's.
     pub demo_format: Option<PixelFormat>,
+}
+
+impl LiveOptions {
+    /// `npr-ar live --source demo` with every default (what the CLI gives).
+    pub fn demo() -> LiveOptions {
+        LiveOptions {
+            source: "demo".into(),
+            camera: None,
+            camera_size: (640, 480),
+            camera_fps: 30,
+            style: crate::style::DEFAULT_STYLE.into(),
+            model: "teapot".into(),
+            model_size: 1.5,
+            intrinsics: None,
+            families: vec!["tag36h11".into()],
+            marker_id: None,
+            marker_size: 0.08,
+            hold_frames: 5,
+            present_mode: PresentMode::Fifo,
+            frames: None,
+            screenshot_at: None,
+            screenshots: "screenshots".into(),
+            trace: None,
+            summary_json: None,
+            info: false,
+            resize_storm: false,
+            style_storm: false,
+            headless: false,
+            unplug_after: None,
+            path: PathChoice::Auto,
+            force: false,
+            frames_in_flight: 2,
+            demo_format: Some(PixelFormat::Yuyv),
+        }
+    }
 }
 
 /// Where a source name points.
@@ -180,8 +218,14 @@ struct Outputs {
     screenshot: Option<OutputFile>,
 }
 
+/// What a run reports at the end: the text printed and the summary JSON.
+pub struct LiveSummary {
+    pub text: String,
+    pub json: serde_json::Value,
+}
+
 /// Runs `live`; returns the exit summary.
-pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
+pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     if let (Some((n, _)), Some(frames)) = (&o.screenshot_at, o.frames) {
         if *n > frames {
             bail!("--screenshot-at {n} is after the last frame (--frames {frames}); nothing would be saved");
@@ -221,18 +265,26 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
     for w in &first.warnings {
         eprintln!("npr-ar: warning: {}: {w}", o.model);
     }
-    let event_loop = EventLoop::new().map_err(|e| {
-        anyhow::anyhow!(
-            "cannot open a window: no display ({e}). `npr-ar live` needs X11 or Wayland \
-             (DISPLAY / WAYLAND_DISPLAY); for headless use run `npr-ar stylize` or `npr-ar render`"
-        )
-    })?;
-    let display = event_loop
-        .display_handle()
-        .context("display handle")?
-        .as_raw();
+    if o.headless && o.frames.is_none() {
+        bail!("--headless needs --frames N (there is no window to close)");
+    }
+    let event_loop = if o.headless {
+        None
+    } else {
+        Some(EventLoop::new().map_err(|e| {
+            anyhow::anyhow!(
+                "cannot open a window: no display ({e}). `npr-ar live` needs X11 or Wayland \
+                 (DISPLAY / WAYLAND_DISPLAY); without one use `npr-ar live --headless --frames N`, \
+                 `npr-ar stylize` or `npr-ar render`"
+            )
+        })?)
+    };
+    let display = match &event_loop {
+        Some(el) => Some(el.display_handle().context("display handle")?.as_raw()),
+        None => None,
+    };
     let ctx = Context::new(&ContextOptions {
-        presentation: Some(display),
+        presentation: display,
         ..gpu.clone()
     })
     .context("starting Vulkan")?;
@@ -357,6 +409,17 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<String> {
         storm_styled: 0,
         error: None,
         started: Instant::now(),
+    };
+    let Some(event_loop) = event_loop else {
+        // Headless: the loop without window events.
+        let ran = loop {
+            match app.tick() {
+                Ok(true) => break None,
+                Ok(false) => {}
+                Err(e) => break Some(e),
+            }
+        };
+        return app.finish(ran);
     };
     let ran = event_loop.run_app(&mut app);
     app.finish(ran.err().map(|e| anyhow::anyhow!("window system: {e}")))

@@ -30,7 +30,10 @@ impl PassTotals {
 impl App<'_> {
     /// Tears everything down (GPU objects before the window), writes the
     /// trace and summary, and checks validation and leaks.
-    pub(super) fn finish(mut self, loop_error: Option<anyhow::Error>) -> Result<String> {
+    pub(super) fn finish(
+        mut self,
+        loop_error: Option<anyhow::Error>,
+    ) -> Result<super::LiveSummary> {
         // A screenshot of the last frames is still in flight.
         let collected = match (&self.error, &loop_error) {
             (None, None) => self.collect_all(),
@@ -129,7 +132,7 @@ impl App<'_> {
             out.write_whole(timing.chrome_trace().as_bytes())?;
             text.push_str(&format!("\ntrace written to {path}"));
         }
-        if let Some(out) = outputs.summary {
+        {
             let shot = screenshot.as_ref().map(|s| {
                 let t = s.tracked.as_ref();
                 let corners = t.and_then(|t| t.pose).and_then(|p| {
@@ -164,9 +167,11 @@ impl App<'_> {
                 "render_thread_cpu_ms": {"p50": c50, "p95": c95},
                 "screenshot": shot,
             });
-            out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
+            if let Some(out) = outputs.summary {
+                out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
+            }
+            Ok(super::LiveSummary { text, json: v })
         }
-        Ok(text)
     }
 
     pub(super) fn info_lines(&self) -> Vec<String> {
