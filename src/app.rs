@@ -10,17 +10,34 @@ use crate::style::{Precision, Style};
 use anyhow::{bail, Context as _, Result};
 use std::io::IsTerminal;
 
+/// Options of `npr-ar stylize` (the command line parses straight into them).
+#[derive(Clone, Debug, clap::Args)]
 pub struct StylizeOptions {
+    /// demo | IMAGE.png/.jpg | DIR | PATTERN (frames/%04d.png) | VIDEO.y4m | - (Y4M on stdin)
     pub input: String,
+    /// OUT.png | DIR | PATTERN (out/%04d.png) | OUT.y4m | - (Y4M on stdout)
+    #[arg(short, long)]
     pub output: String,
+    /// Built-in style name (see `npr-ar styles`) or a style file.
+    #[arg(long, default_value = crate::style::DEFAULT_STYLE)]
     pub style: String,
+    /// Overwrite existing output files.
+    #[arg(long)]
     pub force: bool,
+    /// Execution path of the filters.
+    #[arg(long, value_enum, default_value = "auto")]
     pub path: PathChoice,
+    /// Override the style's intermediate precision.
+    #[arg(long, value_enum)]
     pub precision: Option<Precision>,
+    /// No progress bar or summary line.
+    #[arg(short, long)]
     pub quiet: bool,
-    /// Skip missing frames of a numbered input sequence.
+    /// A numbered input sequence may skip frames (else a gap is an error).
+    #[arg(long)]
     pub allow_gaps: bool,
     /// Frames on the GPU while the next is decoded and the last encoded (1..=3).
+    #[arg(long, default_value_t = 2)]
     pub frames_in_flight: usize,
 }
 
@@ -64,7 +81,7 @@ fn run_chain(
     source: &mut dyn io::FrameSource,
     sink: &mut dyn io::FrameSink,
 ) -> Result<usize> {
-    let mut chain = FilterChain::new(ctx, style, o.path)?;
+    let mut chain = FilterChain::from_steps(ctx, &style.all_steps(), style.precision, o.path)?;
     let mut rt = match ctx.create_pipelined_round_trip("stylize", o.frames_in_flight) {
         Ok(r) => r,
         Err(e) => {

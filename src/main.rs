@@ -2,12 +2,12 @@
 #![forbid(unsafe_code)]
 
 use anyhow::Result;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use npr_ar::app::{self, StylizeOptions};
 use npr_ar::bench::{self, BenchOptions, PathSel};
 use npr_ar::filters::PathChoice;
 use npr_ar::gpu::ContextOptions;
-use npr_ar::style::{self, Precision, Style};
+use npr_ar::style::{self, Style};
 
 #[derive(Parser)]
 #[command(
@@ -27,72 +27,10 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum PathArg {
-    /// Per device: compute-buffer on CPU devices (lavapipe), compute-image on GPUs.
-    Auto,
-    ComputeImage,
-    ComputeBuffer,
-    Fragment,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum DemoFormatArg {
-    /// Decoded frames (what MJPEG cameras and files give).
-    Rgba,
-    Yuyv,
-    Nv12,
-    Rgb24,
-    Bgr24,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum PresentArg {
-    /// Vertical sync, never tears (always available).
-    Fifo,
-    /// Newest frame at vertical sync, no waiting; FIFO where not offered.
-    Mailbox,
-    /// No sync, may tear; FIFO where not offered.
-    Immediate,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum PrecisionArg {
-    Rgba8,
-    Rgba16f,
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// Stylize an image, an image sequence, a Y4M video or the built-in demo.
-    Stylize {
-        /// demo | IMAGE.png/.jpg | DIR | PATTERN (frames/%04d.png) | VIDEO.y4m | - (Y4M on stdin)
-        input: String,
-        /// OUT.png | DIR | PATTERN (out/%04d.png) | OUT.y4m | - (Y4M on stdout)
-        #[arg(short, long)]
-        output: String,
-        /// Built-in style name (see `npr-ar styles`) or a style file.
-        #[arg(long, default_value = style::DEFAULT_STYLE)]
-        style: String,
-        /// Overwrite existing output files.
-        #[arg(long)]
-        force: bool,
-        /// Execution path of the filters.
-        #[arg(long, value_enum, default_value = "auto")]
-        path: PathArg,
-        /// Override the style's intermediate precision.
-        #[arg(long, value_enum)]
-        precision: Option<PrecisionArg>,
-        /// No progress bar or summary line.
-        #[arg(short, long)]
-        quiet: bool,
-        /// A numbered input sequence may skip frames (else a gap is an error).
-        #[arg(long)]
-        allow_gaps: bool,
-        /// Frames on the GPU while the next is decoded and the last encoded.
-        #[arg(long, default_value_t = 2)]
-        frames_in_flight: usize,
-    },
+    Stylize(StylizeOptions),
     /// Draw a glTF model with toon, Gooch or Phong shading and silhouettes
     /// over a stylized background (the thesis' virtual objects).
     Render {
@@ -137,7 +75,7 @@ enum Command {
         #[arg(long)]
         force: bool,
         #[arg(long, value_enum, default_value = "auto")]
-        path: PathArg,
+        path: PathChoice,
     },
     /// Find markers and camera poses in images, sequences or Y4M video; JSON out.
     Track {
@@ -180,89 +118,7 @@ enum Command {
     },
     /// The live AR loop in a window: camera (or demo scene, or a file), stylized,
     /// with a virtual object on the marker; F1 in the window lists the keys.
-    Live {
-        /// auto (the first camera, else the demo scene) | demo | camera |
-        /// an image, a sequence or a Y4M file (looped at its frame rate).
-        #[arg(long, default_value = "auto")]
-        source: String,
-        /// V4L2 device (default: the first capture device).
-        #[arg(long)]
-        camera: Option<String>,
-        /// Camera (and demo) frame size, WxH.
-        #[arg(long, default_value = "640x480")]
-        camera_size: String,
-        #[arg(long, default_value_t = 30)]
-        camera_fps: u32,
-        /// Start style: a built-in name or a style file (Tab cycles the built-ins).
-        #[arg(long, default_value = style::DEFAULT_STYLE)]
-        style: String,
-        /// Bundled model or a .gltf/.glb file (l cycles through the bundled ones).
-        #[arg(long, default_value = "teapot")]
-        model: String,
-        /// Largest side of the object, in marker sides.
-        #[arg(long, default_value_t = 1.5)]
-        model_size: f32,
-        /// OpenCV calibration file (YAML or JSON); default: the demo camera's,
-        /// else a 60 degree horizontal field of view.
-        #[arg(long)]
-        intrinsics: Option<String>,
-        /// AprilTag families (comma-separated).
-        #[arg(long, value_delimiter = ',', default_value = "tag36h11")]
-        family: Vec<String>,
-        /// Put the object on this marker id only (default: the lowest id seen).
-        #[arg(long)]
-        marker_id: Option<u32>,
-        /// Side of the marker's black square, metres.
-        #[arg(long, default_value_t = 0.08)]
-        marker_size: f64,
-        /// Frames the object stays after the marker is lost.
-        #[arg(long, default_value_t = 5)]
-        hold_frames: u32,
-        #[arg(long, value_enum, default_value = "fifo")]
-        present_mode: PresentArg,
-        /// Exit after N frames.
-        #[arg(long)]
-        frames: Option<u64>,
-        /// Save frame N (1-based) as a PNG: --screenshot-at N FILE.
-        #[arg(long, num_args = 2, value_names = ["N", "FILE"])]
-        screenshot_at: Option<Vec<String>>,
-        /// Folder for screenshots taken with F12 / Print.
-        #[arg(long, default_value = "screenshots")]
-        screenshots: String,
-        /// Write a Chrome trace (JSON, opens in Perfetto) of CPU and GPU spans.
-        #[arg(long)]
-        trace: Option<String>,
-        /// Write the exit summary (frame times, latency, drops, GPU per pass) as JSON.
-        #[arg(long)]
-        summary_json: Option<String>,
-        /// Start with the timing overlay shown (i toggles it).
-        #[arg(long)]
-        info: bool,
-        /// Test aid: resize the window every other frame, with fake minimizes.
-        #[arg(long, hide = true)]
-        resize_storm: bool,
-        /// Test aid: switch to the next built-in style every 7 frames.
-        #[arg(long, hide = true)]
-        style_storm: bool,
-        /// No window: the same frame loop without presenting (servers,
-        /// benchmarks); needs --frames.
-        #[arg(long)]
-        headless: bool,
-        /// Test aid: the source vanishes after N frames for 1.5 s, then returns.
-        #[arg(long, hide = true)]
-        unplug_after: Option<u64>,
-        #[arg(long, value_enum, default_value = "auto")]
-        path: PathArg,
-        /// Overwrite existing --trace, --summary-json and --screenshot-at files.
-        #[arg(long)]
-        force: bool,
-        /// Frames the CPU records ahead of the GPU: 1 (no overlap), 2 or 3.
-        #[arg(long, default_value_t = 2)]
-        frames_in_flight: usize,
-        /// Pixel format of the demo camera, as a webcam delivers it (converted on the GPU).
-        #[arg(long, value_enum, default_value = "yuyv")]
-        demo_format: DemoFormatArg,
-    },
+    Live(npr_ar::live::LiveOptions),
     /// List the bundled models.
     Models,
     /// List the built-in styles.
@@ -366,15 +222,6 @@ fn chain(e: &anyhow::Error) -> String {
     parts.join(": ")
 }
 
-fn path_choice(p: PathArg) -> PathChoice {
-    match p {
-        PathArg::Auto => PathChoice::Auto,
-        PathArg::ComputeImage => PathChoice::ComputeImage,
-        PathArg::ComputeBuffer => PathChoice::ComputeBuffer,
-        PathArg::Fragment => PathChoice::Fragment,
-    }
-}
-
 fn run(cli: Cli) -> Result<()> {
     let gpu = ContextOptions {
         validate: cli.validate,
@@ -382,31 +229,7 @@ fn run(cli: Cli) -> Result<()> {
         presentation: None,
     };
     match cli.command {
-        Command::Stylize {
-            input,
-            output,
-            style,
-            force,
-            path,
-            precision,
-            quiet,
-            allow_gaps,
-            frames_in_flight,
-        } => {
-            let o = StylizeOptions {
-                frames_in_flight,
-                input,
-                output,
-                style,
-                force,
-                quiet,
-                allow_gaps,
-                path: path_choice(path),
-                precision: precision.map(|p| match p {
-                    PrecisionArg::Rgba8 => Precision::Rgba8,
-                    PrecisionArg::Rgba16f => Precision::Rgba16f,
-                }),
-            };
+        Command::Stylize(o) => {
             let s = app::stylize(&gpu, &o)?;
             if !o.quiet {
                 eprintln!(
@@ -454,7 +277,7 @@ fn run(cli: Cli) -> Result<()> {
                 light_elevation,
                 output,
                 force,
-                path: path_choice(path),
+                path,
             };
             let dest = app::render(&gpu, &o)?;
             eprintln!("npr-ar: rendered {} -> {dest}", o.model);
@@ -564,88 +387,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Live {
-            source,
-            camera,
-            camera_size,
-            camera_fps,
-            style,
-            model,
-            model_size,
-            intrinsics,
-            family,
-            marker_id,
-            marker_size,
-            hold_frames,
-            present_mode,
-            frames,
-            screenshot_at,
-            screenshots,
-            trace,
-            summary_json,
-            info,
-            resize_storm,
-            style_storm,
-            headless,
-            unplug_after,
-            path,
-            force,
-            frames_in_flight,
-            demo_format,
-        } => {
-            let screenshot_at = match screenshot_at.as_deref() {
-                Some([n, file]) => {
-                    let n: u64 = n.parse().ok().filter(|n| *n > 0).ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "--screenshot-at: frame number must be a positive integer, got {n:?}"
-                        )
-                    })?;
-                    Some((n, file.clone()))
-                }
-                _ => None,
-            };
-            let o = npr_ar::live::LiveOptions {
-                source,
-                camera,
-                camera_size: npr_ar::frame::parse_size(&camera_size).map_err(anyhow::Error::msg)?,
-                camera_fps,
-                style,
-                model,
-                model_size,
-                intrinsics,
-                families: family,
-                marker_id,
-                marker_size,
-                hold_frames,
-                present_mode: match present_mode {
-                    PresentArg::Fifo => npr_ar::gpu::PresentMode::Fifo,
-                    PresentArg::Mailbox => npr_ar::gpu::PresentMode::Mailbox,
-                    PresentArg::Immediate => npr_ar::gpu::PresentMode::Immediate,
-                },
-                frames,
-                screenshot_at,
-                screenshots,
-                trace,
-                summary_json,
-                info,
-                resize_storm,
-                style_storm,
-                headless,
-                unplug_after,
-                path: path_choice(path),
-                force,
-                frames_in_flight,
-                demo_format: {
-                    use npr_ar::capture::convert::PixelFormat as F;
-                    match demo_format {
-                        DemoFormatArg::Rgba => None,
-                        DemoFormatArg::Yuyv => Some(F::Yuyv),
-                        DemoFormatArg::Nv12 => Some(F::Nv12),
-                        DemoFormatArg::Rgb24 => Some(F::Rgb24),
-                        DemoFormatArg::Bgr24 => Some(F::Bgr24),
-                    }
-                },
-            };
+        Command::Live(o) => {
             let summary = npr_ar::live::run(&gpu, &o)?;
             eprintln!("npr-ar: {}", summary.text);
             Ok(())

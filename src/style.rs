@@ -2,7 +2,7 @@
 //! what parameters. Every error names the file, the line and the key.
 #![forbid(unsafe_code)]
 
-use crate::filters::registry::{self, ColorDefault, FilterSpec, ParamKind, MAX_SLOTS};
+use crate::filters::registry::{self, ColorDefault, ParamKind, MAX_SLOTS};
 use crate::limits::{clip, excerpt, read_text_capped, ReadError};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -22,22 +22,16 @@ pub const BUILTIN: &[(&str, &str)] = &[
 /// Default style for `stylize` when none is given.
 pub const DEFAULT_STYLE: &str = "thesis";
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub enum Precision {
-    /// 8-bit UNORM intermediates, as the thesis' framebuffer copies.
-    Rgba8,
-    /// Half-float intermediates: no rounding between passes.
-    Rgba16f,
-}
+// Steps and precision belong to the filters (the chain runs them); a
+// style is parsed into them. Re-exported for style users.
+pub use crate::filters::{Precision, Step};
 
-/// One filter step: a filter iterated `iterations` times with resolved
-/// parameters.
-#[derive(Clone, Debug)]
-pub struct Step {
-    pub filter: &'static FilterSpec,
-    pub iterations: u32,
-    /// Parameter values in the slots the shader reads as `P(i)`.
-    pub params: [f32; MAX_SLOTS],
+impl Style {
+    /// Pre then post steps: what a chain runs where no object is drawn
+    /// (the composite is then the pre-filtered frame).
+    pub fn all_steps(&self) -> Vec<Step> {
+        self.pre.iter().chain(&self.post).cloned().collect()
+    }
 }
 
 /// How virtual objects are shaded.

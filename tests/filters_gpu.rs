@@ -209,7 +209,9 @@ fn every_builtin_style_runs_under_validation() {
         let style = Style::load(name).unwrap();
         let steps: Vec<_> = style.pre.iter().chain(&style.post).cloned().collect();
         let expected = reference::run(&input, &steps);
-        let mut chain = FilterChain::new(&ctx, &style, PathChoice::Auto).unwrap();
+        let mut chain =
+            FilterChain::from_steps(&ctx, &style.all_steps(), style.precision, PathChoice::Auto)
+                .unwrap();
         let mut out = Frame::new(1, 1);
         chain.run(&ctx, &input, &mut out).unwrap();
         chain.destroy(&ctx);

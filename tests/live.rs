@@ -5,81 +5,15 @@
 use npr_ar::capture::demo::{camera_pose, MARKER_SIZE};
 use npr_ar::tracking::intrinsics::Intrinsics;
 use npr_ar::tracking::pose::marker_corners;
+mod common;
+
+use common::bin::{npr_on, Out};
+use common::display::{xvfb, Display};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
-
-/// An Xvfb server for one test, killed when dropped.
-struct Display {
-    child: Child,
-    name: String,
-}
-
-impl Drop for Display {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn xvfb(slot: u32) -> Display {
-    let base = 300 + (std::process::id() % 200) * 8 + slot;
-    for n in base..base + 400 {
-        if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
-            || Path::new(&format!("/tmp/.X{n}-lock")).exists()
-        {
-            continue;
-        }
-        let child = Command::new("Xvfb")
-            .arg(format!(":{n}"))
-            .args(["-screen", "0", "1280x1024x24", "-nolisten", "tcp"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("Xvfb is needed for the window tests (scripts/setup.sh installs xvfb)");
-        let mut d = Display {
-            child,
-            name: format!(":{n}"),
-        };
-        let start = Instant::now();
-        while start.elapsed() < Duration::from_secs(10) {
-            if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
-                return d;
-            }
-            if let Ok(Some(_)) = d.child.try_wait() {
-                break; // lost a race for this number; try the next
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let _ = d.child.kill();
-    }
-    panic!("could not start Xvfb");
-}
-
-struct Out {
-    code: i32,
-    stderr: String,
-}
+use std::process::Command;
 
 fn npr(display: Option<&Display>, args: &[&str]) -> Out {
-    let mut c = Command::new("timeout");
-    c.arg("300").arg(env!("CARGO_BIN_EXE_npr-ar")).args(args);
-    c.env_remove("WAYLAND_DISPLAY");
-    match display {
-        Some(d) => c.env("DISPLAY", &d.name),
-        None => c.env_remove("DISPLAY"),
-    };
-    let o = c.stdin(Stdio::null()).output().expect("run npr-ar");
-    let out = Out {
-        code: o.status.code().unwrap_or(-1),
-        stderr: String::from_utf8_lossy(&o.stderr).into(),
-    };
-    assert!(
-        !out.stderr.contains("panicked"),
-        "npr-ar panicked:\n{}",
-        out.stderr
-    );
-    out
+    npr_on(display.map(|d| d.name.as_str()), args)
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -270,7 +204,7 @@ filter = "mean"
 /// overlay shown and the style switched (Tab) every 7 frames.
 #[test]
 fn frames_in_flight_keep_the_frame_on_the_gpu() {
-    let d = xvfb(4);
+    let d = xvfb(6);
     let every = tmp("every-filter.toml");
     std::fs::write(&every, EVERY_FILTER).unwrap();
     let runs: [(&str, &[&str]); 4] = [

@@ -17,17 +17,18 @@
 //! Size-dependent targets and descriptor sets are built once per frame size
 //! and frame slot. [`FilterChain::run`] wraps that in a one-frame round trip.
 
+use super::{Precision, Step};
 use crate::frame::Frame;
 use crate::gpu::{
     self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
     MemoryLocation, Pipeline, PipelineLayout, RoundTrip,
 };
 use crate::shaders;
-use crate::style::{Precision, Step, Style};
 
 /// Which execution path to use; `Auto` picks per device.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PathChoice {
+    /// Per device: compute-buffer on CPU devices (lavapipe), compute-image on GPUs.
     Auto,
     ComputeImage,
     ComputeBuffer,
@@ -144,13 +145,6 @@ fn format_of(p: Precision) -> vk::Format {
 }
 
 impl FilterChain {
-    /// Builds the pipelines for the style's passes (pre, then post: with no
-    /// objects the composite is the pre-filtered frame).
-    pub fn new(ctx: &Context, style: &Style, choice: PathChoice) -> Result<FilterChain> {
-        let steps: Vec<Step> = style.pre.iter().chain(&style.post).cloned().collect();
-        Self::from_steps(ctx, &steps, style.precision, choice)
-    }
-
     pub fn from_steps(
         ctx: &Context,
         steps: &[Step],

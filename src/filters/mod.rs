@@ -8,3 +8,24 @@ pub mod history;
 pub mod registry;
 
 pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, Pass, PathChoice};
+
+use registry::{FilterSpec, MAX_SLOTS};
+
+/// Intermediate precision of a chain's targets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+pub enum Precision {
+    /// 8-bit UNORM intermediates, as the thesis' framebuffer copies.
+    Rgba8,
+    /// Half-float intermediates: no rounding between passes.
+    Rgba16f,
+}
+
+/// One filter step: a filter iterated `iterations` times with resolved
+/// parameters.
+#[derive(Clone, Debug)]
+pub struct Step {
+    pub filter: &'static FilterSpec,
+    pub iterations: u32,
+    /// Parameter values in the slots the shader reads as `P(i)`.
+    pub params: [f32; MAX_SLOTS],
+}

@@ -16,10 +16,13 @@ use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
 const ACQUIRE_TIMEOUT_NS: u64 = 2_000_000_000;
 
 /// `--present-mode`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PresentMode {
+    /// Vertical sync, never tears (always available).
     Fifo,
+    /// Newest frame at vertical sync, no waiting; FIFO where not offered.
     Mailbox,
+    /// No sync, may tear; FIFO where not offered.
     Immediate,
 }
 

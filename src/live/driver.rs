@@ -253,7 +253,7 @@ impl App<'_> {
             return Ok(());
         }
         let mut shots = Vec::new();
-        if let Some((n, path)) = &self.o.screenshot_at {
+        if let Some((n, path)) = &self.shot_at {
             if *n == self.frames && self.outputs.screenshot.is_some() {
                 shots.push(Shot::At(Box::new(ScreenshotInfo {
                     frame: self.frames,

@@ -39,47 +39,130 @@ use winit::event_loop::EventLoop;
 use winit::raw_window_handle::HasDisplayHandle;
 use winit::window::Window;
 
-/// Options of `npr-ar live`.
-#[derive(Clone, Debug)]
+/// Options of `npr-ar live` (the command line parses straight into them).
+#[derive(Clone, Debug, clap::Args)]
 pub struct LiveOptions {
-    /// auto | demo | camera | an image, sequence or Y4M file.
+    /// auto (the first camera, else the demo scene) | demo | camera |
+    /// an image, a sequence or a Y4M file (looped at its frame rate).
+    #[arg(long, default_value = "auto")]
     pub source: String,
+    /// V4L2 device (default: the first capture device).
+    #[arg(long)]
     pub camera: Option<String>,
+    /// Camera (and demo) frame size, WxH.
+    #[arg(long, default_value = "640x480", value_parser = crate::frame::parse_size)]
     pub camera_size: (u32, u32),
+    #[arg(long, default_value_t = 30)]
     pub camera_fps: u32,
+    /// Start style: a built-in name or a style file (Tab cycles the built-ins).
+    #[arg(long, default_value = crate::style::DEFAULT_STYLE)]
     pub style: String,
+    /// Bundled model or a .gltf/.glb file (l cycles through the bundled ones).
+    #[arg(long, default_value = "teapot")]
     pub model: String,
     /// Largest side of the object, in marker sides.
+    #[arg(long, default_value_t = 1.5)]
     pub model_size: f32,
+    /// OpenCV calibration file (YAML or JSON); default: the demo camera's,
+    /// else a 60 degree horizontal field of view.
+    #[arg(long)]
     pub intrinsics: Option<String>,
+    /// AprilTag families (comma-separated).
+    #[arg(long = "family", value_delimiter = ',', default_value = "tag36h11")]
     pub families: Vec<String>,
+    /// Put the object on this marker id only (default: the lowest id seen).
+    #[arg(long)]
     pub marker_id: Option<u32>,
     /// Side of the marker's black square, metres.
+    #[arg(long, default_value_t = 0.08)]
     pub marker_size: f64,
     /// Frames the object stays after the marker is lost.
+    #[arg(long, default_value_t = 5)]
     pub hold_frames: u32,
+    #[arg(long, value_enum, default_value = "fifo")]
     pub present_mode: PresentMode,
+    /// Exit after N frames.
+    #[arg(long)]
     pub frames: Option<u64>,
-    pub screenshot_at: Option<(u64, String)>,
+    /// Save frame N (1-based) as a PNG: --screenshot-at N FILE.
+    #[arg(long, num_args = 2, value_names = ["N", "FILE"], value_parser = screenshot_arg)]
+    pub screenshot_at: Option<Vec<ScreenshotArg>>,
+    /// Folder for screenshots taken with F12 / Print.
+    #[arg(long, default_value = "screenshots")]
     pub screenshots: String,
+    /// Write a Chrome trace (JSON, opens in Perfetto) of CPU and GPU spans.
+    #[arg(long)]
     pub trace: Option<String>,
+    /// Write the exit summary (frame times, latency, drops, GPU per pass,
+    /// per-frame counters) as JSON.
+    #[arg(long)]
     pub summary_json: Option<String>,
+    /// Start with the timing overlay shown (i toggles it).
+    #[arg(long)]
     pub info: bool,
-    /// Test aid: resize (and fake-minimize) the window every few frames.
+    /// Test aid: resize the window every other frame, with fake minimizes.
+    #[arg(long, hide = true)]
     pub resize_storm: bool,
-    /// Test aid: the next built-in style (Tab) every 7 frames.
+    /// Test aid: switch to the next built-in style (Tab) every 7 frames.
+    #[arg(long, hide = true)]
     pub style_storm: bool,
-    /// No window: the same frame loop without presentation (benchmarks,
-    /// servers); needs `frames`.
+    /// No window: the same frame loop without presenting (servers,
+    /// benchmarks); needs --frames.
+    #[arg(long)]
     pub headless: bool,
-    /// Test aid: the source vanishes after this many frames for 1.5 s.
+    /// Test aid: the source vanishes after N frames for 1.5 s, then returns.
+    #[arg(long, hide = true)]
     pub unplug_after: Option<u64>,
+    #[arg(long, value_enum, default_value = "auto")]
     pub path: PathChoice,
+    /// Overwrite existing --trace, --summary-json and --screenshot-at files.
+    #[arg(long)]
     pub force: bool,
-    /// Frames the CPU may record ahead of the GPU (1..=3).
+    /// Frames the CPU records ahead of the GPU: 1 (no overlap), 2 or 3.
+    #[arg(long, default_value_t = 2)]
     pub frames_in_flight: usize,
-    /// The demo camera's output format (None: RGBA), as a webcam's.
-    pub demo_format: Option<PixelFormat>,
+    /// Pixel format of the demo camera, as a webcam delivers it (converted on the GPU).
+    #[arg(long, value_enum, default_value = "yuyv")]
+    pub demo_format: DemoFormat,
+}
+
+/// One value of `--screenshot-at N FILE`: the frame number, then the file.
+#[derive(Clone, Debug)]
+pub enum ScreenshotArg {
+    Frame(u64),
+    File(String),
+}
+
+fn screenshot_arg(s: &str) -> std::result::Result<ScreenshotArg, String> {
+    // The first value is the number; clap parses each value alone, so a
+    // number is taken as the frame and anything else as the file.
+    Ok(match s.parse::<u64>() {
+        Ok(n) => ScreenshotArg::Frame(n),
+        Err(_) => ScreenshotArg::File(s.to_string()),
+    })
+}
+
+/// The demo camera's output format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DemoFormat {
+    /// Decoded frames (what MJPEG cameras and files give).
+    Rgba,
+    Yuyv,
+    Nv12,
+    Rgb24,
+    Bgr24,
+}
+
+impl DemoFormat {
+    pub fn pixel_format(self) -> Option<PixelFormat> {
+        match self {
+            DemoFormat::Rgba => None,
+            DemoFormat::Yuyv => Some(PixelFormat::Yuyv),
+            DemoFormat::Nv12 => Some(PixelFormat::Nv12),
+            DemoFormat::Rgb24 => Some(PixelFormat::Rgb24),
+            DemoFormat::Bgr24 => Some(PixelFormat::Bgr24),
+        }
+    }
 }
 
 impl LiveOptions {
@@ -112,7 +195,29 @@ impl LiveOptions {
             path: PathChoice::Auto,
             force: false,
             frames_in_flight: 2,
-            demo_format: Some(PixelFormat::Yuyv),
+            demo_format: DemoFormat::Yuyv,
+        }
+    }
+
+    /// `--screenshot-at N FILE` as (N, FILE), checked.
+    pub fn screenshot(&self) -> Result<Option<(u64, String)>> {
+        match self.screenshot_at.as_deref() {
+            None => Ok(None),
+            Some([ScreenshotArg::Frame(n), ScreenshotArg::File(f)]) if *n > 0 => {
+                Ok(Some((*n, f.clone())))
+            }
+            // A file named like a number is still a file.
+            Some([ScreenshotArg::Frame(n), ScreenshotArg::Frame(f)]) if *n > 0 => {
+                Ok(Some((*n, f.to_string())))
+            }
+            Some([first, _]) => {
+                let got = match first {
+                    ScreenshotArg::Frame(n) => n.to_string(),
+                    ScreenshotArg::File(f) => f.clone(),
+                };
+                bail!("--screenshot-at: frame number must be a positive integer, got {got:?}")
+            }
+            Some(_) => bail!("--screenshot-at takes a frame number and a file"),
         }
     }
 }
@@ -122,7 +227,8 @@ fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsic
     use crate::capture::{demo::DemoCamera, file::FileLoop, v4l2};
     let (w, h) = o.camera_size;
     let demo = || -> Result<(Box<dyn LiveSource>, Option<Intrinsics>)> {
-        let cam = DemoCamera::new(w, h, o.camera_fps as f64, true)?.with_format(o.demo_format);
+        let cam = DemoCamera::new(w, h, o.camera_fps as f64, true)?
+            .with_format(o.demo_format.pixel_format());
         let k = cam.intrinsics.clone();
         Ok((Box::new(cam), Some(k)))
     };
@@ -201,6 +307,8 @@ struct App<'o> {
     last_gpu: Vec<(String, f64)>,
     last_tracking_ms: f64,
     screenshot: Option<ScreenshotInfo>,
+    /// `--screenshot-at` (frame, file).
+    shot_at: Option<(u64, String)>,
     outputs: Outputs,
     shots: u32,
     window_size: (u32, u32),
@@ -226,7 +334,8 @@ pub struct LiveSummary {
 
 /// Runs `live`; returns the exit summary.
 pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
-    if let (Some((n, _)), Some(frames)) = (&o.screenshot_at, o.frames) {
+    let shot_at = o.screenshot()?;
+    if let (Some((n, _)), Some(frames)) = (&shot_at, o.frames) {
         if *n > frames {
             bail!("--screenshot-at {n} is after the last frame (--frames {frames}); nothing would be saved");
         }
@@ -238,7 +347,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     let outputs = Outputs {
         trace: reserve(o.trace.as_ref())?,
         summary: reserve(o.summary_json.as_ref())?,
-        screenshot: reserve(o.screenshot_at.as_ref().map(|s| &s.1))?,
+        screenshot: reserve(shot_at.as_ref().map(|s| &s.1))?,
     };
     if !(1..=3).contains(&o.frames_in_flight) {
         bail!(
@@ -402,6 +511,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         last_gpu: Vec::new(),
         last_tracking_ms: 0.0,
         screenshot: None,
+        shot_at,
         outputs,
         shots: 0,
         window_size: o.camera_size,

@@ -64,6 +64,7 @@ impl App<'_> {
             totals,
             frames,
             screenshot,
+            shot_at,
             outputs,
             error,
             o,
@@ -122,7 +123,7 @@ impl App<'_> {
                 100.0 * s["share"].as_f64().unwrap_or(0.0)
             ));
         }
-        if let (Some((n, path)), Some(_)) = (&o.screenshot_at, &outputs.screenshot) {
+        if let (Some((n, path)), Some(_)) = (&shot_at, &outputs.screenshot) {
             text.push_str(&format!(
                 "\n--screenshot-at {n} was not reached ({frames} frames); {path} was not written"
             ));

@@ -11,11 +11,26 @@ pub struct Out {
 }
 
 pub fn npr(args: &[&str], stdin: Option<&[u8]>) -> Out {
+    run(args, stdin, |_| {})
+}
+
+/// `npr-ar` on X display `display` (None: no display at all).
+pub fn npr_on(display: Option<&str>, args: &[&str]) -> Out {
+    run(args, None, |c| {
+        c.env_remove("WAYLAND_DISPLAY");
+        match display {
+            Some(d) => c.env("DISPLAY", d),
+            None => c.env_remove("DISPLAY"),
+        };
+    })
+}
+
+fn run(args: &[&str], stdin: Option<&[u8]>, env: impl FnOnce(&mut Command)) -> Out {
     // `timeout` turns a hang into a failure instead of a stuck suite.
-    let mut child = Command::new("timeout")
-        .arg("300")
-        .arg(env!("CARGO_BIN_EXE_npr-ar"))
-        .args(args)
+    let mut c = Command::new("timeout");
+    c.arg("300").arg(env!("CARGO_BIN_EXE_npr-ar")).args(args);
+    env(&mut c);
+    let mut child = c
         .stdin(if stdin.is_some() {
             Stdio::piped()
         } else {

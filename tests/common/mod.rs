@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod bin;
+pub mod display;
 pub mod reference;
 
 use npr_ar::frame::Frame;
