@@ -201,21 +201,37 @@ fn rgba16f_precision_tracks_the_float_reference() {
     finish(ctx);
 }
 
+/// Every built-in style on every path: the three paths give the same
+/// bytes, and those match the CPU reference up to the stated ties.
 #[test]
-fn every_builtin_style_runs_under_validation() {
+fn every_builtin_style_on_every_path() {
     let ctx = validating_context();
     let input = demo::scene(640, 480, 1.0, 3);
     for (name, _) in npr_ar::style::BUILTIN {
         let style = Style::load(name).unwrap();
-        let steps: Vec<_> = style.pre.iter().chain(&style.post).cloned().collect();
+        let steps = style.all_steps();
         let expected = reference::run(&input, &steps);
-        let mut chain =
-            FilterChain::from_steps(&ctx, &style.all_steps(), style.precision, PathChoice::Auto)
-                .unwrap();
-        let mut out = Frame::new(1, 1);
-        chain.run(&ctx, &input, &mut out).unwrap();
-        chain.destroy(&ctx);
-        let d = diff(&out, &expected);
+        let mut outs = Vec::new();
+        for path in [
+            PathChoice::ComputeBuffer,
+            PathChoice::ComputeImage,
+            PathChoice::Fragment,
+        ] {
+            let mut chain = FilterChain::from_steps(&ctx, &steps, style.precision, path).unwrap();
+            let mut out = Frame::new(1, 1);
+            chain.run(&ctx, &input, &mut out).unwrap();
+            chain.destroy(&ctx);
+            outs.push((path, out));
+        }
+        for (path, out) in &outs[1..] {
+            assert!(
+                *out == outs[0].1,
+                "style {name}: {path:?} differs from compute-buffer: {:?}",
+                diff(out, &outs[0].1)
+            );
+        }
+        let out = &outs[0].1;
+        let d = diff(out, &expected);
         // Edge masks may flip on threshold ties (a few pixels, then widened
         // by thicken and post filters).
         // Toon colours such as 0.9 * 255 = 229.5 may round either way (1 LSB)

@@ -513,9 +513,13 @@ impl App<'_> {
                 match shot {
                     Shot::At(info) => {
                         if let Some(out) = self.outputs.screenshot.take() {
-                            let mut bytes = Vec::new();
-                            super::encode_png(&frame, &mut bytes)?;
-                            out.write_whole(&bytes)?;
+                            let png = crate::io::encode_png(
+                                frame.width,
+                                frame.height,
+                                &frame.rgba,
+                                None,
+                            )?;
+                            out.write_whole(&png)?;
                             self.screenshot = Some(*info);
                         }
                     }

@@ -583,24 +583,21 @@ impl App<'_> {
         Ok(0)
     }
 
-    /// Next free `screenshots/npr-ar-NNNN.png`; never overwrites.
+    /// Next free `screenshots/npr-ar-NNNN.png`; never overwrites (written
+    /// aside and linked into place, as every output).
     fn save_screenshot(&mut self, pic: &Frame) -> Result<String> {
-        std::fs::create_dir_all(&self.o.screenshots)
-            .with_context(|| format!("creating {}", self.o.screenshots))?;
+        let png = crate::io::encode_png(pic.width, pic.height, &pic.rgba, None)?;
         loop {
             self.shots += 1;
             let path = format!("{}/npr-ar-{:04}.png", self.o.screenshots, self.shots);
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&path)
-            {
-                Ok(file) => {
-                    encode_png(pic, file).with_context(|| format!("writing {path}"))?;
-                    return Ok(path);
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(e).with_context(|| format!("creating {path}")),
+            if std::path::Path::new(&path).exists() {
+                continue;
+            }
+            match crate::io::write_new(&path, &png, false) {
+                Ok(()) => return Ok(path),
+                // Taken meanwhile (another run): the next number.
+                Err(crate::io::IoError::Exists(_)) => continue,
+                Err(e) => return Err(e.into()),
             }
         }
     }
@@ -651,15 +648,4 @@ impl App<'_> {
         self.intrinsics = Some(k.clone());
         Ok(k)
     }
-}
-
-fn encode_png(f: &Frame, w: impl std::io::Write) -> Result<()> {
-    use image::ImageEncoder;
-    image::codecs::png::PngEncoder::new(w).write_image(
-        &f.rgba,
-        f.width,
-        f.height,
-        image::ExtendedColorType::Rgba8,
-    )?;
-    Ok(())
 }
