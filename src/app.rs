@@ -136,24 +136,52 @@ fn run_chain(
     result.map(|_| frames)
 }
 
-/// Options of `npr-ar render` (None = the style's or the built-in default).
+/// Options of `npr-ar render` (None = the style's or the built-in default);
+/// the command line parses straight into them.
+#[derive(Clone, Debug, clap::Args)]
 pub struct RenderOptions {
+    /// Bundled model (see `npr-ar models`) or a .gltf/.glb file.
+    #[arg(long, default_value = "teapot")]
     pub model: String,
-    /// Largest side of the model, in marker sides (the camera distance scales with it).
+    /// Largest side of the model on the marker, in marker sides (the camera
+    /// distance scales with it).
+    #[arg(long, default_value_t = 1.0)]
     pub model_size: f32,
+    #[arg(long, default_value = crate::style::DEFAULT_STYLE)]
     pub style: String,
+    /// Override the style's [object] shading.
+    #[arg(long, value_enum)]
     pub shading: Option<crate::style::Shading>,
+    /// Silhouette width in pixels (0 = none); overrides the style.
+    #[arg(long)]
     pub silhouette: Option<f32>,
+    /// Draw silhouettes with the offset back-face fallback instead of wide lines.
+    #[arg(long = "silhouette-fallback")]
     pub fallback_outline: bool,
+    /// Background: an image, `demo` or `white`.
+    #[arg(long, default_value = "demo")]
     pub background: String,
+    /// Output size WxH (default: the background's; demo/white: 640x480).
+    #[arg(long, value_parser = crate::frame::parse_size)]
     pub size: Option<(u32, u32)>,
+    /// Camera orbit around the object, degrees.
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub yaw: f32,
+    #[arg(long, default_value_t = 25.0, allow_negative_numbers = true)]
     pub pitch: f32,
+    /// Camera distance in object sizes.
+    #[arg(long, default_value_t = 2.6)]
     pub distance: f32,
+    /// Light direction in eye space, degrees (0, 0 = from the camera).
+    #[arg(long, default_value_t = -35.0, allow_negative_numbers = true)]
     pub light_azimuth: f32,
+    #[arg(long, default_value_t = 35.0, allow_negative_numbers = true)]
     pub light_elevation: f32,
+    #[arg(short, long)]
     pub output: String,
+    #[arg(long)]
     pub force: bool,
+    #[arg(long, value_enum, default_value = "auto")]
     pub path: PathChoice,
 }
 

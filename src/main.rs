@@ -33,50 +33,7 @@ enum Command {
     Stylize(StylizeOptions),
     /// Draw a glTF model with toon, Gooch or Phong shading and silhouettes
     /// over a stylized background (the thesis' virtual objects).
-    Render {
-        /// Bundled model (see `npr-ar models`) or a .gltf/.glb file.
-        #[arg(long, default_value = "teapot")]
-        model: String,
-        /// Largest side of the model on the marker, in marker sides.
-        #[arg(long, default_value_t = 1.0)]
-        model_size: f32,
-        #[arg(long, default_value = style::DEFAULT_STYLE)]
-        style: String,
-        /// Override the style's [object] shading.
-        #[arg(long, value_parser = ["toon", "gooch", "phong"])]
-        shading: Option<String>,
-        /// Silhouette width in pixels (0 = none); overrides the style.
-        #[arg(long)]
-        silhouette: Option<f32>,
-        /// Draw silhouettes with the offset back-face fallback instead of wide lines.
-        #[arg(long)]
-        silhouette_fallback: bool,
-        /// Background: an image, `demo` or `white`.
-        #[arg(long, default_value = "demo")]
-        background: String,
-        /// Output size WxH (default: the background's; demo/white: 640x480).
-        #[arg(long)]
-        size: Option<String>,
-        /// Camera orbit around the object, degrees.
-        #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
-        yaw: f32,
-        #[arg(long, default_value_t = 25.0, allow_negative_numbers = true)]
-        pitch: f32,
-        /// Camera distance in object sizes.
-        #[arg(long, default_value_t = 2.6)]
-        distance: f32,
-        /// Light direction in eye space, degrees (0, 0 = from the camera).
-        #[arg(long, default_value_t = -35.0, allow_negative_numbers = true)]
-        light_azimuth: f32,
-        #[arg(long, default_value_t = 35.0, allow_negative_numbers = true)]
-        light_elevation: f32,
-        #[arg(short, long)]
-        output: String,
-        #[arg(long)]
-        force: bool,
-        #[arg(long, value_enum, default_value = "auto")]
-        path: PathChoice,
-    },
+    Render(app::RenderOptions),
     /// Find markers and camera poses in images, sequences or Y4M video; JSON out.
     Track {
         /// Same inputs as stylize (demo, image, directory, pattern, .y4m, -).
@@ -239,46 +196,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Render {
-            model,
-            model_size,
-            style,
-            shading,
-            silhouette,
-            silhouette_fallback,
-            background,
-            size,
-            yaw,
-            pitch,
-            distance,
-            light_azimuth,
-            light_elevation,
-            output,
-            force,
-            path,
-        } => {
-            let size = match size {
-                Some(s) => Some(npr_ar::frame::parse_size(&s).map_err(anyhow::Error::msg)?),
-                None => None,
-            };
-            let o = app::RenderOptions {
-                model,
-                model_size,
-                style,
-                shading: shading.as_deref().and_then(style::Shading::parse),
-                silhouette,
-                fallback_outline: silhouette_fallback,
-                background,
-                size,
-                yaw,
-                pitch,
-                distance,
-                light_azimuth,
-                light_elevation,
-                output,
-                force,
-                path,
-            };
+        Command::Render(o) => {
             let dest = app::render(&gpu, &o)?;
             eprintln!("npr-ar: rendered {} -> {dest}", o.model);
             Ok(())

@@ -35,7 +35,7 @@ impl Style {
 }
 
 /// How virtual objects are shaded.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Shading {
     Toon,
     Gooch,
