@@ -81,21 +81,13 @@ pub struct ConvertBuffers {
 
 impl CameraConvert {
     pub fn new(ctx: &Context) -> Result<CameraConvert> {
-        let spirv = crate::shaders::spirv("to_rgba.comp")
-            .ok_or_else(|| gpu::GpuError::MissingShader("to_rgba.comp".into()))?;
-        let layout = ctx.create_pipeline_layout(
+        let (layout, pipeline) = ctx.create_compute_pass(
             "camera to rgba",
             &[vk::DescriptorType::STORAGE_BUFFER; 2],
-            vk::ShaderStageFlags::COMPUTE,
             20,
+            "to_rgba.comp",
         )?;
-        match ctx.create_compute_pipeline("camera to rgba", &layout, spirv) {
-            Ok(pipeline) => Ok(CameraConvert { layout, pipeline }),
-            Err(e) => {
-                ctx.destroy_pipeline_layout(layout);
-                Err(e.into())
-            }
-        }
+        Ok(CameraConvert { layout, pipeline })
     }
 
     /// Buffers for `format` at `width`x`height`: `raw` host-visible for the
@@ -125,26 +117,11 @@ impl CameraConvert {
                 return Err(e.into());
             }
         };
-        let made = ctx
-            .create_descriptor_pool(
-                "camera convert",
-                1,
-                &[(vk::DescriptorType::STORAGE_BUFFER, 2)],
-            )
-            .and_then(|pool| {
-                match ctx.create_descriptor_set(
-                    "camera convert",
-                    &pool,
-                    &self.layout,
-                    &[Binding::StorageBuffer(&raw), Binding::StorageBuffer(&rgba)],
-                ) {
-                    Ok(set) => Ok((pool, set)),
-                    Err(e) => {
-                        ctx.destroy_descriptor_pool(pool);
-                        Err(e)
-                    }
-                }
-            });
+        let made = ctx.create_one_set(
+            "camera convert",
+            &self.layout,
+            &[Binding::StorageBuffer(&raw), Binding::StorageBuffer(&rgba)],
+        );
         match made {
             Ok((pool, set)) => Ok(ConvertBuffers {
                 raw,

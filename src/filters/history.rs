@@ -23,27 +23,19 @@ pub struct HistoryBlend {
 
 impl HistoryBlend {
     pub fn new(ctx: &Context) -> gpu::Result<HistoryBlend> {
-        let spirv = crate::shaders::spirv("blend.comp")
-            .ok_or_else(|| gpu::GpuError::MissingShader("blend.comp".into()))?;
-        let layout = ctx.create_pipeline_layout(
+        let (layout, pipeline) = ctx.create_compute_pass(
             "history blend",
             &[vk::DescriptorType::STORAGE_IMAGE; 2],
-            vk::ShaderStageFlags::COMPUTE,
             12,
+            "blend.comp",
         )?;
-        match ctx.create_compute_pipeline("history blend", &layout, spirv) {
-            Ok(pipeline) => Ok(HistoryBlend {
-                layout,
-                pipeline,
-                history: None,
-                primed: false,
-                sets: HashMap::new(),
-            }),
-            Err(e) => {
-                ctx.destroy_pipeline_layout(layout);
-                Err(e)
-            }
-        }
+        Ok(HistoryBlend {
+            layout,
+            pipeline,
+            history: None,
+            primed: false,
+            sets: HashMap::new(),
+        })
     }
 
     /// Records the blend over `picture` (RGBA8 storage, the frame's size).

@@ -164,14 +164,7 @@ impl<'a> FrameRecorder<'_, 'a> {
     pub fn buffer(&mut self, buffer: &Buffer, access: Access) {
         let (ds, da) = access.stages_access();
         let frame = self.frame;
-        let completed = self.sync.completed;
-        let st = self
-            .sync
-            .states
-            .entry(buffer.id)
-            .or_insert(State::new(frame));
-        st.frame = frame;
-        let (write, readers) = st.pending(completed);
+        let (st, write, readers) = lookup(self.sync, buffer.id, frame);
         if access == Access::HostWrite {
             // The submission makes host writes visible to every later
             // command; the slot's fence ordered the GPU's earlier use.
@@ -209,14 +202,7 @@ impl<'a> FrameRecorder<'_, 'a> {
         let (ds, da) = access.stages_access();
         let layout = access.layout();
         let frame = self.frame;
-        let completed = self.sync.completed;
-        let st = self
-            .sync
-            .states
-            .entry(image.id)
-            .or_insert(State::new(frame));
-        st.frame = frame;
-        let (write, readers) = st.pending(completed);
+        let (st, write, readers) = lookup(self.sync, image.id, frame);
         let transition = st.layout != layout || (discard && !access.is_write());
         let (ws, wa) = write.unwrap_or((S::NONE, A::NONE));
         if access.is_write() || transition {
@@ -368,6 +354,16 @@ impl<'a> FrameRecorder<'_, 'a> {
     pub fn count_readback(&mut self, bytes: u64) {
         self.counters.readback_bytes += bytes;
     }
+}
+
+/// A resource's state, touched by `frame`, with the write and readers its
+/// next access still has to wait for.
+fn lookup(sync: &mut SyncState, id: u64, frame: u64) -> (&mut State, Option<(S, A)>, S) {
+    let completed = sync.completed;
+    let st = sync.states.entry(id).or_insert(State::new(frame));
+    st.frame = frame;
+    let (write, readers) = st.pending(completed);
+    (st, write, readers)
 }
 
 fn merge(m: &mut Option<(S, A, S, A)>, add: (S, A, S, A)) {

@@ -153,6 +153,59 @@ impl Context {
         })
     }
 
+    /// A one-set compute pass: its layout (`bindings`, `push_bytes` of push
+    /// constants) and pipeline from the embedded module `module`.
+    pub fn create_compute_pass(
+        &self,
+        name: &str,
+        bindings: &[vk::DescriptorType],
+        push_bytes: u32,
+        module: &str,
+    ) -> Result<(PipelineLayout, Pipeline)> {
+        let spirv = crate::shaders::spirv(module)
+            .ok_or_else(|| super::GpuError::MissingShader(module.into()))?;
+        let layout =
+            self.create_pipeline_layout(name, bindings, vk::ShaderStageFlags::COMPUTE, push_bytes)?;
+        match self.create_compute_pipeline(name, &layout, spirv) {
+            Ok(p) => Ok((layout, p)),
+            Err(e) => {
+                self.destroy_pipeline_layout(layout);
+                Err(e)
+            }
+        }
+    }
+
+    /// A pool sized for exactly one set, and that set with `bindings` written.
+    pub fn create_one_set(
+        &self,
+        name: &str,
+        layout: &PipelineLayout,
+        bindings: &[Binding<'_>],
+    ) -> Result<(DescriptorPool, vk::DescriptorSet)> {
+        let mut sizes: Vec<(vk::DescriptorType, u32)> = Vec::new();
+        for b in bindings {
+            let t = match b {
+                Binding::Sampled(..) => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                Binding::StorageImage(_) => vk::DescriptorType::STORAGE_IMAGE,
+                Binding::TexelBuffer(_) => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                Binding::StorageBuffer(_) => vk::DescriptorType::STORAGE_BUFFER,
+                Binding::Uniform(_) => vk::DescriptorType::UNIFORM_BUFFER,
+            };
+            match sizes.iter_mut().find(|(k, _)| *k == t) {
+                Some((_, n)) => *n += 1,
+                None => sizes.push((t, 1)),
+            }
+        }
+        let pool = self.create_descriptor_pool(name, 1, &sizes)?;
+        match self.create_descriptor_set(name, &pool, layout, bindings) {
+            Ok(set) => Ok((pool, set)),
+            Err(e) => {
+                self.destroy_descriptor_pool(pool);
+                Err(e)
+            }
+        }
+    }
+
     /// A full-screen-triangle pipeline (no vertex input, no depth) drawing
     /// into one colour attachment of `format` with dynamic rendering.
     pub fn create_fullscreen_pipeline(

@@ -58,28 +58,20 @@ pub struct OverlayPass {
 
 impl OverlayPass {
     pub fn new(ctx: &Context) -> gpu::Result<OverlayPass> {
-        let spirv = crate::shaders::spirv("text.comp")
-            .ok_or_else(|| gpu::GpuError::MissingShader("text.comp".into()))?;
-        let layout = ctx.create_pipeline_layout(
-            "overlay",
+        let (layout, pipeline) = ctx.create_compute_pass(
+            "overlay text",
             &[
                 vk::DescriptorType::STORAGE_IMAGE,
                 vk::DescriptorType::STORAGE_BUFFER,
             ],
-            vk::ShaderStageFlags::COMPUTE,
             28,
+            "text.comp",
         )?;
-        match ctx.create_compute_pipeline("overlay text", &layout, spirv) {
-            Ok(pipeline) => Ok(OverlayPass {
-                layout,
-                pipeline,
-                slots: Vec::new(),
-            }),
-            Err(e) => {
-                ctx.destroy_pipeline_layout(layout);
-                Err(e)
-            }
-        }
+        Ok(OverlayPass {
+            layout,
+            pipeline,
+            slots: Vec::new(),
+        })
     }
 
     fn slot(&mut self, ctx: &Context, slot: usize, picture: &Image) -> gpu::Result<()> {
