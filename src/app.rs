@@ -311,18 +311,54 @@ fn run_steps(
     Ok(out)
 }
 
+/// Options of `npr-ar track` (the command line parses straight into them).
+#[derive(Clone, Debug, clap::Args)]
 pub struct TrackOptions {
+    /// Same inputs as stylize (demo, image, directory, pattern, .y4m, -).
     pub input: String,
+    /// AprilTag families (repeat or comma-separate).
+    #[arg(long = "family", value_delimiter = ',', default_value = "tag36h11")]
     pub families: Vec<String>,
-    /// ARToolKit template patterns to look for as well.
+    /// ARToolKit/AR.js template pattern(s) to find as well (repeatable).
+    #[arg(long)]
     pub patt: Vec<String>,
+    /// Side of the marker's black square, metres.
+    #[arg(long, default_value_t = 0.08)]
     pub marker_size: f64,
+    /// OpenCV calibration file (YAML or JSON); default: 60 degree horizontal FOV.
+    #[arg(long)]
     pub intrinsics: Option<String>,
+    /// Write the per-frame JSON here (`-` or none: stdout).
+    #[arg(long)]
     pub json: Option<String>,
-    pub filter: bool,
-    pub filter_config: crate::tracking::filter::OneEuroConfig,
+    /// Report raw poses, without the One-Euro filter.
+    #[arg(long)]
+    pub no_filter: bool,
+    /// One-Euro cut-off at rest, Hz (lower: less jitter, more lag).
+    #[arg(long, default_value_t = 1.0)]
+    pub filter_min_cutoff: f64,
+    /// One-Euro speed coefficient (higher: less lag when moving).
+    #[arg(long, default_value_t = 4.0)]
+    pub filter_beta: f64,
+    #[arg(long)]
     pub force: bool,
+    /// A numbered input sequence may skip frames (else a gap is an error).
+    #[arg(long)]
     pub allow_gaps: bool,
+}
+
+impl TrackOptions {
+    /// The One-Euro settings, range-checked.
+    fn filter_config(&self) -> Result<crate::tracking::filter::OneEuroConfig> {
+        limits::check_range("--filter-min-cutoff", self.filter_min_cutoff, 1e-3, 1e3)
+            .and_then(|_| limits::check_range("--filter-beta", self.filter_beta, 0.0, 1e3))
+            .map_err(anyhow::Error::msg)?;
+        Ok(crate::tracking::filter::OneEuroConfig {
+            min_cutoff: self.filter_min_cutoff,
+            beta: self.filter_beta,
+            d_cutoff: 1.0,
+        })
+    }
 }
 
 /// `npr-ar track`: markers and poses per frame, as JSON.
@@ -330,6 +366,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
     use crate::tracking::{
         apriltag::AprilTagDetector, filter, intrinsics::Intrinsics, pose, Gray, MarkerDetector,
     };
+    let filter_config = o.filter_config()?;
     check_marker_size(o.marker_size)?;
     let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
     let mut detector = AprilTagDetector::new(&families)?;
@@ -395,7 +432,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
             let entry = previous.entry(key).or_insert_with(|| {
                 (
                     raw,
-                    filter::PoseFilter::new(o.filter_config, o.filter),
+                    filter::PoseFilter::new(filter_config, !o.no_filter),
                     index,
                 )
             });

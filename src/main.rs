@@ -35,39 +35,7 @@ enum Command {
     /// over a stylized background (the thesis' virtual objects).
     Render(app::RenderOptions),
     /// Find markers and camera poses in images, sequences or Y4M video; JSON out.
-    Track {
-        /// Same inputs as stylize (demo, image, directory, pattern, .y4m, -).
-        input: String,
-        /// AprilTag families (repeat or comma-separate).
-        #[arg(long, value_delimiter = ',', default_value = "tag36h11")]
-        family: Vec<String>,
-        /// Side of the marker's black square, metres.
-        #[arg(long, default_value_t = 0.08)]
-        marker_size: f64,
-        /// OpenCV calibration file (YAML or JSON); default: 60 degree horizontal FOV.
-        #[arg(long)]
-        intrinsics: Option<String>,
-        /// Write the per-frame JSON here (`-` or none: stdout).
-        #[arg(long)]
-        json: Option<String>,
-        /// ARToolKit/AR.js template pattern(s) to find as well (repeatable).
-        #[arg(long)]
-        patt: Vec<String>,
-        /// Report raw poses, without the One-Euro filter.
-        #[arg(long)]
-        no_filter: bool,
-        /// One-Euro cut-off at rest, Hz (lower: less jitter, more lag).
-        #[arg(long, default_value_t = 1.0)]
-        filter_min_cutoff: f64,
-        /// One-Euro speed coefficient (higher: less lag when moving).
-        #[arg(long, default_value_t = 4.0)]
-        filter_beta: f64,
-        #[arg(long)]
-        force: bool,
-        /// A numbered input sequence may skip frames (else a gap is an error).
-        #[arg(long)]
-        allow_gaps: bool,
-    },
+    Track(app::TrackOptions),
     /// Printable markers.
     Markers {
         #[command(subcommand)]
@@ -201,38 +169,7 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("npr-ar: rendered {} -> {dest}", o.model);
             Ok(())
         }
-        Command::Track {
-            input,
-            family,
-            patt,
-            marker_size,
-            intrinsics,
-            json,
-            no_filter,
-            filter_min_cutoff,
-            filter_beta,
-            force,
-            allow_gaps,
-        } => {
-            npr_ar::limits::check_range("--filter-min-cutoff", filter_min_cutoff, 1e-3, 1e3)
-                .and_then(|_| npr_ar::limits::check_range("--filter-beta", filter_beta, 0.0, 1e3))
-                .map_err(anyhow::Error::msg)?;
-            let o = app::TrackOptions {
-                filter_config: npr_ar::tracking::filter::OneEuroConfig {
-                    min_cutoff: filter_min_cutoff,
-                    beta: filter_beta,
-                    d_cutoff: 1.0,
-                },
-                input,
-                families: family,
-                patt,
-                marker_size,
-                intrinsics,
-                json,
-                filter: !no_filter,
-                force,
-                allow_gaps,
-            };
+        Command::Track(o) => {
             let summary = app::track(&o)?;
             eprintln!("npr-ar: {summary}");
             Ok(())
