@@ -268,6 +268,14 @@ fn the_gpu_overlay_matches_draw_box() {
             overlay.record(&ctx, fr, picture, &help, &status)
         })
         .unwrap();
+        if (w, h) == (640, 480) {
+            // For looking at: the help over noise and the status line.
+            let p = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("overlay-640x480.png");
+            image::RgbaImage::from_raw(w, h, got.rgba.clone())
+                .unwrap()
+                .save(&p)
+                .unwrap();
+        }
         if got != want {
             common::dump_failure(&format!("overlay-{w}x{h}"), &got, &want);
             panic!("{w}x{h}: {:?}", common::diff(&got, &want));
