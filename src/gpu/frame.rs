@@ -214,19 +214,8 @@ impl<'a> FrameRecorder<'_, 'a> {
             let src = (ws | readers) & !HOST;
             let needed = !src.is_empty() || old != layout;
             if needed {
-                self.images.push(
-                    vk::ImageMemoryBarrier2::default()
-                        .src_stage_mask(src)
-                        .src_access_mask(wa)
-                        .dst_stage_mask(ds)
-                        .dst_access_mask(da)
-                        .old_layout(old)
-                        .new_layout(layout)
-                        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .image(image.raw)
-                        .subresource_range(image.range()),
-                );
+                self.images
+                    .push(image_barrier(image, (src, wa), (ds, da), (old, layout)));
             }
             st.layout = layout;
             st.write_frame = frame;
@@ -243,19 +232,8 @@ impl<'a> FrameRecorder<'_, 'a> {
             }
         } else {
             if write.is_some() && !(st.visible.0.contains(ds) && st.visible.1.contains(da)) {
-                self.images.push(
-                    vk::ImageMemoryBarrier2::default()
-                        .src_stage_mask(ws)
-                        .src_access_mask(wa)
-                        .dst_stage_mask(ds)
-                        .dst_access_mask(da)
-                        .old_layout(layout)
-                        .new_layout(layout)
-                        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .image(image.raw)
-                        .subresource_range(image.range()),
-                );
+                self.images
+                    .push(image_barrier(image, (ws, wa), (ds, da), (layout, layout)));
                 st.visible = (st.visible.0 | ds, st.visible.1 | da);
             }
             st.readers = readers | ds;
@@ -354,6 +332,25 @@ impl<'a> FrameRecorder<'_, 'a> {
     pub fn count_readback(&mut self, bytes: u64) {
         self.counters.readback_bytes += bytes;
     }
+}
+
+fn image_barrier(
+    image: &Image,
+    (ss, sa): (S, A),
+    (ds, da): (S, A),
+    (old, new): (vk::ImageLayout, vk::ImageLayout),
+) -> vk::ImageMemoryBarrier2<'static> {
+    vk::ImageMemoryBarrier2::default()
+        .src_stage_mask(ss)
+        .src_access_mask(sa)
+        .dst_stage_mask(ds)
+        .dst_access_mask(da)
+        .old_layout(old)
+        .new_layout(new)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .image(image.raw)
+        .subresource_range(image.range())
 }
 
 /// A resource's state, touched by `frame`, with the write and readers its
