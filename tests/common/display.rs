@@ -39,7 +39,15 @@ pub fn xvfb(slot: u32) -> Display {
         let start = Instant::now();
         while start.elapsed() < Duration::from_secs(10) {
             if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
-                return d;
+                // The socket may be another test's server that won the
+                // race for this number; ours then exits on the lock soon.
+                // Only a server still running after that is ours (else two
+                // tests share one and the first to finish kills it).
+                std::thread::sleep(Duration::from_millis(300));
+                if let Ok(None) = d.child.try_wait() {
+                    return d;
+                }
+                break;
             }
             if let Ok(Some(_)) = d.child.try_wait() {
                 break; // lost a race for this number; try the next
