@@ -82,13 +82,7 @@ fn run_chain(
     sink: &mut dyn io::FrameSink,
 ) -> Result<usize> {
     let mut chain = FilterChain::from_steps(ctx, &style.all_steps(), style.precision, o.path)?;
-    let mut rt = match ctx.create_pipelined_round_trip("stylize", o.frames_in_flight) {
-        Ok(r) => r,
-        Err(e) => {
-            chain.destroy(ctx);
-            return Err(e.into());
-        }
-    };
+    let mut rt = ctx.create_pipelined_round_trip("stylize", o.frames_in_flight)?;
     let bar =
         (!o.quiet && std::io::stderr().is_terminal() && source.len_hint() != Some(1)).then(|| {
             let bar = match source.len_hint() {
@@ -131,8 +125,6 @@ fn run_chain(
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    ctx.destroy_round_trip(rt);
-    chain.destroy(ctx);
     result.map(|_| frames)
 }
 
@@ -282,7 +274,7 @@ pub fn render(gpu: &ContextOptions, o: &RenderOptions) -> Result<String> {
         let height = loaded.mesh.bounds().max.z;
         let params = draw_params(&style, o, background.width, background.height, height);
         let composite = renderer.render(&ctx, &pre, &params);
-        renderer.destroy(&ctx);
+        drop(renderer);
         run_steps(&ctx, &style.post, style.precision, o.path, &composite?)
     })();
     let finished = ctx.finish_checked();
@@ -305,9 +297,7 @@ fn run_steps(
     }
     let mut chain = FilterChain::from_steps(ctx, steps, precision, path)?;
     let mut out = Frame::new(1, 1);
-    let r = chain.run(ctx, input, &mut out);
-    chain.destroy(ctx);
-    r?;
+    chain.run(ctx, input, &mut out)?;
     Ok(out)
 }
 

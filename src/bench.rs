@@ -286,19 +286,12 @@ fn measure(
                         choice,
                     ) {
                         Ok(c) => chains.push(c),
-                        Err(e) => {
-                            for c in chains {
-                                c.destroy(ctx);
-                            }
-                            return Err(e.into());
-                        }
+                        Err(e) => return Err(e.into()),
                     }
                 }
                 let measured = time_chains(ctx, &mut chains, &input, o.frames);
                 let paths: Vec<ExecPath> = chains.iter().map(|c| c.path()).collect();
-                for c in chains {
-                    c.destroy(ctx);
-                }
+                drop(chains);
                 for (path, samples) in paths.into_iter().zip(measured?) {
                     let (mut total, mut filters, mut per_pass, mut cpu) = samples;
                     let row = Row {
@@ -496,7 +489,7 @@ fn measure_objects(
                 }
                 Ok(())
             })();
-            renderer.destroy(ctx);
+            drop(renderer);
             result?;
         }
     }

@@ -67,6 +67,6 @@ fn every_format_matches_the_cpu_reference_exactly() {
     assert!(conv
         .convert(&ctx, CameraFormat::Nv12, &data[..10], w, h)
         .is_err());
-    conv.destroy(&ctx);
+    drop(conv);
     finish(ctx);
 }

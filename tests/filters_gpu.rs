@@ -27,7 +27,7 @@ fn gpu_run(
     let mut chain = FilterChain::from_steps(ctx, steps, Precision::Rgba8, path).unwrap();
     let mut out = Frame::new(1, 1);
     chain.run(ctx, input, &mut out).unwrap();
-    chain.destroy(ctx);
+    drop(chain);
     out
 }
 
@@ -171,7 +171,7 @@ fn a_chain_reused_across_frames_and_sizes() {
             assert_eq!(timing.pass_ms.len(), 3);
             assert!(timing.total_ms >= timing.pass_ms.iter().sum::<f64>());
         }
-        chain.destroy(&ctx);
+        drop(chain);
     }
     finish(ctx);
 }
@@ -189,7 +189,7 @@ fn rgba16f_precision_tracks_the_float_reference() {
         let mut chain = FilterChain::from_steps(&ctx, &s, Precision::Rgba16f, path).unwrap();
         let mut out = Frame::new(1, 1);
         chain.run(&ctx, &input, &mut out).unwrap();
-        chain.destroy(&ctx);
+        drop(chain);
         let d = diff(&out, &float_ref);
         assert!(d.max <= 1, "{path:?}: {d:?}");
     }
@@ -220,7 +220,7 @@ fn every_builtin_style_on_every_path() {
             let mut chain = FilterChain::from_steps(&ctx, &steps, style.precision, path).unwrap();
             let mut out = Frame::new(1, 1);
             chain.run(&ctx, &input, &mut out).unwrap();
-            chain.destroy(&ctx);
+            drop(chain);
             outs.push((path, out));
         }
         for (path, out) in &outs[1..] {

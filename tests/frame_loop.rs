@@ -127,13 +127,7 @@ fn history_loop(ctx: &Context, in_flight: usize, frames: &[Frame], skip: Option<
     }
     let counters = fl.counters;
     let log = fl.sync.log.take().unwrap_or_default();
-    ctx.destroy_frame_loop(fl);
-    blend.destroy(ctx);
-    for s in slots {
-        ctx.destroy_image(s.picture);
-        ctx.destroy_buffer(s.upload);
-        ctx.destroy_buffer(s.readback);
-    }
+    drop((fl, blend, slots));
     Run {
         outputs: outputs.into_iter().map(|o| o.expect("read back")).collect(),
         counters,
@@ -281,7 +275,59 @@ fn the_gpu_overlay_matches_draw_box() {
             panic!("{w}x{h}: {:?}", common::diff(&got, &want));
         }
     }
-    ctx.destroy_round_trip(rt);
-    overlay.destroy(&ctx);
+    drop((rt, overlay));
+    finish(ctx);
+}
+
+/// Objects dropped while a frame using them is in flight are released once
+/// its fence says it finished, never before: dropping a whole filter chain
+/// right after submitting its frame leaves that frame's result intact, and
+/// validation (which reports destroying an object a pending command buffer
+/// uses) stays silent.
+#[test]
+fn dropping_objects_in_flight_defers_their_release() {
+    use npr_ar::filters::{FilterChain, PathChoice};
+    use npr_ar::style::Style;
+    let ctx = validating_context();
+    let style = Style::load("thesis").unwrap();
+    let input = noise_frame(640, 480, 7);
+    let steps = style.all_steps();
+    let mut chain =
+        FilterChain::from_steps(&ctx, &steps, style.precision, PathChoice::Auto).unwrap();
+    let mut want = Frame::new(1, 1);
+    chain.run(&ctx, &input, &mut want).unwrap();
+    drop(chain);
+
+    let allocations = ctx.live_allocations();
+    let mut rt = ctx.create_pipelined_round_trip("drop test", 2).unwrap();
+    let mut chain =
+        FilterChain::from_steps(&ctx, &steps, style.precision, PathChoice::Auto).unwrap();
+    let first = rt
+        .push(&ctx, &input, |fr, picture| {
+            chain.record(&ctx, fr, picture, "filters")
+        })
+        .unwrap();
+    assert!(first.is_none(), "two in flight: nothing back yet");
+    // The frame is (very likely) still running on the chain's pipelines,
+    // targets and descriptor sets.
+    drop(chain);
+    eprintln!(
+        "{} objects waiting for the frame after the drop",
+        ctx.pending_releases()
+    );
+    let got = rt.flush(&ctx).unwrap();
+    assert_eq!(got.len(), 1);
+    assert!(
+        got[0].rgba == want.rgba,
+        "the frame in flight kept its chain"
+    );
+    assert_eq!(
+        ctx.pending_releases(),
+        0,
+        "released once the fence was seen"
+    );
+    drop(rt);
+    assert_eq!(ctx.pending_releases(), 0);
+    assert_eq!(ctx.live_allocations(), allocations, "everything released");
     finish(ctx);
 }

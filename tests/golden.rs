@@ -83,7 +83,7 @@ fn golden_images_of_bundled_models() {
                 failures.push(format!("{name}-{sname}: {bad} pixels differ"));
             }
         }
-        r.destroy(&ctx);
+        drop(r);
     }
     common::finish(ctx);
     assert!(

@@ -99,7 +99,7 @@ fn silhouette_thickness_grows_with_line_width() {
         );
         last = lines;
     }
-    r.destroy(&ctx);
+    drop(r);
     finish(ctx);
 }
 
@@ -178,7 +178,7 @@ fn toon_bands_sit_at_the_thesis_thresholds() {
             edges[k]
         );
     }
-    r.destroy(&ctx);
+    drop(r);
     finish(ctx);
 }
 
@@ -231,7 +231,7 @@ fn gooch_is_warm_where_lit_cool_away_with_the_highlight_towards_the_light() {
         (at.0 as f32 - ex).abs() < 8.0 && (at.1 as f32 - ey).abs() < 8.0,
         "highlight at {at:?}, expected ({ex:.0}, {ey:.0})"
     );
-    r.destroy(&ctx);
+    drop(r);
     finish(ctx);
 }
 
@@ -242,12 +242,12 @@ fn switching_the_mesh_draws_exactly_what_a_new_renderer_draws() {
     let sphere = models::icosphere(3);
     let mut fresh = ObjectRenderer::new(&ctx, &sphere).unwrap();
     let want = fresh.render(&ctx, &white(), &p).unwrap();
-    fresh.destroy(&ctx);
+    drop(fresh);
     let mut r = ObjectRenderer::new(&ctx, &models::hex_nut()).unwrap();
     let nut = r.render(&ctx, &white(), &p).unwrap();
     r.replace_mesh(&ctx, &sphere).unwrap();
     let got = r.render(&ctx, &white(), &p).unwrap();
-    r.destroy(&ctx);
+    drop(r);
     assert_ne!(nut.rgba, want.rgba, "the two models look different");
     assert_eq!(got.rgba, want.rgba);
     finish(ctx);

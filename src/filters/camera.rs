@@ -72,7 +72,8 @@ pub struct CameraConvert {
 pub struct ConvertBuffers {
     pub raw: Buffer,
     pub rgba: Buffer,
-    pool: gpu::DescriptorPool,
+    /// Owns `set`.
+    _pool: gpu::DescriptorPool,
     set: vk::DescriptorSet,
     format: CameraFormat,
     width: u32,
@@ -104,40 +105,27 @@ impl CameraConvert {
         let raw_bytes = format.frame_bytes(width, height).div_ceil(4) as u64 * 4;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let raw = ctx.create_buffer("camera raw", raw_bytes, storage, MemoryLocation::CpuToGpu)?;
-        let rgba = match ctx.create_buffer(
+        let rgba = ctx.create_buffer(
             "camera rgba",
             width as u64 * height as u64 * 4,
             // Copied into the frame's picture.
             storage | vk::BufferUsageFlags::TRANSFER_SRC,
             MemoryLocation::GpuToCpu,
-        ) {
-            Ok(b) => b,
-            Err(e) => {
-                ctx.destroy_buffer(raw);
-                return Err(e.into());
-            }
-        };
-        let made = ctx.create_one_set(
+        )?;
+        let (pool, set) = ctx.create_one_set(
             "camera convert",
             &self.layout,
             &[Binding::StorageBuffer(&raw), Binding::StorageBuffer(&rgba)],
-        );
-        match made {
-            Ok((pool, set)) => Ok(ConvertBuffers {
-                raw,
-                rgba,
-                pool,
-                set,
-                format,
-                width,
-                height,
-            }),
-            Err(e) => {
-                ctx.destroy_buffer(raw);
-                ctx.destroy_buffer(rgba);
-                Err(e.into())
-            }
-        }
+        )?;
+        Ok(ConvertBuffers {
+            raw,
+            rgba,
+            _pool: pool,
+            set,
+            format,
+            width,
+            height,
+        })
     }
 
     /// Records the conversion of `b.raw` into `b.rgba` (written by the host
@@ -198,13 +186,7 @@ impl CameraConvert {
             rgba: b.rgba.mapped().expect("host-visible")[..width as usize * height as usize * 4]
                 .to_vec(),
         });
-        b.destroy(ctx);
         Ok(out?)
-    }
-
-    pub fn destroy(self, ctx: &Context) {
-        ctx.destroy_pipeline(self.pipeline);
-        ctx.destroy_pipeline_layout(self.layout);
     }
 }
 
@@ -217,11 +199,5 @@ impl ConvertBuffers {
     /// Bytes of one native frame (what crosses the bus).
     pub fn bytes(&self) -> u64 {
         self.format.frame_bytes(self.width, self.height) as u64
-    }
-
-    pub fn destroy(self, ctx: &Context) {
-        ctx.destroy_descriptor_pool(self.pool);
-        ctx.destroy_buffer(self.raw);
-        ctx.destroy_buffer(self.rgba);
     }
 }

@@ -113,7 +113,7 @@ struct Targets {
     sets: Vec<vk::DescriptorSet>,
 }
 
-/// Two ping-pong targets (vectors so that a half-made set is destroyed the same way).
+/// Two ping-pong targets (vectors, filled one at a time).
 enum Storage {
     Images(Vec<Image>),
     Buffers {
@@ -226,10 +226,7 @@ impl FilterChain {
             targets: Vec::new(),
             round_trip: None,
         };
-        if let Err(e) = chain.plan(ctx, steps, Vec::new()) {
-            chain.destroy(ctx);
-            return Err(e);
-        }
+        chain.plan(ctx, steps, Vec::new())?;
         Ok(chain)
     }
 
@@ -238,25 +235,20 @@ impl FilterChain {
     /// filters that were not in the chain before. The caller makes sure no
     /// frame using the chain is in flight.
     pub fn rebuild(mut self, ctx: &Context, steps: &[Step]) -> Result<FilterChain> {
-        for t in std::mem::take(&mut self.targets).into_iter().flatten() {
-            destroy_targets(ctx, t);
-        }
+        self.targets.clear();
         let old: Vec<((&'static str, bool), Pipeline)> = std::mem::take(&mut self.keys)
             .into_iter()
             .zip(std::mem::take(&mut self.pipelines))
             .collect();
         self.passes.clear();
         self.dispatches.clear();
-        if let Err(e) = self.plan(ctx, steps, old) {
-            self.destroy(ctx);
-            return Err(e);
-        }
+        self.plan(ctx, steps, old)?;
         Ok(self)
     }
 
     /// Lays out the dispatches for `steps` and builds the pipelines they
     /// need (in parallel: pipeline compilation dominates start-up on
-    /// lavapipe), taking what it can from `reuse` and destroying the rest.
+    /// lavapipe), taking what it can from `reuse` and dropping the rest.
     fn plan(
         &mut self,
         ctx: &Context,
@@ -305,9 +297,8 @@ impl FilterChain {
                     .map(|(_, p)| p)
             })
             .collect();
-        for (_, p) in reuse.into_iter().flatten() {
-            ctx.destroy_pipeline(p);
-        }
+        // Pipelines no step uses any more go with `reuse`.
+        drop(reuse);
         let format = format_of(self.precision);
         let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
         let (layout, keys) = (&self.layout, &self.keys);
@@ -322,9 +313,6 @@ impl FilterChain {
                 }
             }
             Err(e) => {
-                for p in slots.into_iter().flatten() {
-                    ctx.destroy_pipeline(p);
-                }
                 self.keys.clear();
                 return Err(e.into());
             }
@@ -492,11 +480,9 @@ impl FilterChain {
                 return Ok(());
             }
         }
-        if let Some(t) = self.targets[slot].take() {
-            // A new size: the old targets may be in a frame still running.
-            ctx.wait_idle()?;
-            destroy_targets(ctx, t);
-        }
+        // A new size: the old targets are released once the frames still
+        // running with them have finished.
+        self.targets[slot] = None;
         self.targets[slot] = Some(self.create_targets(ctx, width, height)?);
         Ok(())
     }
@@ -536,13 +522,8 @@ impl FilterChain {
             sets: Vec::new(),
         };
         // On error everything made so far goes with the half-made targets.
-        match self.fill_targets(ctx, &mut t) {
-            Ok(()) => Ok(t),
-            Err(e) => {
-                destroy_targets(ctx, t);
-                Err(e)
-            }
-        }
+        self.fill_targets(ctx, &mut t)?;
+        Ok(t)
     }
 
     fn fill_targets(&self, ctx: &Context, t: &mut Targets) -> Result<()> {
@@ -656,20 +637,6 @@ impl FilterChain {
         }
         b
     }
-
-    /// Destroys everything; no frame using the chain may be in flight.
-    pub fn destroy(mut self, ctx: &Context) {
-        if let Some(rt) = self.round_trip.take() {
-            ctx.destroy_round_trip(rt);
-        }
-        for t in std::mem::take(&mut self.targets).into_iter().flatten() {
-            destroy_targets(ctx, t);
-        }
-        for p in self.pipelines.drain(..) {
-            ctx.destroy_pipeline(p);
-        }
-        ctx.destroy_pipeline_layout(self.layout);
-    }
 }
 
 fn build_pipeline(
@@ -697,25 +664,4 @@ fn build_pipeline(
         }
         _ => ctx.create_compute_pipeline(&name, layout, spirv)?,
     })
-}
-
-fn destroy_targets(ctx: &Context, t: Targets) {
-    if let Some(p) = t.pool {
-        ctx.destroy_descriptor_pool(p);
-    }
-    match t.storage {
-        Storage::Images(ping) => {
-            for i in ping {
-                ctx.destroy_image(i);
-            }
-        }
-        Storage::Buffers { ping, views } => {
-            for v in views {
-                ctx.destroy_texel_view(v);
-            }
-            for b in ping {
-                ctx.destroy_buffer(b);
-            }
-        }
-    }
 }

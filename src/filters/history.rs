@@ -51,12 +51,10 @@ impl HistoryBlend {
             .as_ref()
             .is_some_and(|i| (i.width, i.height) != (w, h))
         {
-            // A new size starts a new history; the old one may be in flight.
-            ctx.wait_idle()?;
-            self.clear_sets(ctx);
-            if let Some(i) = self.history.take() {
-                ctx.destroy_image(i);
-            }
+            // A new size starts a new history; the old one is released
+            // once the frames using it have finished.
+            self.sets.clear();
+            self.history = None;
             self.primed = false;
         }
         if self.history.is_none() {
@@ -70,28 +68,15 @@ impl HistoryBlend {
         }
         let history = self.history.as_ref().expect("made");
         if !self.sets.contains_key(&picture.id()) {
-            let pool = ctx.create_descriptor_pool(
+            let made = ctx.create_one_set(
                 "history blend",
-                1,
-                &[(vk::DescriptorType::STORAGE_IMAGE, 2)],
-            )?;
-            match ctx.create_descriptor_set(
-                "history blend",
-                &pool,
                 &self.layout,
                 &[
                     Binding::StorageImage(picture),
                     Binding::StorageImage(history),
                 ],
-            ) {
-                Ok(set) => {
-                    self.sets.insert(picture.id(), (pool, set));
-                }
-                Err(e) => {
-                    ctx.destroy_descriptor_pool(pool);
-                    return Err(e);
-                }
-            }
+            )?;
+            self.sets.insert(picture.id(), made);
         }
         let set = self.sets[&picture.id()].1;
         fr.image(picture, Access::ComputeReadWrite);
@@ -111,21 +96,5 @@ impl HistoryBlend {
         fr.mark("history blend", 1);
         self.primed = true;
         Ok(())
-    }
-
-    fn clear_sets(&mut self, ctx: &Context) {
-        for (_, (pool, _)) in self.sets.drain() {
-            ctx.destroy_descriptor_pool(pool);
-        }
-    }
-
-    /// Destroys the pass; no frame using it may be in flight.
-    pub fn destroy(mut self, ctx: &Context) {
-        self.clear_sets(ctx);
-        if let Some(i) = self.history.take() {
-            ctx.destroy_image(i);
-        }
-        ctx.destroy_pipeline(self.pipeline);
-        ctx.destroy_pipeline_layout(self.layout);
     }
 }

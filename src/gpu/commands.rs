@@ -1,5 +1,7 @@
+use super::retire::{Garbage, Shared};
 use super::{check, Buffer, Context, Image, Pipeline, PipelineLayout, Result};
 use ash::vk;
+use std::sync::Arc;
 
 /// What a command does to a resource. One table maps each kind to its
 /// pipeline stage, access mask and image layout, so a barrier reads as
@@ -141,9 +143,19 @@ fn combine(accesses: &[Access]) -> (vk::PipelineStageFlags2, vk::AccessFlags2, v
 
 /// A primary command buffer with its fence, reusable frame after frame.
 pub struct CommandStream {
+    shared: Arc<Shared>,
     pub(crate) cb: vk::CommandBuffer,
     pub(crate) fence: vk::Fence,
     pending: std::cell::Cell<bool>,
+    /// The release queue's serial of the last submission.
+    serial: std::cell::Cell<u64>,
+}
+
+// Released on drop once its last submission has finished.
+impl Drop for CommandStream {
+    fn drop(&mut self) {
+        self.shared.retire(Garbage::Stream(self.cb, self.fence));
+    }
 }
 
 /// Records commands into a [`CommandStream`]; obtained from [`Context::record`].
@@ -154,8 +166,15 @@ pub struct Recorder<'a> {
 
 /// Timestamp queries, one pool per recorded frame.
 pub struct TimestampPool {
+    shared: Arc<Shared>,
     pub(crate) raw: vk::QueryPool,
     pub count: u32,
+}
+
+impl Drop for TimestampPool {
+    fn drop(&mut self) {
+        self.shared.retire(Garbage::QueryPool(self.raw));
+    }
 }
 
 impl Context {
@@ -183,22 +202,12 @@ impl Context {
         self.name(cb, name);
         self.name(fence, &format!("{name} fence"));
         Ok(CommandStream {
+            shared: self.shared.clone(),
             cb,
             fence,
             pending: std::cell::Cell::new(false),
+            serial: std::cell::Cell::new(0),
         })
-    }
-
-    pub fn destroy_stream(&self, stream: CommandStream) {
-        // SAFETY: wait for any pending work before freeing.
-        unsafe {
-            if stream.pending.get() {
-                let _ = self.device.wait_for_fences(&[stream.fence], true, u64::MAX);
-            }
-            self.device.destroy_fence(stream.fence, None);
-            self.device
-                .free_command_buffers(self.command_pool, &[stream.cb]);
-        }
     }
 
     /// Records `f` into the stream's command buffer (replacing what it held).
@@ -266,6 +275,7 @@ impl Context {
             self.device.queue_submit2(self.queue, &submit, stream.fence)
         })?;
         stream.pending.set(true);
+        stream.serial.set(self.shared.submitted(stream.fence));
         Ok(())
     }
 
@@ -282,6 +292,7 @@ impl Context {
             check("vkResetFences", self.device.reset_fences(&[stream.fence]))?;
         }
         stream.pending.set(false);
+        self.shared.finished(stream.serial.get());
         Ok(())
     }
 
@@ -292,12 +303,9 @@ impl Context {
         f: impl FnOnce(&mut Recorder<'_>) -> Result<T>,
     ) -> Result<T> {
         let stream = self.create_stream(name)?;
-        let r = self
-            .record(&stream, f)
+        self.record(&stream, f)
             .and_then(|v| self.submit(&stream).map(|_| v))
-            .and_then(|v| self.wait(&stream).map(|_| v));
-        self.destroy_stream(stream);
-        r
+            .and_then(|v| self.wait(&stream).map(|_| v))
     }
 
     pub fn create_timestamps(&self, name: &str, count: u32) -> Result<TimestampPool> {
@@ -310,14 +318,10 @@ impl Context {
         })?;
         self.name(raw, name);
         Ok(TimestampPool {
+            shared: self.shared.clone(),
             raw,
             count: count.max(1),
         })
-    }
-
-    pub fn destroy_timestamps(&self, pool: TimestampPool) {
-        // SAFETY: owner's guarantee that no query is pending.
-        unsafe { self.device.destroy_query_pool(pool.raw, None) };
     }
 
     /// Reads the first `n` timestamps (after the stream's fence), in ms.

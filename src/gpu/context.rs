@@ -1,9 +1,10 @@
+use super::retire::Shared;
 use super::{check, GpuError, Result};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use std::ffi::{c_void, CStr, CString};
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::Mutex;
+use std::sync::Arc;
 
 /// How to create a [`Context`].
 #[derive(Clone, Debug, Default)]
@@ -102,7 +103,8 @@ pub struct Context {
     pub(crate) device: ash::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) queue_family: u32,
-    pub(crate) allocator: Mutex<Option<Allocator>>,
+    /// Device, allocator and the release queue, shared with every object.
+    pub(crate) shared: Arc<Shared>,
     pub(crate) command_pool: vk::CommandPool,
     pub(crate) nearest_sampler: vk::Sampler,
     info: DeviceInfo,
@@ -435,6 +437,7 @@ impl Context {
         // Complete: the context owns everything from here on.
         ctx_parts.device = None;
         ctx_parts.command_pool = vk::CommandPool::null();
+        let shared = Arc::new(Shared::new(device.clone(), queue, command_pool, allocator));
         let ctx = Context {
             entry,
             instance: ctx_parts.instance.take().unwrap(),
@@ -445,7 +448,7 @@ impl Context {
             device,
             queue,
             queue_family,
-            allocator: Mutex::new(Some(allocator)),
+            shared,
             command_pool,
             nearest_sampler,
             info,
@@ -499,9 +502,19 @@ impl Context {
         })
     }
 
+    /// Dropped objects not destroyed yet: a submission made before their
+    /// drop has not been seen finished.
+    pub fn pending_releases(&self) -> usize {
+        self.shared.waiting()
+    }
+
     /// Live GPU allocations (a leak once every owner has destroyed its objects).
     pub fn live_allocations(&self) -> usize {
-        let guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
+        let guard = self
+            .shared
+            .allocator
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         guard
             .as_ref()
             .map_or(0, |a| a.generate_report().allocations.len())
@@ -548,8 +561,11 @@ impl Context {
         // the GPU no longer uses them.
         unsafe {
             let _ = self.device.device_wait_idle();
+            // Dropped objects first: they are not leaks.
+            self.shared.close();
             let leaks = self.live_allocations();
             if let Some(a) = self
+                .shared
                 .allocator
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
@@ -563,7 +579,8 @@ impl Context {
                 }
             }
             // The allocator frees its memory blocks; it must go before the device.
-            self.allocator
+            self.shared
+                .allocator
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
                 .take();

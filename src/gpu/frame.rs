@@ -412,13 +412,7 @@ impl Context {
             counters: FrameCounters::default(),
         };
         for i in 0..in_flight {
-            let stream = match self.create_stream(&format!("{name} slot {i}")) {
-                Ok(s) => s,
-                Err(e) => {
-                    self.destroy_frame_loop(l);
-                    return Err(e);
-                }
-            };
+            let stream = self.create_stream(&format!("{name} slot {i}"))?;
             let mut slot = Slot {
                 stream,
                 timestamps: None,
@@ -440,28 +434,11 @@ impl Context {
                         )
                     })
                     .map(|b| slot.times = Some(b));
-                if let Err(e) = made {
-                    l.slots.push(slot);
-                    self.destroy_frame_loop(l);
-                    return Err(e);
-                }
+                made?;
             }
             l.slots.push(slot);
         }
         Ok(l)
-    }
-    /// Waits for the loop's frames, then destroys it.
-    pub fn destroy_frame_loop(&self, mut l: FrameLoop) {
-        for s in l.slots.drain(..) {
-            // destroy_stream waits for the slot's pending frame.
-            self.destroy_stream(s.stream);
-            if let Some(t) = s.timestamps {
-                self.destroy_timestamps(t);
-            }
-            if let Some(b) = s.times {
-                self.destroy_buffer(b);
-            }
-        }
     }
 }
 
@@ -640,20 +617,6 @@ impl Context {
         })
     }
 
-    pub fn destroy_round_trip(&self, mut r: RoundTrip) {
-        let _ = r.frames.wait_all(self);
-        self.destroy_frame_loop(r.frames);
-        for io in r.slots.into_iter().flatten() {
-            self.destroy_io(io);
-        }
-    }
-
-    fn destroy_io(&self, io: RoundTripIo) {
-        self.destroy_image(io.picture);
-        self.destroy_buffer(io.upload);
-        self.destroy_buffer(io.readback);
-    }
-
     fn create_io(&self, width: u32, height: u32) -> Result<RoundTripIo> {
         let bytes = width as u64 * height as u64 * 4;
         let picture = self.create_image(
@@ -663,36 +626,24 @@ impl Context {
             vk::Format::R8G8B8A8_UNORM,
             PICTURE_USAGE,
         )?;
-        let upload = match self.create_buffer(
+        let upload = self.create_buffer(
             "round-trip upload",
             bytes,
             vk::BufferUsageFlags::TRANSFER_SRC,
             MemoryLocation::CpuToGpu,
-        ) {
-            Ok(b) => b,
-            Err(e) => {
-                self.destroy_image(picture);
-                return Err(e);
-            }
-        };
-        match self.create_buffer(
+        )?;
+        let readback = self.create_buffer(
             "round-trip readback",
             bytes,
             vk::BufferUsageFlags::TRANSFER_DST,
             MemoryLocation::GpuToCpu,
-        ) {
-            Ok(readback) => Ok(RoundTripIo {
-                picture,
-                upload,
-                readback,
-                pending: false,
-            }),
-            Err(e) => {
-                self.destroy_image(picture);
-                self.destroy_buffer(upload);
-                Err(e)
-            }
-        }
+        )?;
+        Ok(RoundTripIo {
+            picture,
+            upload,
+            readback,
+            pending: false,
+        })
     }
 }
 
@@ -729,10 +680,8 @@ impl RoundTrip {
             .as_ref()
             .is_none_or(|io| (io.picture.width, io.picture.height) != (w, h))
         {
-            // The slot's frame has finished (begin waited for it).
-            if let Some(old) = self.slots[slot].take() {
-                ctx.destroy_io(old);
-            }
+            // The old one is released once the GPU is done with it.
+            self.slots[slot] = None;
             self.slots[slot] = Some(ctx.create_io(w, h)?);
         }
         let io = self.slots[slot].as_mut().expect("made");

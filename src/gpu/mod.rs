@@ -3,12 +3,15 @@
 //! Design notes
 //! - One [`Context`] owns the instance, device, queue, allocator and the
 //!   validation messenger. Every other object ([`Buffer`], [`Image`],
-//!   [`Pipeline`], ...) is a plain struct owned by exactly one caller and
-//!   destroyed by a `Context::destroy_*` call that consumes it, in reverse
-//!   order of creation. Nothing frees GPU memory in `Drop`: the owner knows
-//!   when the GPU is done with it (after its fence or `wait_idle`).
-//! - At the end, `Context` checks gpu-allocator's report: a live allocation
-//!   is a leak and is reported as an error.
+//!   [`Pipeline`], ...) has exactly one owner and is released when dropped:
+//!   it goes to a queue keyed by the submissions' fences and is destroyed
+//!   once every frame submitted before the drop has finished (`retire`). So
+//!   an owner may drop anything at any time, with no wait and no way to
+//!   free what a frame in flight still uses. The window [`Presenter`] is the
+//!   exception: it waits for the queue and goes at once (before its window).
+//! - At the end, `Context` waits for the device, destroys what was dropped
+//!   and checks gpu-allocator's report: a live allocation is a leak and is
+//!   reported as an error, as is an object dropped after its context.
 //! - With validation on, `VK_LAYER_KHRONOS_validation` runs with
 //!   synchronization validation; every warning or error is counted and
 //!   printed, and callers (tests, the CLI) fail on any.
@@ -22,6 +25,7 @@ mod frame;
 mod pipeline;
 mod present;
 mod resources;
+mod retire;
 
 pub use ash::vk;
 pub use commands::{Access, Barrier, CommandStream, Recorder, TimestampPool};

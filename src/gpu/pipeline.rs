@@ -1,22 +1,48 @@
+use super::retire::{Garbage, Shared};
 use super::{check, Buffer, BufferView, Context, GpuError, Image, Result};
 use ash::vk;
+use std::sync::Arc;
 
 /// A descriptor set layout plus the pipeline layout built on it (one set,
 /// one push-constant range): every filter of a path shares one.
 pub struct PipelineLayout {
+    shared: Arc<Shared>,
     pub(crate) set_layout: vk::DescriptorSetLayout,
     pub(crate) raw: vk::PipelineLayout,
     pub(crate) push_stages: vk::ShaderStageFlags,
 }
 
 pub struct Pipeline {
+    shared: Arc<Shared>,
     pub(crate) raw: vk::Pipeline,
     pub(crate) bind_point: vk::PipelineBindPoint,
     pub(crate) layout: vk::PipelineLayout,
 }
 
+/// Its sets go with it.
 pub struct DescriptorPool {
+    shared: Arc<Shared>,
     pub(crate) raw: vk::DescriptorPool,
+}
+
+// Released on drop once the GPU is done with them (see `retire`).
+impl Drop for PipelineLayout {
+    fn drop(&mut self) {
+        self.shared
+            .retire(Garbage::Layout(self.raw, self.set_layout));
+    }
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        self.shared.retire(Garbage::Pipeline(self.raw));
+    }
+}
+
+impl Drop for DescriptorPool {
+    fn drop(&mut self) {
+        self.shared.retire(Garbage::DescriptorPool(self.raw));
+    }
 }
 
 /// One descriptor written into a set.
@@ -108,19 +134,11 @@ impl Context {
         };
         self.name(raw, name);
         Ok(PipelineLayout {
+            shared: self.shared.clone(),
             set_layout,
             raw,
             push_stages: stages,
         })
-    }
-
-    pub fn destroy_pipeline_layout(&self, layout: PipelineLayout) {
-        // SAFETY: no pipeline using it is still executing (owner's guarantee).
-        unsafe {
-            self.device.destroy_pipeline_layout(layout.raw, None);
-            self.device
-                .destroy_descriptor_set_layout(layout.set_layout, None);
-        }
     }
 
     pub fn create_compute_pipeline(
@@ -147,6 +165,7 @@ impl Context {
         let raw = check("vkCreateComputePipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, name);
         Ok(Pipeline {
+            shared: self.shared.clone(),
             raw,
             bind_point: vk::PipelineBindPoint::COMPUTE,
             layout: layout.raw,
@@ -166,13 +185,8 @@ impl Context {
             .ok_or_else(|| super::GpuError::MissingShader(module.into()))?;
         let layout =
             self.create_pipeline_layout(name, bindings, vk::ShaderStageFlags::COMPUTE, push_bytes)?;
-        match self.create_compute_pipeline(name, &layout, spirv) {
-            Ok(p) => Ok((layout, p)),
-            Err(e) => {
-                self.destroy_pipeline_layout(layout);
-                Err(e)
-            }
-        }
+        let pipeline = self.create_compute_pipeline(name, &layout, spirv)?;
+        Ok((layout, pipeline))
     }
 
     /// A pool sized for exactly one set, and that set with `bindings` written.
@@ -197,13 +211,8 @@ impl Context {
             }
         }
         let pool = self.create_descriptor_pool(name, 1, &sizes)?;
-        match self.create_descriptor_set(name, &pool, layout, bindings) {
-            Ok(set) => Ok((pool, set)),
-            Err(e) => {
-                self.destroy_descriptor_pool(pool);
-                Err(e)
-            }
-        }
+        let set = self.create_descriptor_set(name, &pool, layout, bindings)?;
+        Ok((pool, set))
     }
 
     /// A full-screen-triangle pipeline (no vertex input, no depth) drawing
@@ -350,6 +359,7 @@ impl Context {
         let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, d.name);
         Ok(Pipeline {
+            shared: self.shared.clone(),
             raw,
             bind_point: vk::PipelineBindPoint::GRAPHICS,
             layout: layout.raw,
@@ -395,20 +405,11 @@ impl Context {
                 }
             }
         }
+        // On an error the pipelines built go with `ok`.
         match first_error {
             None => Ok(ok),
-            Some(e) => {
-                for p in ok {
-                    self.destroy_pipeline(p);
-                }
-                Err(e)
-            }
+            Some(e) => Err(e),
         }
-    }
-
-    pub fn destroy_pipeline(&self, pipeline: Pipeline) {
-        // SAFETY: owner's guarantee that it no longer executes.
-        unsafe { self.device.destroy_pipeline(pipeline.raw, None) };
     }
 
     pub fn create_descriptor_pool(
@@ -432,13 +433,10 @@ impl Context {
             self.device.create_descriptor_pool(&ci, None)
         })?;
         self.name(raw, name);
-        Ok(DescriptorPool { raw })
-    }
-
-    /// Destroys the pool and with it every set allocated from it.
-    pub fn destroy_descriptor_pool(&self, pool: DescriptorPool) {
-        // SAFETY: owner's guarantee that no set is in use.
-        unsafe { self.device.destroy_descriptor_pool(pool.raw, None) };
+        Ok(DescriptorPool {
+            shared: self.shared.clone(),
+            raw,
+        })
     }
 
     /// Allocates one set of `layout` from `pool` and writes `bindings` into

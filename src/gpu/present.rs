@@ -8,9 +8,11 @@
 //! [`Presenter::rendered`], then [`Context::queue_present`]. One acquire
 //! semaphore per frame slot; one "rendered" semaphore per swapchain image,
 //! since the presentation engine holds it until that image comes back.
+use super::retire::Shared;
 use super::{check, Access, Context, FrameRecorder, GpuError, Image, Result};
 use ash::vk;
 use raw_window_handle::{RawDisplayHandle, RawWindowHandle};
+use std::sync::Arc;
 
 /// How long to wait for a swapchain image before calling the display lost.
 const ACQUIRE_TIMEOUT_NS: u64 = 2_000_000_000;
@@ -63,7 +65,9 @@ struct Chain {
     extent: vk::Extent2D,
 }
 
+/// Destroyed on drop, once the queue is idle; the window must outlive it.
 pub struct Presenter {
+    shared: Arc<Shared>,
     surface_fn: ash::khr::surface::Instance,
     swapchain_fn: ash::khr::swapchain::Device,
     surface: vk::SurfaceKHR,
@@ -77,6 +81,45 @@ pub struct Presenter {
     mode: vk::PresentModeKHR,
     stale: bool,
     rebuilds: u32,
+}
+
+fn wait_queue(shared: &Shared) {
+    // Frames and presentation may still use the images; the queue going
+    // idle covers both (swapchain maintenance fences are not on lavapipe
+    // 22). A failure (device lost) leaves nothing better to do than go on.
+    // SAFETY: valid queue, used from this thread.
+    unsafe {
+        let _ = shared.device.queue_wait_idle(shared.queue);
+    }
+}
+
+fn destroy_chain(shared: &Shared, swapchain_fn: &ash::khr::swapchain::Device, c: Chain) {
+    // SAFETY: no frame uses the chain (the caller waited).
+    unsafe {
+        for s in c.rendered {
+            shared.device.destroy_semaphore(s, None);
+        }
+        swapchain_fn.destroy_swapchain(c.raw, None);
+    }
+}
+
+impl Drop for Presenter {
+    fn drop(&mut self) {
+        if self.shared.closed() {
+            eprintln!("npr-ar: a window presenter outlived its context (leaked)");
+            return;
+        }
+        wait_queue(&self.shared);
+        if let Some(c) = self.chain.take() {
+            destroy_chain(&self.shared, &self.swapchain_fn, c);
+        }
+        for s in self.acquired.drain(..) {
+            // SAFETY: no submission waits on it any more (queue idle).
+            unsafe { self.shared.device.destroy_semaphore(s, None) };
+        }
+        // SAFETY: the swapchain using it is gone.
+        unsafe { self.surface_fn.destroy_surface(self.surface, None) };
+    }
 }
 
 /// Where a `src` picture lands inside a `dst` area, aspect kept.
@@ -124,6 +167,7 @@ impl Context {
         }
         let swapchain_fn = ash::khr::swapchain::Device::new(&self.instance, &self.device);
         let mut p = Presenter {
+            shared: self.shared.clone(),
             surface_fn,
             swapchain_fn,
             surface,
@@ -146,47 +190,18 @@ impl Context {
                     self.name(sem, &format!("present slot {i} acquired"));
                     p.acquired.push(sem);
                 }
-                Err(e) => {
-                    self.destroy_presenter(p);
-                    return check("vkCreateSemaphore", Err(e));
-                }
+                Err(e) => return check("vkCreateSemaphore", Err(e)),
             }
         }
         Ok(p)
     }
 
-    /// Destroys the presenter and its surface once the queue is idle.
-    pub fn destroy_presenter(&self, mut p: Presenter) {
-        self.wait_queue();
-        if let Some(c) = p.chain.take() {
-            self.destroy_chain(&p, c);
-        }
-        for s in p.acquired.drain(..) {
-            // SAFETY: no submission waits on it any more (queue idle).
-            unsafe { self.device.destroy_semaphore(s, None) };
-        }
-        // SAFETY: the swapchain using it is gone.
-        unsafe { p.surface_fn.destroy_surface(p.surface, None) };
-    }
-
     fn wait_queue(&self) {
-        // Frames and presentation may still use the images; the queue going
-        // idle covers both (swapchain maintenance fences are not on lavapipe
-        // 22). A failure (device lost) leaves nothing better to do than go on.
-        // SAFETY: valid queue.
-        unsafe {
-            let _ = self.device.queue_wait_idle(self.queue);
-        }
+        wait_queue(&self.shared);
     }
 
     fn destroy_chain(&self, p: &Presenter, c: Chain) {
-        // SAFETY: no frame uses the chain (the caller waited).
-        unsafe {
-            for s in c.rendered {
-                self.device.destroy_semaphore(s, None);
-            }
-            p.swapchain_fn.destroy_swapchain(c.raw, None);
-        }
+        destroy_chain(&self.shared, &p.swapchain_fn, c);
     }
 
     /// (Re)creates the swapchain for the current window size; `false` when

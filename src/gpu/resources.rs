@@ -1,10 +1,13 @@
+use super::retire::{Garbage, Shared};
 use super::{check, Context, GpuError, Result};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
 
-/// A buffer and its memory. Destroy with [`Context::destroy_buffer`].
+/// A buffer and its memory; released on drop once the GPU is done with it.
 pub struct Buffer {
+    shared: Arc<Shared>,
     pub(crate) raw: vk::Buffer,
     /// Unique for the process: the frame recorder's key (handles get reused).
     pub(crate) id: u64,
@@ -29,13 +32,29 @@ impl Buffer {
     }
 }
 
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        let allocation = std::mem::take(&mut self.allocation);
+        self.shared.retire(Garbage::Buffer(self.raw, allocation));
+    }
+}
+
 /// A typed view of a buffer, for uniform texel buffers.
 pub struct BufferView {
+    shared: Arc<Shared>,
     pub(crate) raw: vk::BufferView,
 }
 
-/// A 2D colour image with one view. Destroy with [`Context::destroy_image`].
+impl Drop for BufferView {
+    fn drop(&mut self) {
+        self.shared.retire(Garbage::BufferView(self.raw));
+    }
+}
+
+/// A 2D colour image with one view; released on drop once the GPU is done
+/// with it.
 pub struct Image {
+    shared: Arc<Shared>,
     pub(crate) raw: vk::Image,
     pub(crate) id: u64,
     pub(crate) view: vk::ImageView,
@@ -44,6 +63,14 @@ pub struct Image {
     pub height: u32,
     pub format: vk::Format,
     pub(crate) aspect: vk::ImageAspectFlags,
+}
+
+impl Drop for Image {
+    fn drop(&mut self) {
+        let allocation = std::mem::take(&mut self.allocation);
+        self.shared
+            .retire(Garbage::Image(self.raw, self.view, allocation));
+    }
 }
 
 impl Image {
@@ -92,7 +119,11 @@ impl Context {
         location: MemoryLocation,
         linear: bool,
     ) -> Result<Allocation> {
-        let mut guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self
+            .shared
+            .allocator
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         let allocator = guard.as_mut().expect("allocator used after teardown");
         allocator
             .allocate(&AllocationCreateDesc {
@@ -109,11 +140,7 @@ impl Context {
     }
 
     fn free(&self, allocation: Allocation) {
-        let mut guard = self.allocator.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(a) = guard.as_mut() {
-            // A free only fails for an allocation of another allocator.
-            let _ = a.free(allocation);
-        }
+        self.shared.free(allocation);
     }
 
     pub fn create_buffer(
@@ -154,6 +181,7 @@ impl Context {
         }
         self.name(raw, name);
         Ok(Buffer {
+            shared: self.shared.clone(),
             raw,
             id: next_id(),
             allocation,
@@ -175,18 +203,12 @@ impl Context {
             MemoryLocation::CpuToGpu,
         )?;
         staging.mapped_mut().expect("host-visible")[..data.len()].copy_from_slice(data);
-        let buffer = match self.create_buffer(
+        let buffer = self.create_buffer(
             name,
             data.len() as u64,
             usage | vk::BufferUsageFlags::TRANSFER_DST,
             MemoryLocation::GpuOnly,
-        ) {
-            Ok(b) => b,
-            Err(e) => {
-                self.destroy_buffer(staging);
-                return Err(e);
-            }
-        };
+        )?;
         let copied = self.one_shot(&format!("upload {name}"), |rec| {
             rec.copy_buffer(&staging, &buffer, data.len() as u64);
             // The one-shot waits on its fence; later users still need the
@@ -197,20 +219,7 @@ impl Context {
             }]);
             Ok(())
         });
-        self.destroy_buffer(staging);
-        match copied {
-            Ok(()) => Ok(buffer),
-            Err(e) => {
-                self.destroy_buffer(buffer);
-                Err(e)
-            }
-        }
-    }
-
-    pub fn destroy_buffer(&self, buffer: Buffer) {
-        // SAFETY: the owner guarantees the GPU is done with it.
-        unsafe { self.device.destroy_buffer(buffer.raw, None) };
-        self.free(buffer.allocation);
+        copied.map(|()| buffer)
     }
 
     pub fn create_texel_view(
@@ -229,12 +238,10 @@ impl Context {
             self.device.create_buffer_view(&ci, None)
         })?;
         self.name(raw, name);
-        Ok(BufferView { raw })
-    }
-
-    pub fn destroy_texel_view(&self, view: BufferView) {
-        // SAFETY: the owner guarantees the GPU is done with it.
-        unsafe { self.device.destroy_buffer_view(view.raw, None) };
+        Ok(BufferView {
+            shared: self.shared.clone(),
+            raw,
+        })
     }
 
     pub fn create_image(
@@ -324,6 +331,7 @@ impl Context {
             self.name(view, &format!("{name} view"));
         }
         Ok(Image {
+            shared: self.shared.clone(),
             raw,
             id: next_id(),
             view,
@@ -333,15 +341,6 @@ impl Context {
             format,
             aspect,
         })
-    }
-
-    pub fn destroy_image(&self, image: Image) {
-        // SAFETY: the owner guarantees the GPU is done with it.
-        unsafe {
-            self.device.destroy_image_view(image.view, None);
-            self.device.destroy_image(image.raw, None);
-        }
-        self.free(image.allocation);
     }
 
     /// Whether `format` supports every feature in `features` with optimal tiling.

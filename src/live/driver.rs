@@ -75,9 +75,7 @@ fn sized(ctx: &Context, slot: &mut Option<Image>, name: &str, w: u32, h: u32) ->
     if slot.as_ref().is_some_and(|i| (i.width, i.height) == (w, h)) {
         return Ok(());
     }
-    if let Some(old) = slot.take() {
-        ctx.destroy_image(old);
-    }
+    *slot = None;
     *slot = Some(image(ctx, name, w, h)?);
     Ok(())
 }
@@ -85,21 +83,8 @@ fn sized(ctx: &Context, slot: &mut Option<Image>, name: &str, w: u32, h: u32) ->
 impl FrameGpu {
     pub fn new(ctx: &Context, in_flight: usize) -> Result<FrameGpu> {
         let frames = ctx.create_frame_loop("live frame", in_flight)?;
-        let convert = match CameraConvert::new(ctx) {
-            Ok(c) => c,
-            Err(e) => {
-                ctx.destroy_frame_loop(frames);
-                return Err(e.into());
-            }
-        };
-        let overlay = match OverlayPass::new(ctx) {
-            Ok(o) => o,
-            Err(e) => {
-                convert.destroy(ctx);
-                ctx.destroy_frame_loop(frames);
-                return Err(e.into());
-            }
-        };
+        let convert = CameraConvert::new(ctx)?;
+        let overlay = OverlayPass::new(ctx)?;
         Ok(FrameGpu {
             frames,
             convert,
@@ -110,27 +95,6 @@ impl FrameGpu {
         })
     }
 
-    /// Destroys everything once the frames in flight are done.
-    pub fn destroy(mut self, ctx: &Context) {
-        let _ = self.frames.wait_all(ctx);
-        ctx.destroy_frame_loop(self.frames);
-        for s in self.slots {
-            match s.input {
-                Some(Input::Rgba(b, _)) => ctx.destroy_buffer(b),
-                Some(Input::Native(b)) => b.destroy(ctx),
-                None => {}
-            }
-            for i in [s.picture, s.display].into_iter().flatten() {
-                ctx.destroy_image(i);
-            }
-            if let Some(b) = s.readback {
-                ctx.destroy_buffer(b);
-            }
-        }
-        self.overlay.destroy(ctx);
-        self.convert.destroy(ctx);
-    }
-
     /// Writes the camera's bytes into the slot's upload buffer.
     fn write_input(&mut self, ctx: &Context, slot: usize, pixels: &Pixels) -> Result<()> {
         let io = &mut self.slots[slot];
@@ -139,7 +103,7 @@ impl FrameGpu {
                 let fits =
                     matches!(&io.input, Some(Input::Rgba(_, s)) if *s == (f.width, f.height));
                 if !fits {
-                    self.drop_input(ctx, slot);
+                    self.drop_input(slot);
                     let b = ctx.create_buffer(
                         "camera rgba upload",
                         f.rgba.len() as u64,
@@ -164,7 +128,7 @@ impl FrameGpu {
                 let fits =
                     matches!(&io.input, Some(Input::Native(b)) if b.matches(cf, *width, *height));
                 if !fits {
-                    self.drop_input(ctx, slot);
+                    self.drop_input(slot);
                     let b = self.convert.buffers(ctx, cf, *width, *height)?;
                     self.slots[slot].input = Some(Input::Native(b));
                 }
@@ -177,12 +141,8 @@ impl FrameGpu {
         Ok(())
     }
 
-    fn drop_input(&mut self, ctx: &Context, slot: usize) {
-        match self.slots[slot].input.take() {
-            Some(Input::Rgba(b, _)) => ctx.destroy_buffer(b),
-            Some(Input::Native(b)) => b.destroy(ctx),
-            None => {}
-        }
+    fn drop_input(&mut self, slot: usize) {
+        self.slots[slot].input = None;
     }
 
     fn prepare_readback(&mut self, ctx: &Context, slot: usize, w: u32, h: u32) -> Result<()> {
@@ -191,9 +151,7 @@ impl FrameGpu {
         if io.readback.as_ref().is_some_and(|b| b.size() == bytes) {
             return Ok(());
         }
-        if let Some(b) = io.readback.take() {
-            ctx.destroy_buffer(b);
-        }
+        io.readback = None;
         io.readback = Some(ctx.create_buffer(
             "screenshot readback",
             bytes,

@@ -448,15 +448,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
             let e = opened
                 .err()
                 .unwrap_or_else(|| anyhow::anyhow!("frame setup failed"));
-            if let Some(g) = frame_gpu {
-                g.destroy(&ctx);
-            }
-            for c in [pre, post].into_iter().flatten() {
-                c.destroy(&ctx);
-            }
-            for ob in objects {
-                ob.renderer.destroy(&ctx);
-            }
+            drop((frame_gpu, pre, post, objects));
             ctx.finish_checked()?;
             return Err(e);
         }
@@ -547,16 +539,15 @@ impl App<'_> {
         if !self.look.chains_changed {
             return Ok(());
         }
-        self.ctx.wait_idle()?;
+        // The old chains' objects are released once the frames using them
+        // have finished: no stall.
         let s = &self.look.style;
         for (slot, steps) in [(&mut self.pre, &s.pre), (&mut self.post, &s.post)] {
             *slot = match slot.take() {
                 // Same kind of chain: keep its compiled pipelines.
                 Some(c) if c.precision() == s.precision => Some(c.rebuild(&self.ctx, steps)?),
                 old => {
-                    if let Some(c) = old {
-                        c.destroy(&self.ctx);
-                    }
+                    drop(old);
                     Some(FilterChain::from_steps(
                         &self.ctx,
                         steps,

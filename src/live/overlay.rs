@@ -92,37 +92,18 @@ impl OverlayPass {
         if st.bound.as_ref().is_some_and(|b| b.0 == picture.id()) {
             return Ok(());
         }
-        if let Some((_, pool, _)) = st.bound.take() {
-            // The set may be in a frame still running.
-            ctx.wait_idle()?;
-            ctx.destroy_descriptor_pool(pool);
-        }
-        let pool = ctx.create_descriptor_pool(
+        // The old set is released once the frames using it have finished.
+        st.bound = None;
+        let (pool, set) = ctx.create_one_set(
             "overlay",
-            1,
-            &[
-                (vk::DescriptorType::STORAGE_IMAGE, 1),
-                (vk::DescriptorType::STORAGE_BUFFER, 1),
-            ],
-        )?;
-        match ctx.create_descriptor_set(
-            "overlay",
-            &pool,
             &self.layout,
             &[
                 Binding::StorageImage(picture),
                 Binding::StorageBuffer(&st.text),
             ],
-        ) {
-            Ok(set) => {
-                st.bound = Some((picture.id(), pool, set));
-                Ok(())
-            }
-            Err(e) => {
-                ctx.destroy_descriptor_pool(pool);
-                Err(e)
-            }
-        }
+        )?;
+        st.bound = Some((picture.id(), pool, set));
+        Ok(())
     }
 
     /// Records `top` (a box at the top) and `bottom` over `picture`, as
@@ -190,18 +171,6 @@ impl OverlayPass {
         }
         fr.mark("overlay", 1);
         Ok(())
-    }
-
-    /// Destroys the pass; no frame using it may be in flight.
-    pub fn destroy(self, ctx: &Context) {
-        for st in self.slots {
-            if let Some((_, pool, _)) = st.bound {
-                ctx.destroy_descriptor_pool(pool);
-            }
-            ctx.destroy_buffer(st.text);
-        }
-        ctx.destroy_pipeline(self.pipeline);
-        ctx.destroy_pipeline_layout(self.layout);
     }
 }
 

@@ -41,18 +41,11 @@ impl App<'_> {
         };
         let _ = self.ctx.wait_idle();
         let rebuilds = self.presenter.as_ref().map_or(0, |p| p.rebuilds());
-        if let Some(p) = self.presenter.take() {
-            self.ctx.destroy_presenter(p);
-        }
-        if let Some(c) = self.pre.take() {
-            c.destroy(&self.ctx);
-        }
-        if let Some(c) = self.post.take() {
-            c.destroy(&self.ctx);
-        }
-        for ob in self.objects.drain(..) {
-            ob.renderer.destroy(&self.ctx);
-        }
+        // The presenter goes before its window.
+        self.presenter.take();
+        self.pre.take();
+        self.post.take();
+        self.objects.clear();
         self.window.take();
         self.tracker.take();
         let ring = self.capture.ring.stats();
@@ -74,7 +67,7 @@ impl App<'_> {
         let counters = gpu.frames.counters;
         let in_flight = gpu.frames.in_flight();
         let [c50, c95, _] = percentiles(&gpu.cpu_ms);
-        gpu.destroy(&ctx);
+        drop(gpu);
         let finished = ctx.finish_checked();
         if let Some(e) = error.or(loop_error) {
             return Err(e);

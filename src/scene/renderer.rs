@@ -87,8 +87,7 @@ struct Geometry {
     count: u32,
 }
 
-/// Built field by field; a half-built renderer is destroyed by the same
-/// [`ObjectRenderer::destroy`] as a whole one.
+/// Built field by field; a half-built renderer is dropped like a whole one.
 pub struct ObjectRenderer {
     layout: PipelineLayout,
     /// Toon, Gooch, Phong.
@@ -132,21 +131,16 @@ fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
         &vertex_bytes(mesh),
         vk::BufferUsageFlags::VERTEX_BUFFER,
     )?;
-    match ctx.create_buffer_with_data(
+    let indices = ctx.create_buffer_with_data(
         "model indices",
         &index_bytes,
         vk::BufferUsageFlags::INDEX_BUFFER,
-    ) {
-        Ok(indices) => Ok(Geometry {
-            vertices,
-            indices,
-            count: mesh.indices.len() as u32,
-        }),
-        Err(e) => {
-            ctx.destroy_buffer(vertices);
-            Err(e)
-        }
-    }
+    )?;
+    Ok(Geometry {
+        vertices,
+        indices,
+        count: mesh.indices.len() as u32,
+    })
 }
 
 impl ObjectRenderer {
@@ -176,13 +170,9 @@ impl ObjectRenderer {
             round_trip: None,
             max_line_width: ctx.info().line_width_range[1],
         };
-        match r.build(ctx, mesh) {
-            Ok(()) => Ok(r),
-            Err(e) => {
-                r.destroy(ctx);
-                Err(e)
-            }
-        }
+        // On an error what was built goes with `r`.
+        r.build(ctx, mesh)?;
+        Ok(r)
     }
 
     fn build(&mut self, ctx: &Context, mesh: &Mesh) -> gpu::Result<()> {
@@ -278,13 +268,8 @@ impl ObjectRenderer {
     /// Draws another model from now on; the pipelines stay (they do not
     /// depend on the mesh), so switching objects compiles nothing.
     pub fn replace_mesh(&mut self, ctx: &Context, mesh: &Mesh) -> gpu::Result<()> {
-        let new = upload_geometry(ctx, mesh)?;
-        // The old buffers may be in a frame still in flight.
-        ctx.wait_idle()?;
-        if let Some(old) = self.geometry.replace(new) {
-            ctx.destroy_buffer(old.vertices);
-            ctx.destroy_buffer(old.indices);
-        }
+        // The old buffers are released once the frames drawing them finish.
+        self.geometry = Some(upload_geometry(ctx, mesh)?);
         Ok(())
     }
 
@@ -432,10 +417,7 @@ impl ObjectRenderer {
                 return Ok(());
             }
         }
-        if let Some(d) = self.depth[slot].take() {
-            ctx.wait_idle()?;
-            ctx.destroy_image(d);
-        }
+        self.depth[slot] = None;
         self.depth[slot] = Some(ctx.create_image(
             "object depth",
             w,
@@ -444,35 +426,6 @@ impl ObjectRenderer {
             vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
         )?);
         Ok(())
-    }
-
-    /// Destroys everything; no frame drawing the object may be in flight.
-    pub fn destroy(mut self, ctx: &Context) {
-        if let Some(rt) = self.round_trip.take() {
-            ctx.destroy_round_trip(rt);
-        }
-        for d in self.depth.drain(..).flatten() {
-            ctx.destroy_image(d);
-        }
-        for p in self
-            .fill
-            .drain(..)
-            .chain(self.outline_lines.take())
-            .chain(self.outline_offset.take())
-        {
-            ctx.destroy_pipeline(p);
-        }
-        if let Some(p) = self.pool.take() {
-            ctx.destroy_descriptor_pool(p);
-        }
-        for b in self.ubos.drain(..) {
-            ctx.destroy_buffer(b);
-        }
-        if let Some(g) = self.geometry.take() {
-            ctx.destroy_buffer(g.vertices);
-            ctx.destroy_buffer(g.indices);
-        }
-        ctx.destroy_pipeline_layout(self.layout);
     }
 }
 
