@@ -477,14 +477,37 @@ pub fn check_marker_size(metres: f64) -> Result<()> {
     Ok(())
 }
 
+/// Options of `npr-ar markers generate`.
+#[derive(Clone, Debug, clap::Args)]
 pub struct MarkerSheetOptions {
-    /// Template patterns to print instead of AprilTags.
+    /// Print these template patterns (.patt) instead of AprilTags.
+    #[arg(long)]
     pub patt: Vec<String>,
+    #[arg(long, default_value = "tag36h11")]
     pub family: String,
+    /// Ids: `0-3`, `0,5,7-9`.
+    #[arg(long, default_value = "0-3")]
     pub ids: String,
+    /// Side of the black square in millimetres.
+    #[arg(long, default_value_t = 80.0)]
     pub size_mm: f64,
+    #[arg(short, long)]
     pub output: String,
+    /// PNG resolution.
+    #[arg(long, default_value_t = 300.0)]
     pub dpi: f64,
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Options of `npr-ar markers train`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TrainOptions {
+    /// An image showing the marker.
+    pub image: String,
+    #[arg(short, long)]
+    pub output: String,
+    #[arg(long)]
     pub force: bool,
 }
 
@@ -613,7 +636,8 @@ fn write_sheet(
 }
 
 /// `npr-ar markers train`: a .patt from an image showing the marker.
-pub fn train_pattern(image: &str, output: &str, force: bool) -> Result<String> {
+pub fn train_pattern(o: &TrainOptions) -> Result<String> {
+    let (image, output, force) = (o.image.as_str(), o.output.as_str(), o.force);
     let mut src = io::open_input(image, false)?;
     let frame = src
         .next_frame()?

@@ -18,25 +18,94 @@ pub enum PathSel {
     Choice(PathChoice),
 }
 
+/// `--path` of `bench`: which execution paths to measure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchPath {
+    /// The compute path this device uses by default.
+    Compute,
+    ComputeImage,
+    ComputeBuffer,
+    Fragment,
+    /// Compute (the default path) and fragment.
+    Both,
+    /// Compute-buffer, compute-image and fragment.
+    All,
+}
+
+impl BenchPath {
+    pub fn selections(self) -> Vec<PathSel> {
+        match self {
+            BenchPath::Compute => vec![PathSel::Compute],
+            BenchPath::ComputeImage => vec![PathSel::Choice(PathChoice::ComputeImage)],
+            BenchPath::ComputeBuffer => vec![PathSel::Choice(PathChoice::ComputeBuffer)],
+            BenchPath::Fragment => vec![PathSel::Choice(PathChoice::Fragment)],
+            BenchPath::Both => vec![PathSel::Compute, PathSel::Choice(PathChoice::Fragment)],
+            BenchPath::All => vec![
+                PathSel::Choice(PathChoice::ComputeBuffer),
+                PathSel::Choice(PathChoice::ComputeImage),
+                PathSel::Choice(PathChoice::Fragment),
+            ],
+        }
+    }
+}
+
+/// Options of `npr-ar bench`; the command line parses straight into them.
+#[derive(Clone, Debug, clap::Args)]
 pub struct BenchOptions {
-    /// Measure the object passes of the bundled models instead of filters.
+    /// Measure object rendering (fill and silhouette) instead of filters;
+    /// --sizes applies (default there: 640x480,1280x720).
+    #[arg(long)]
     pub objects: bool,
-    /// Measure marker tracking (CPU only) on synthetic frames instead.
+    /// Measure marker tracking (detection rate, accuracy, ms per frame) on
+    /// synthetic 640x480 frames; --frames sets how many.
+    #[arg(long)]
     pub tracking: bool,
-    /// Measure the live frame loop (headless, demo camera) at 1, 2 and 3
-    /// frames in flight instead.
+    /// Measure the live frame loop without a window at 1, 2 and 3 frames
+    /// in flight (frame time, GPU and CPU ms, submits, bytes per frame);
+    /// --sizes applies (default there: 640x480), --frames (at least 30).
+    #[arg(long)]
     pub live: bool,
-    /// With `tracking`: also write the frames and their truth here, for
-    /// comparing other detectors on the same frames (scripts/compare-opencv.py).
+    /// With --tracking: also write the frames and their ground truth to this
+    /// folder (for scripts/compare-opencv.py).
+    #[arg(long)]
     pub export: Option<String>,
+    /// Frame sizes, WxH [default: 320x240,640x480; with --objects
+    /// 640x480,1280x720; with --live 640x480].
+    #[arg(long, value_delimiter = ',')]
     pub sizes: Vec<String>,
+    /// Filters to measure; `none` measures upload and readback only.
+    #[arg(long, value_delimiter = ',', default_value = "none,mean,snn")]
     pub filters: Vec<String>,
+    #[arg(long, value_delimiter = ',', default_value = "10,20,30,40")]
     pub iterations: Vec<u32>,
-    pub paths: Vec<PathSel>,
+    #[arg(long, value_enum, default_value = "both")]
+    pub path: BenchPath,
+    /// Measured frames per configuration (after 3 warm-up frames).
+    #[arg(long, default_value_t = 20)]
     pub frames: u32,
+    /// Also write the results as JSON.
+    #[arg(long)]
     pub json: Option<String>,
     /// Replace an existing --json file or --export folder.
+    #[arg(long)]
     pub force: bool,
+}
+
+impl BenchOptions {
+    /// `--sizes`, or the default of the measurement chosen.
+    pub fn sizes(&self) -> Vec<String> {
+        if !self.sizes.is_empty() {
+            return self.sizes.clone();
+        }
+        let d: &[&str] = if self.objects {
+            &["640x480", "1280x720"]
+        } else if self.live {
+            &["640x480"]
+        } else {
+            &["320x240", "640x480"]
+        };
+        d.iter().map(|s| s.to_string()).collect()
+    }
 }
 
 /// The thesis' measured frame rates (Radeon 9800 Pro, 2007): (filter,
@@ -96,7 +165,7 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
         bail!("--iterations {i}: expected 0 to 1000");
     }
     let sizes: Vec<(u32, u32)> = o
-        .sizes
+        .sizes()
         .iter()
         .map(|s| crate::frame::parse_size(s).map_err(anyhow::Error::msg))
         .collect::<Result<_>>()?;
@@ -274,7 +343,7 @@ fn measure(
                 // frame, so the machine's swings hit them alike and their
                 // ratio is meaningful.
                 let mut chains = Vec::new();
-                for sel in &o.paths {
+                for sel in &o.path.selections() {
                     let choice = match sel {
                         PathSel::Compute => PathChoice::Auto,
                         PathSel::Choice(c) => *c,

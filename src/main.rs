@@ -4,8 +4,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use npr_ar::app::{self, StylizeOptions};
-use npr_ar::bench::{self, BenchOptions, PathSel};
-use npr_ar::filters::PathChoice;
+use npr_ar::bench::{self, BenchOptions};
 use npr_ar::gpu::ContextOptions;
 use npr_ar::style::{self, Style};
 
@@ -52,79 +51,16 @@ enum Command {
     Devices,
     /// Measure filter passes with GPU timestamps (the thesis' frame-rate table),
     /// or with --objects the object passes of every bundled model.
-    Bench {
-        /// Measure object rendering (fill and silhouette) instead of filters;
-        /// --sizes applies (default there: 640x480,1280x720).
-        #[arg(long)]
-        objects: bool,
-        /// Measure marker tracking (detection rate, accuracy, ms per frame) on
-        /// synthetic 640x480 frames; --frames sets how many.
-        #[arg(long)]
-        tracking: bool,
-        /// Measure the live frame loop without a window at 1, 2 and 3 frames
-        /// in flight (frame time, GPU and CPU ms, submits, bytes per frame);
-        /// --sizes applies (default there: 640x480), --frames (at least 30).
-        #[arg(long)]
-        live: bool,
-        /// With --tracking: also write the frames and their ground truth to this
-        /// folder (for scripts/compare-opencv.py).
-        #[arg(long)]
-        export: Option<String>,
-        /// Frame sizes, WxH.
-        #[arg(long, value_delimiter = ',', default_value = "320x240,640x480")]
-        sizes: Vec<String>,
-        /// Filters to measure; `none` measures upload and readback only.
-        #[arg(long, value_delimiter = ',', default_value = "none,mean,snn")]
-        filters: Vec<String>,
-        #[arg(long, value_delimiter = ',', default_value = "10,20,30,40")]
-        iterations: Vec<u32>,
-        /// compute (the per-device default), compute-image, compute-buffer, fragment, both (compute and fragment) or all.
-        #[arg(long, default_value = "both")]
-        path: String,
-        /// Measured frames per configuration (after 3 warm-up frames).
-        #[arg(long, default_value_t = 20)]
-        frames: u32,
-        /// Also write the results as JSON.
-        #[arg(long)]
-        json: Option<String>,
-        /// Replace an existing --json file or --export folder.
-        #[arg(long)]
-        force: bool,
-    },
+    Bench(BenchOptions),
 }
 
 #[derive(Subcommand)]
 enum MarkersCommand {
     /// A sheet of AprilTags (or template markers) at exact physical size (PDF, SVG or PNG).
-    Generate {
-        #[arg(long, default_value = "tag36h11")]
-        family: String,
-        /// Print these template patterns (.patt) instead of AprilTags.
-        #[arg(long)]
-        patt: Vec<String>,
-        /// Ids: `0-3`, `0,5,7-9`.
-        #[arg(long, default_value = "0-3")]
-        ids: String,
-        /// Side of the black square in millimetres.
-        #[arg(long, default_value_t = 80.0)]
-        size_mm: f64,
-        /// PNG resolution.
-        #[arg(long, default_value_t = 300.0)]
-        dpi: f64,
-        #[arg(short, long)]
-        output: String,
-        #[arg(long)]
-        force: bool,
-    },
+    Generate(app::MarkerSheetOptions),
     /// Make an ARToolKit .patt from an image showing the marker (black
     /// border of 25% of its side around the picture, on a light background).
-    Train {
-        image: String,
-        #[arg(short, long)]
-        output: String,
-        #[arg(long)]
-        force: bool,
-    },
+    Train(app::TrainOptions),
 }
 
 fn main() {
@@ -175,41 +111,15 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Markers {
-            command:
-                MarkersCommand::Generate {
-                    family,
-                    patt,
-                    ids,
-                    size_mm,
-                    dpi,
-                    output,
-                    force,
-                },
+            command: MarkersCommand::Generate(o),
         } => {
-            let o = app::MarkerSheetOptions {
-                patt,
-                family,
-                ids,
-                size_mm,
-                output,
-                dpi,
-                force,
-            };
             eprintln!("npr-ar: {}", app::marker_sheet(&o)?);
             Ok(())
         }
         Command::Markers {
-            command:
-                MarkersCommand::Train {
-                    image,
-                    output,
-                    force,
-                },
+            command: MarkersCommand::Train(o),
         } => {
-            eprintln!(
-                "npr-ar: trained {}",
-                app::train_pattern(&image, &output, force)?
-            );
+            eprintln!("npr-ar: trained {}", app::train_pattern(&o)?);
             Ok(())
         }
         Command::Models => {
@@ -282,54 +192,6 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench {
-            objects,
-            tracking,
-            live,
-            export,
-            sizes,
-            filters,
-            iterations,
-            path,
-            frames,
-            json,
-            force,
-        } => {
-            let default_sizes = sizes == ["320x240", "640x480"];
-            let sizes = if objects && default_sizes {
-                vec!["640x480".to_string(), "1280x720".to_string()]
-            } else if live && default_sizes {
-                vec!["640x480".to_string()]
-            } else {
-                sizes
-            };
-            let paths = match path.as_str() {
-                "compute" => vec![PathSel::Compute],
-                "compute-image" => vec![PathSel::Choice(PathChoice::ComputeImage)],
-                "compute-buffer" => vec![PathSel::Choice(PathChoice::ComputeBuffer)],
-                "fragment" => vec![PathSel::Choice(PathChoice::Fragment)],
-                "both" => vec![PathSel::Compute, PathSel::Choice(PathChoice::Fragment)],
-                "all" => vec![
-                    PathSel::Choice(PathChoice::ComputeBuffer),
-                    PathSel::Choice(PathChoice::ComputeImage),
-                    PathSel::Choice(PathChoice::Fragment),
-                ],
-                other => anyhow::bail!("--path {other}: expected compute, compute-image, compute-buffer, fragment, both or all"),
-            };
-            let o = BenchOptions {
-                objects,
-                tracking,
-                live,
-                export,
-                sizes,
-                filters,
-                iterations,
-                paths,
-                frames,
-                json,
-                force,
-            };
-            bench::run(&gpu, &o)
-        }
+        Command::Bench(o) => bench::run(&gpu, &o),
     }
 }
