@@ -226,7 +226,9 @@ fn write_json(out: Option<crate::io::OutputFile>, doc: serde_json::Value) -> Res
 /// The live loop without a window (demo camera asked for 240 fps, more
 /// than the loop reaches, so it never waits for a frame), at 1, 2 and 3
 /// frames in flight, one after another in this run. Frame time against
-/// max(GPU, render-thread CPU) shows how much of the frame overlaps.
+/// max(GPU, render-thread CPU) shows how much of the frame overlaps; the
+/// GPU's idle time between frames (from its own timestamps) shows what is
+/// left when the render thread is waiting on the GPU.
 fn measure_live(
     gpu: &ContextOptions,
     o: &BenchOptions,
@@ -238,11 +240,12 @@ fn measure_live(
         "live loop, headless, demo camera (YUYV) at 240 fps requested, thesis style, {frames} frames per run"
     );
     println!(
-        "{:>9} {:>9} {:>10} {:>9} {:>9} {:>7} {:>8} {:>7} {:>10} {:>9}",
+        "{:>9} {:>9} {:>10} {:>9} {:>9} {:>9} {:>7} {:>8} {:>7} {:>10} {:>9}",
         "size",
         "in-flight",
         "frame p50",
         "GPU/frm",
+        "GPU idle",
         "CPU p50",
         "ratio",
         "submits",
@@ -268,13 +271,15 @@ fn measure_live(
                 .as_f64()
                 .unwrap_or(f64::NAN);
             let gpu_ms = f("gpu_ms_per_frame");
+            let idle = s["gpu_idle_ms"]["p50"].as_f64().unwrap_or(f64::NAN);
             let ratio = frame / gpu_ms.max(cpu);
             println!(
-                "{:>9} {:>9} {:>8.2}ms {:>7.2}ms {:>7.2}ms {:>7.2} {:>8.2} {:>7.2} {:>10.0} {:>9.0}",
+                "{:>9} {:>9} {:>8.2}ms {:>7.2}ms {:>7.2}ms {:>7.2}ms {:>7.2} {:>8.2} {:>7.2} {:>10.0} {:>9.0}",
                 format!("{w}x{h}"),
                 in_flight,
                 frame,
                 gpu_ms,
+                idle,
                 cpu,
                 ratio,
                 f("submits_per_frame"),
@@ -285,6 +290,7 @@ fn measure_live(
             rows.push(serde_json::json!({
                 "width": w, "height": h, "frames_in_flight": in_flight,
                 "frame_ms_p50": frame, "gpu_ms_per_frame": gpu_ms,
+                "gpu_idle_ms_p50": idle,
                 "render_thread_cpu_ms_p50": cpu,
                 "frame_over_max_gpu_cpu": ratio,
                 "submits_per_frame": f("submits_per_frame"),

@@ -251,6 +251,8 @@ fn frames_in_flight_keep_the_frame_on_the_gpu() {
         );
         assert!(s["fence_waits_per_frame"].as_f64().unwrap() <= 1.0);
         assert!(s["render_thread_cpu_ms"]["p50"].as_f64().unwrap() > 0.0);
+        // Measured from the GPU's own timestamps, so never negative.
+        assert!(s["gpu_idle_ms"]["p50"].as_f64().unwrap() >= 0.0, "{n}");
         let img = image::open(&shot).unwrap().to_rgba8();
         assert_eq!(img.dimensions(), (640, 480));
     }

@@ -391,6 +391,11 @@ pub struct FrameLoop {
     frame: u64,
     pub sync: SyncState,
     pub counters: FrameCounters,
+    /// The last frame whose times were taken, and its end on the GPU clock (ms).
+    last_end: Option<(u64, f64)>,
+    /// GPU idle between consecutive frames, ms: the next frame's first
+    /// timestamp minus the previous frame's last.
+    gpu_idle_ms: Vec<f64>,
 }
 
 /// Timestamps per slot: start, then one per mark.
@@ -410,6 +415,8 @@ impl Context {
             frame: 0,
             sync: SyncState::default(),
             counters: FrameCounters::default(),
+            last_end: None,
+            gpu_idle_ms: Vec::new(),
         };
         for i in 0..in_flight {
             let stream = self.create_stream(&format!("{name} slot {i}"))?;
@@ -443,6 +450,13 @@ impl Context {
 }
 
 impl FrameLoop {
+    /// GPU idle between consecutive frames whose times were taken, ms. With
+    /// frames in flight the next frame is queued when one ends, so on a
+    /// GPU this is the device's own gap between submissions.
+    pub fn gpu_idle_ms(&self) -> &[f64] {
+        &self.gpu_idle_ms
+    }
+
     pub fn in_flight(&self) -> usize {
         self.slots.len()
     }
@@ -477,7 +491,7 @@ impl FrameLoop {
     /// it): (label, passes, ms) per mark. Empty without timestamps.
     pub fn take_times(&mut self, ctx: &Context, slot: usize) -> Result<Vec<(String, u32, f64)>> {
         let s = &mut self.slots[slot];
-        let (Some(buf), Some(_)) = (&s.times, s.frame.take()) else {
+        let (Some(buf), Some(frame)) = (&s.times, s.frame.take()) else {
             return Ok(Vec::new());
         };
         if s.marks.is_empty() {
@@ -491,6 +505,13 @@ impl FrameLoop {
             .chunks_exact(8)
             .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as f64 * period / 1e6)
             .collect();
+        let (start, end) = (ts[0], ts[s.marks.len()]);
+        if let Some((prev, prev_end)) = self.last_end {
+            if prev + 1 == frame {
+                self.gpu_idle_ms.push((start - prev_end).max(0.0));
+            }
+        }
+        self.last_end = Some((frame, end));
         Ok(s.marks
             .iter()
             .enumerate()

@@ -67,6 +67,7 @@ impl App<'_> {
         let counters = gpu.frames.counters;
         let in_flight = gpu.frames.in_flight();
         let [c50, c95, _] = percentiles(&gpu.cpu_ms);
+        let [idle50, idle95, _] = percentiles(gpu.frames.gpu_idle_ms());
         drop(gpu);
         let finished = ctx.finish_checked();
         if let Some(e) = error.or(loop_error) {
@@ -107,7 +108,9 @@ impl App<'_> {
             per_frame(counters.readback_bytes),
             per_frame(counters.barriers),
         ));
-        text.push_str(&format!("\nGPU per frame {gpu_total:.2} ms:"));
+        text.push_str(&format!(
+            "\nGPU per frame {gpu_total:.2} ms, idle between frames p50 {idle50:.2} ms:"
+        ));
         for s in &shares {
             text.push_str(&format!(
                 " {} {:.2} ms ({:.0}%);",
@@ -150,6 +153,7 @@ impl App<'_> {
                 "latency_ms": {"p50": l50, "p95": l95, "p99": l99},
                 "captured": ring.pushed, "dropped": ring.dropped,
                 "gpu_ms_per_frame": gpu_total, "passes": shares,
+                "gpu_idle_ms": {"p50": idle50, "p95": idle95},
                 "swapchain_builds": rebuilds,
                 "frames_in_flight": in_flight,
                 "gpu_frames": counters.frames,
