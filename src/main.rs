@@ -133,21 +133,20 @@ fn run(cli: Cli) -> Result<()> {
             for (name, _) in style::BUILTIN {
                 let s = Style::load(name)?;
                 let steps = |v: &[style::Step]| {
+                    if v.is_empty() {
+                        return "-".to_string();
+                    }
                     v.iter()
                         .map(|s| format!("{}x{}", s.filter.name, s.iterations))
                         .collect::<Vec<_>>()
                         .join(" ")
                 };
-                println!("{name:8} {}", s.description);
+                println!("{name:12} {}", s.description);
                 println!(
-                    "{:8} pre: {} | post: {}",
+                    "{:12} pre: {} | post: {}",
                     "",
                     steps(&s.pre),
-                    if s.post.is_empty() {
-                        "-".into()
-                    } else {
-                        steps(&s.post)
-                    }
+                    steps(&s.post)
                 );
             }
             Ok(())

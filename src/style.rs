@@ -17,6 +17,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("paper", include_str!("../assets/styles/paper.toml")),
     ("oil", include_str!("../assets/styles/oil.toml")),
     ("thesis", include_str!("../assets/styles/thesis.toml")),
+    (
+        "abstraction",
+        include_str!("../assets/styles/abstraction.toml"),
+    ),
+    ("pencil", include_str!("../assets/styles/pencil.toml")),
 ];
 
 /// Default style for `stylize` when none is given.

@@ -240,3 +240,37 @@ fn every_builtin_style_on_every_path() {
     }
     finish(ctx);
 }
+
+/// An odd size: partial workgroups and clamped borders on every side.
+fn odd_scene() -> Frame {
+    demo::scene(317, 239, 2.0, 5)
+}
+
+// The modern canon (sampling filters with a footprint beyond 3x3, in CIELab
+// with pow/exp/tanh): the GPU's transcendental functions are not
+// correctly rounded, so a value near an 8-bit rounding boundary may land
+// one step off the f32 reference; where an intermediate is stored in 8 bits
+// that step can carry into the next pass.
+
+#[test]
+fn bilateral_matches_reference() {
+    let toml = "[[pre]]\nfilter = \"bilateral\"\niterations = 2\n";
+    check("bilateral", toml, &scene(), 1, 0.005);
+    check("bilateral-odd", toml, &odd_scene(), 1, 0.005);
+}
+
+#[test]
+fn dog_and_xdog_match_reference() {
+    for (f, bg) in [("dog", "image"), ("xdog", "white"), ("xdog", "paper")] {
+        let toml = format!("[[pre]]\nfilter = \"{f}\"\nbackground = \"{bg}\"\n");
+        check(&format!("{f}-{bg}"), &toml, &scene(), 1, 0.005);
+        check(&format!("{f}-{bg}-odd"), &toml, &odd_scene(), 1, 0.005);
+    }
+}
+
+#[test]
+fn quantize_matches_reference() {
+    let toml = "[[pre]]\nfilter = \"quantize\"\nbins = 6\n";
+    check("quantize", toml, &scene(), 1, 0.001);
+    check("quantize-odd", toml, &odd_scene(), 1, 0.001);
+}

@@ -8,18 +8,29 @@
 // src/filters/registry.rs. One body serves every path (compute on images,
 // compute on packed buffers, full-screen fragment).
 
+// A filter with a larger footprint, or several passes per iteration, uses
+// the sampling API instead: it starts with `#define NPR_SAMPLE` and defines
+//   vec4 filter_sample(ivec2 p)
+// reading any pixel of its input with src_at(q) (clamped to the image),
+// the step's input of this iteration with orig_at(q) when it declares
+// `original` in the registry, and its pass within the iteration as
+// pc.subpass (0 .. subpasses - 1: separable filters run x, then y).
+
 layout(push_constant) uniform PassParams {
     ivec2 size;    // image size in pixels
     int stride;    // pixels per row in packed buffers (>= size.x)
     int iteration; // 0-based iteration of this step
     int exact8;    // 1 when intermediates are 8-bit (rgba8 precision)
-    int _pad0;
+    int subpass;   // pass within the iteration (sampling filters)
     int _pad1;
     int _pad2;
     vec4 p[4];
 } pc;
 
 float P(int i) { return pc.p[i / 4][i % 4]; }
+
+vec4 src_at(ivec2 q);
+vec4 orig_at(ivec2 q);
 vec3 P3(int i) { return vec3(P(i), P(i + 1), P(i + 2)); }
 
 // The average of n 8-bit values whose sum is `sum`. With 8-bit intermediates

@@ -4,6 +4,10 @@
 // the one-pass path stores it, and clamped at the borders as an image
 // would be, so the result is byte-identical to two separate passes.
 #include "../include/buffer_io.glsl"
+#ifdef NPR_SAMPLE
+// Sampling filters are never fused (chain.rs): an empty module.
+void main() {}
+#else
 
 // Source rows y - 1, y, y + 1 of the next intermediate row y: each source
 // row is loaded once per block, not once per intermediate row that uses it.
@@ -62,3 +66,4 @@ void source_top(int y0, inout vec4 above[BW + 2], vec4 mid[BW + 2]) {
 void main() {
     filter_block();
 }
+#endif

@@ -74,6 +74,8 @@ type Result<T> = std::result::Result<T, FilterError>;
 pub struct Pass {
     pub step: Step,
     pub iteration: u32,
+    /// The pass within the iteration (0 unless the filter has subpasses).
+    pub subpass: u32,
 }
 
 /// One dispatch or draw: `count` consecutive passes (2 where the
@@ -190,10 +192,12 @@ impl FilterChain {
             )));
         }
         let (bindings, stages): (&[vk::DescriptorType], _) = match path {
+            // Input, output, the iteration's input (`orig_at`).
             ExecPath::ComputeImage => (
                 &[
                     vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
                     vk::DescriptorType::STORAGE_IMAGE,
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
                 ],
                 vk::ShaderStageFlags::COMPUTE,
             ),
@@ -201,11 +205,15 @@ impl FilterChain {
                 &[
                     vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                     vk::DescriptorType::STORAGE_BUFFER,
+                    vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                 ],
                 vk::ShaderStageFlags::COMPUTE,
             ),
             ExecPath::Fragment => (
-                &[vk::DescriptorType::COMBINED_IMAGE_SAMPLER],
+                &[
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                ],
                 vk::ShaderStageFlags::FRAGMENT,
             ),
         };
@@ -259,7 +267,7 @@ impl FilterChain {
         for step in steps {
             let mut left = step.iterations;
             while left > 0 {
-                let fused = path == ExecPath::ComputeBuffer && left >= 2;
+                let fused = path == ExecPath::ComputeBuffer && left >= 2 && !step.filter.sampling;
                 let key = (step.filter.name, fused);
                 let pipeline = match self.keys.iter().position(|k| *k == key) {
                     Some(i) => i,
@@ -268,6 +276,24 @@ impl FilterChain {
                         self.keys.len() - 1
                     }
                 };
+                if step.filter.subpasses > 1 {
+                    // One dispatch per subpass of the iteration.
+                    let iteration = step.iterations - left;
+                    for subpass in 0..step.filter.subpasses {
+                        self.dispatches.push(Dispatch {
+                            pass: self.passes.len(),
+                            count: 1,
+                            pipeline,
+                        });
+                        self.passes.push(Pass {
+                            step: step.clone(),
+                            iteration,
+                            subpass,
+                        });
+                    }
+                    left -= 1;
+                    continue;
+                }
                 let count = if fused { 2 } else { 1 };
                 self.dispatches.push(Dispatch {
                     pass: self.passes.len(),
@@ -279,6 +305,7 @@ impl FilterChain {
                     self.passes.push(Pass {
                         step: step.clone(),
                         iteration,
+                        subpass: 0,
                     });
                     left -= 1;
                 }
@@ -413,6 +440,15 @@ impl FilterChain {
                 fr.mark(format!("{stage} upload"), 0);
                 let mut cur = 0;
                 for d in &self.dispatches {
+                    let pass = &self.passes[d.pass];
+                    if pass.step.filter.original {
+                        if pass.subpass == 0 {
+                            fr.buffer(&ping[cur], Access::TransferRead);
+                            fr.buffer(&ping[2], Access::TransferWrite);
+                            fr.rec().copy_buffer(&ping[cur], &ping[2], ping[2].size());
+                        }
+                        fr.buffer(&ping[2], Access::ComputeRead);
+                    }
                     fr.buffer(&ping[cur], Access::ComputeRead);
                     fr.buffer(&ping[1 - cur], Access::ComputeWrite);
                     let rec = fr.rec();
@@ -445,6 +481,15 @@ impl FilterChain {
                 let mut cur = 0;
                 for d in &self.dispatches {
                     let other = 1 - cur;
+                    let pass = &self.passes[d.pass];
+                    if pass.step.filter.original {
+                        if pass.subpass == 0 {
+                            fr.image(&ping[cur], Access::TransferRead);
+                            fr.image_discard(&ping[2], Access::TransferWrite);
+                            fr.rec().blit(&ping[cur], &ping[2]);
+                        }
+                        fr.image(&ping[2], read);
+                    }
                     fr.image(&ping[cur], read);
                     fr.image_discard(&ping[other], write);
                     let rec = fr.rec();
@@ -531,14 +576,14 @@ impl FilterChain {
         let format = format_of(self.precision);
         let pool_sizes: &[(vk::DescriptorType, u32)] = match self.path {
             ExecPath::ComputeImage => &[
-                (vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 2),
+                (vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 4),
                 (vk::DescriptorType::STORAGE_IMAGE, 2),
             ],
             ExecPath::ComputeBuffer => &[
-                (vk::DescriptorType::UNIFORM_TEXEL_BUFFER, 2),
+                (vk::DescriptorType::UNIFORM_TEXEL_BUFFER, 4),
                 (vk::DescriptorType::STORAGE_BUFFER, 2),
             ],
-            ExecPath::Fragment => &[(vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 2)],
+            ExecPath::Fragment => &[(vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 4)],
         };
         let pool = t
             .pool
@@ -551,7 +596,8 @@ impl FilterChain {
                 // Whole workgroups of rows too: the last ones store padding.
                 let padded_rows = t.height.div_ceil(BUFFER_BLOCK.1) * BUFFER_BLOCK.1;
                 let ping_bytes = t.stride as u64 * padded_rows as u64 * 4;
-                for k in 0..2 {
+                // Two ping-pong buffers and the iteration's input.
+                for k in 0..3 {
                     ping.push(ctx.create_buffer(
                         &format!("ping-pong buffer {k}"),
                         ping_bytes,
@@ -572,6 +618,7 @@ impl FilterChain {
                         &[
                             Binding::TexelBuffer(&views[k]),
                             Binding::StorageBuffer(&ping[1 - k]),
+                            Binding::TexelBuffer(&views[2]),
                         ],
                     )?);
                 }
@@ -586,7 +633,8 @@ impl FilterChain {
                     | vk::ImageUsageFlags::SAMPLED
                     | vk::ImageUsageFlags::TRANSFER_SRC
                     | vk::ImageUsageFlags::TRANSFER_DST;
-                for k in 0..2 {
+                // Two ping-pong images and the iteration's input.
+                for k in 0..3 {
                     ping.push(ctx.create_image(
                         &format!("ping-pong image {k}"),
                         t.width,
@@ -603,14 +651,15 @@ impl FilterChain {
                 for k in 0..2 {
                     let name = format!("{k}->{}", 1 - k);
                     let sampled = Binding::Sampled(&ping[k], read_layout);
+                    let orig = Binding::Sampled(&ping[2], read_layout);
                     t.sets.push(if self.path == ExecPath::Fragment {
-                        ctx.create_descriptor_set(&name, pool, &self.layout, &[sampled])?
+                        ctx.create_descriptor_set(&name, pool, &self.layout, &[sampled, orig])?
                     } else {
                         ctx.create_descriptor_set(
                             &name,
                             pool,
                             &self.layout,
-                            &[sampled, Binding::StorageImage(&ping[1 - k])],
+                            &[sampled, Binding::StorageImage(&ping[1 - k]), orig],
                         )?
                     });
                 }
@@ -628,6 +677,7 @@ impl FilterChain {
             t.stride as i32,
             pass.iteration as i32,
             exact8,
+            pass.subpass as i32,
         ];
         for (i, v) in ints.iter().enumerate() {
             b[i * 4..i * 4 + 4].copy_from_slice(&v.to_le_bytes());

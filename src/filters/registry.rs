@@ -1,6 +1,9 @@
 //! The filters, declared. Adding one = a GLSL body in `glsl/filters/` plus an
 //! entry here naming its parameters (in the order the body reads them as
-//! `P(0)`, `P(1)`, ...; a colour takes three slots).
+//! `P(0)`, `P(1)`, ...; a colour takes three slots). A 3x3 body needs
+//! nothing more; a sampling filter (`#define NPR_SAMPLE`, any footprint)
+//! also says how many passes one iteration takes and whether it reads the
+//! step's input beside its own (see `glsl/include/filter_api.glsl`).
 #![forbid(unsafe_code)]
 
 /// Where a colour parameter's default comes from.
@@ -39,6 +42,68 @@ pub struct FilterSpec {
     pub name: &'static str,
     pub summary: &'static str,
     pub params: &'static [ParamSpec],
+    /// Passes per iteration (a separable filter: 2, x then y); each sees
+    /// its index as `pc.subpass`.
+    pub subpasses: u32,
+    /// Reads the iteration's input (`orig_at`) beside the previous pass.
+    pub original: bool,
+    /// A sampling filter (`filter_sample`): never fused in registers.
+    pub sampling: bool,
+}
+
+/// A 3x3 body filter: one pass per iteration.
+const BODY: FilterSpec = FilterSpec {
+    name: "",
+    summary: "",
+    params: &[],
+    subpasses: 1,
+    original: false,
+    sampling: false,
+};
+
+const fn choice(
+    key: &'static str,
+    options: &'static [&'static str],
+    default: usize,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        key,
+        kind: ParamKind::Choice { options, default },
+        doc,
+    }
+}
+
+/// The Sobel filter's choice of what non-ink pixels show (also the DoGs').
+const BACKGROUND: ParamSpec = choice(
+    "background",
+    &["image", "white", "paper"],
+    0,
+    "what non-edge pixels show",
+);
+
+/// The DoG parameters; only the defaults of tau, epsilon and phi differ.
+const fn dog_params(tau: f32, tau_max: f32, eps: f32, phi: f32) -> [ParamSpec; 6] {
+    [
+        float(
+            "sigma",
+            1.0,
+            0.3,
+            5.0,
+            "the smaller Gaussian's sigma, pixels",
+        ),
+        float("k", 1.6, 1.05, 3.0, "ratio of the larger Gaussian's sigma"),
+        float("tau", tau, 0.0, tau_max, "weight of the larger Gaussian"),
+        float(
+            "epsilon",
+            eps,
+            -1.0,
+            1.0,
+            "response at or above which a pixel is paper",
+        ),
+        float("phi", phi, 0.0, 1000.0, "sharpness of the ink falloff"),
+        BACKGROUND,
+    ]
 }
 
 const fn float(
@@ -72,11 +137,13 @@ pub const FILTERS: &[FilterSpec] = &[
         name: "mean",
         summary: "3x3 mean: removes noise, simplifies edges",
         params: &[],
+        ..BODY
     },
     FilterSpec {
         name: "snn",
         summary: "symmetric nearest neighbour: flat, edge-keeping 'oil paint' regions",
         params: &[],
+        ..BODY
     },
     FilterSpec {
         name: "sobel",
@@ -89,20 +156,15 @@ pub const FILTERS: &[FilterSpec] = &[
                 16.0,
                 "grey gradient at or above which a pixel is ink",
             ),
-            ParamSpec {
-                key: "background",
-                kind: ParamKind::Choice {
-                    options: &["image", "white", "paper"],
-                    default: 0,
-                },
-                doc: "what non-edge pixels show",
-            },
+            BACKGROUND,
         ],
+        ..BODY
     },
     FilterSpec {
         name: "thicken",
         summary: "a pixel with more than one black neighbour turns black",
         params: &[],
+        ..BODY
     },
     FilterSpec {
         name: "toon",
@@ -119,6 +181,7 @@ pub const FILTERS: &[FilterSpec] = &[
                 "band for intensity in (0.25, 0.5]",
             ),
         ],
+        ..BODY
     },
     FilterSpec {
         name: "gooch",
@@ -150,6 +213,61 @@ pub const FILTERS: &[FilterSpec] = &[
                 "weight of the surface in the cool colour",
             ),
         ],
+        ..BODY
+    },
+    FilterSpec {
+        name: "bilateral",
+        summary: "separable bilateral smoothing in CIELab: flattens regions, keeps edges",
+        params: &[
+            float(
+                "sigma_d",
+                3.0,
+                0.5,
+                6.0,
+                "spatial sigma, pixels (radius 2 sigma)",
+            ),
+            float(
+                "sigma_r",
+                4.25,
+                0.1,
+                100.0,
+                "range sigma, Lab units: colour differences that still blend",
+            ),
+        ],
+        subpasses: 2,
+        sampling: true,
+        ..BODY
+    },
+    FilterSpec {
+        name: "dog",
+        summary: "difference-of-Gaussians lines (2006): soft ink along edges",
+        params: &dog_params(0.98, 1.0, 0.0, 100.0),
+        subpasses: 2,
+        original: true,
+        sampling: true,
+    },
+    FilterSpec {
+        name: "xdog",
+        summary: "extended difference of Gaussians (2012): pencil and ink looks",
+        params: &dog_params(20.0, 100.0, 0.4, 6.0),
+        subpasses: 2,
+        original: true,
+        sampling: true,
+    },
+    FilterSpec {
+        name: "quantize",
+        summary: "soft luminance quantization: flat bands of Lab lightness",
+        params: &[
+            float("bins", 8.0, 2.0, 32.0, "number of lightness levels"),
+            float(
+                "phi_q",
+                3.0,
+                0.0,
+                100.0,
+                "sharpness of the step between levels (per Lab unit)",
+            ),
+        ],
+        ..BODY
     },
 ];
 

@@ -190,8 +190,230 @@ fn p3(params: &[f32], i: usize) -> [f32; 3] {
     [params[i], params[i + 1], params[i + 2]]
 }
 
-/// One pass of `step`'s filter.
+/// sRGB <-> CIELab (D65), as glsl/include/color.glsl, in f32.
+pub mod color {
+    pub fn srgb_to_linear(c: f32) -> f32 {
+        if c <= 0.04045 {
+            c * (1.0 / 12.92)
+        } else {
+            ((c + 0.055) * (1.0 / 1.055)).powf(2.4)
+        }
+    }
+    pub fn linear_to_srgb(c: f32) -> f32 {
+        if c <= 0.0031308 {
+            12.92 * c
+        } else {
+            1.055 * c.powf(1.0 / 2.4) - 0.055
+        }
+    }
+    fn f(t: f32) -> f32 {
+        if t > 0.008856452 {
+            t.powf(1.0 / 3.0)
+        } else {
+            t * 7.787037 + 4.0 / 29.0
+        }
+    }
+    fn finv(t: f32) -> f32 {
+        if t > 6.0 / 29.0 {
+            t * t * t
+        } else {
+            (t - 4.0 / 29.0) * (1.0 / 7.787037)
+        }
+    }
+    pub fn lightness(c: [f32; 3]) -> f32 {
+        let y = 0.2126729 * srgb_to_linear(c[0])
+            + 0.7151522 * srgb_to_linear(c[1])
+            + 0.0721750 * srgb_to_linear(c[2]);
+        116.0 * f(y) - 16.0
+    }
+    pub fn rgb_to_lab(c: [f32; 3]) -> [f32; 3] {
+        let l = c.map(srgb_to_linear);
+        let x = (0.4124564 * l[0] + 0.3575761 * l[1] + 0.1804375 * l[2]) * (1.0 / 0.95047);
+        let y = 0.2126729 * l[0] + 0.7151522 * l[1] + 0.0721750 * l[2];
+        let z = (0.0193339 * l[0] + 0.119192 * l[1] + 0.9503041 * l[2]) * (1.0 / 1.08883);
+        let (fx, fy, fz) = (f(x), f(y), f(z));
+        [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+    }
+    pub fn lab_to_rgb(lab: [f32; 3]) -> [f32; 3] {
+        let fy = (lab[0] + 16.0) * (1.0 / 116.0);
+        let x = 0.95047 * finv(fy + lab[1] * (1.0 / 500.0));
+        let y = finv(fy);
+        let z = 1.08883 * finv(fy - lab[2] * (1.0 / 200.0));
+        let l = [
+            3.2404542 * x - 1.5371385 * y - 0.4985314 * z,
+            -0.969266 * x + 1.8760108 * y + 0.0415560 * z,
+            0.0556434 * x - 0.2040259 * y + 1.0572252 * z,
+        ];
+        l.map(|v| linear_to_srgb(v.clamp(0.0, 1.0)))
+    }
+}
+
+fn at(px: &[Px], w: u32, h: u32, x: i32, y: i32) -> Px {
+    let xx = x.clamp(0, w as i32 - 1) as usize;
+    let yy = y.clamp(0, h as i32 - 1) as usize;
+    px[yy * w as usize + xx]
+}
+
+/// One separable bilateral pass (`horizontal` or vertical), as bilateral.glsl.
+fn bilateral(px: &[Px], w: u32, h: u32, sd: f32, sr: f32, horizontal: bool) -> Vec<Px> {
+    let r = ((2.0 * sd).ceil() as i32).min(12);
+    let (kd, kr) = (-0.5 / (sd * sd), -0.5 / (sr * sr));
+    let mut out = Vec::with_capacity(px.len());
+    for y in 0..h as i32 {
+        for x in 0..w as i32 {
+            let c = at(px, w, h, x, y);
+            let lc = color::rgb_to_lab([c[0], c[1], c[2]]);
+            let (mut sum, mut wsum) = ([0.0f32; 3], 0.0f32);
+            for i in -r..=r {
+                let s = if horizontal {
+                    at(px, w, h, x + i, y)
+                } else {
+                    at(px, w, h, x, y + i)
+                };
+                let ls = color::rgb_to_lab([s[0], s[1], s[2]]);
+                let d = [ls[0] - lc[0], ls[1] - lc[1], ls[2] - lc[2]];
+                let wt =
+                    (kd * (i * i) as f32 + kr * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])).exp();
+                for k in 0..3 {
+                    sum[k] += wt * ls[k];
+                }
+                wsum += wt;
+            }
+            let rgb = color::lab_to_rgb(sum.map(|v| v / wsum));
+            out.push([rgb[0], rgb[1], rgb[2], c[3]]);
+        }
+    }
+    out
+}
+
+fn encode16(v: f32) -> [f32; 2] {
+    let q = (v.clamp(0.0, 1.0) * 65535.0 + 0.5).floor();
+    let hi = (q * (1.0 / 256.0)).floor();
+    [hi / 255.0, (q - hi * 256.0) / 255.0]
+}
+
+fn decode16(e: [f32; 2]) -> f32 {
+    let b = e.map(|v| (v * 255.0 + 0.5).floor());
+    (b[0] * 256.0 + b[1]) * (1.0 / 65535.0)
+}
+
+/// Gaussian taps of sigma (exp(-i^2 / 2 sigma^2), unnormalized) for |i| <= r.
+fn dog_radius(sigma: f32, k: f32) -> i32 {
+    ((3.0 * k * sigma).ceil() as i32).min(16)
+}
+
+/// The DoG filters' first pass: lightness blurred along x at sigma and k
+/// sigma, each 16 bits in two channels (rgba8 intermediates).
+fn dog_x(px: &[Px], w: u32, h: u32, sigma: f32, k: f32) -> Vec<Px> {
+    let r = dog_radius(sigma, k);
+    let (k1, k2) = (-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma));
+    let light: Vec<f32> = px
+        .iter()
+        .map(|p| color::lightness([p[0], p[1], p[2]]) * 0.01)
+        .collect();
+    let mut out = Vec::with_capacity(px.len());
+    for y in 0..h as i32 {
+        for x in 0..w as i32 {
+            let (mut g1, mut g2, mut w1, mut w2) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            for i in -r..=r {
+                let xx = (x + i).clamp(0, w as i32 - 1) as usize;
+                let l = light[y as usize * w as usize + xx];
+                let a = (k1 * (i * i) as f32).exp();
+                let b = (k2 * (i * i) as f32).exp();
+                g1 += a * l;
+                w1 += a;
+                g2 += b * l;
+                w2 += b;
+            }
+            let (e1, e2) = (encode16(g1 / w1), encode16(g2 / w2));
+            out.push([e1[0], e1[1], e2[0], e2[1]]);
+        }
+    }
+    out
+}
+
+/// The DoG filters' second pass: the y blur, the response and the ink.
+fn dog_y(px: &[Px], orig: &[Px], w: u32, h: u32, p: &[f32], extended: bool) -> Vec<Px> {
+    let (sigma, k, tau, eps, phi, background) = (p[0], p[1], p[2], p[3], p[4], p[5] as u32);
+    let r = dog_radius(sigma, k);
+    let (k1, k2) = (-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma));
+    let mut out = Vec::with_capacity(px.len());
+    for y in 0..h as i32 {
+        for x in 0..w as i32 {
+            let (mut g1, mut g2, mut w1, mut w2) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            for i in -r..=r {
+                let e = at(px, w, h, x, y + i);
+                let a = (k1 * (i * i) as f32).exp();
+                let b = (k2 * (i * i) as f32).exp();
+                g1 += a * decode16([e[0], e[1]]);
+                w1 += a;
+                g2 += b * decode16([e[2], e[3]]);
+                w2 += b;
+            }
+            let (g1, g2) = (g1 / w1, g2 / w2);
+            let s = if extended {
+                (1.0 + tau) * g1 - tau * g2
+            } else {
+                g1 - tau * g2
+            };
+            let ink = if s >= eps {
+                1.0
+            } else {
+                1.0 + (phi * (s - eps)).tanh()
+            };
+            let c = at(orig, w, h, x, y);
+            let bg = match background {
+                0 => [c[0], c[1], c[2]],
+                1 => [1.0; 3],
+                _ => paper(x, y),
+            };
+            out.push([bg[0] * ink, bg[1] * ink, bg[2] * ink, c[3]]);
+        }
+    }
+    out
+}
+
+/// Soft luminance quantization, as quantize.glsl.
+pub fn quantize(c: Px, bins: f32, phi: f32) -> Px {
+    let mut lab = color::rgb_to_lab([c[0], c[1], c[2]]);
+    let dq = 100.0 / bins;
+    let nearest = (lab[0] / dq + 0.5).floor() * dq;
+    lab[0] = nearest + 0.5 * dq * (phi * (lab[0] - nearest)).tanh();
+    let rgb = color::lab_to_rgb(lab);
+    [rgb[0], rgb[1], rgb[2], c[3]]
+}
+
+/// 8-bit rounding of an intermediate, as an rgba8 target stores it.
+fn round8(px: Vec<Px>) -> Vec<Px> {
+    px.into_iter()
+        .map(|p| p.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() / 255.0))
+        .collect()
+}
+
+/// One iteration of a sampling filter (all its passes), or None.
+fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
+    let (w, h) = (frame.width, frame.height);
+    let px = load(frame);
+    let p = &step.params;
+    let out = match step.filter.name {
+        "bilateral" => {
+            let x = round8(bilateral(&px, w, h, p[0], p[1], true));
+            bilateral(&x, w, h, p[0], p[1], false)
+        }
+        "dog" | "xdog" => {
+            let x = round8(dog_x(&px, w, h, p[0], p[1]));
+            dog_y(&x, &px, w, h, p, step.filter.name == "xdog")
+        }
+        _ => return None,
+    };
+    Some(store(w, h, &out))
+}
+
+/// One pass of `step`'s filter (one iteration, every subpass).
 pub fn pass(frame: &Frame, step: &Step) -> Frame {
+    if let Some(f) = sampling_pass(frame, step) {
+        return f;
+    }
     let (w, h) = (frame.width, frame.height);
     let px = load(frame);
     let p = &step.params;
@@ -206,6 +428,7 @@ pub fn pass(frame: &Frame, step: &Step) -> Frame {
                 "thicken" => thicken(&n),
                 "toon" => toon(n[4], p3(p, 0), p3(p, 3)),
                 "gooch" => gooch(n[4], p3(p, 0), p3(p, 3), p3(p, 6), p[9], p[10]),
+                "quantize" => quantize(n[4], p[0], p[1]),
                 other => panic!("no CPU reference for filter {other}"),
             });
         }

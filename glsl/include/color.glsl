@@ -1,0 +1,47 @@
+// sRGB (the frames' 8-bit encoding) <-> CIELab, D65 white, L in 0..100.
+// Mirrored in the tests' CPU reference (tests/common/reference.rs).
+
+float npr_srgb_to_linear(float c) {
+    return c <= 0.04045 ? c * (1.0 / 12.92) : pow((c + 0.055) * (1.0 / 1.055), 2.4);
+}
+float npr_linear_to_srgb(float c) {
+    return c <= 0.0031308 ? 12.92 * c : 1.055 * pow(c, 1.0 / 2.4) - 0.055;
+}
+float npr_lab_f(float t) {
+    // (6/29)^3 and 1 / (3 (6/29)^2)
+    return t > 0.008856452 ? pow(t, 1.0 / 3.0) : t * 7.787037 + 4.0 / 29.0;
+}
+float npr_lab_finv(float t) {
+    return t > 6.0 / 29.0 ? t * t * t : (t - 4.0 / 29.0) * (1.0 / 7.787037);
+}
+
+// Lab lightness alone (the luminance DoG filters and the quantizer use).
+float npr_lightness(vec3 rgb) {
+    float y = 0.2126729 * npr_srgb_to_linear(rgb.r) + 0.7151522 * npr_srgb_to_linear(rgb.g)
+            + 0.0721750 * npr_srgb_to_linear(rgb.b);
+    return 116.0 * npr_lab_f(y) - 16.0;
+}
+
+vec3 npr_rgb_to_lab(vec3 rgb) {
+    vec3 l = vec3(npr_srgb_to_linear(rgb.r), npr_srgb_to_linear(rgb.g),
+                  npr_srgb_to_linear(rgb.b));
+    float x = (0.4124564 * l.r + 0.3575761 * l.g + 0.1804375 * l.b) * (1.0 / 0.95047);
+    float y = 0.2126729 * l.r + 0.7151522 * l.g + 0.0721750 * l.b;
+    float z = (0.0193339 * l.r + 0.1191920 * l.g + 0.9503041 * l.b) * (1.0 / 1.08883);
+    float fx = npr_lab_f(x);
+    float fy = npr_lab_f(y);
+    float fz = npr_lab_f(z);
+    return vec3(116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz));
+}
+
+vec3 npr_lab_to_rgb(vec3 lab) {
+    float fy = (lab.x + 16.0) * (1.0 / 116.0);
+    float x = 0.95047 * npr_lab_finv(fy + lab.y * (1.0 / 500.0));
+    float y = npr_lab_finv(fy);
+    float z = 1.08883 * npr_lab_finv(fy - lab.z * (1.0 / 200.0));
+    vec3 l = vec3(3.2404542 * x - 1.5371385 * y - 0.4985314 * z,
+                  -0.9692660 * x + 1.8760108 * y + 0.0415560 * z,
+                  0.0556434 * x - 0.2040259 * y + 1.0572252 * z);
+    l = clamp(l, 0.0, 1.0);
+    return vec3(npr_linear_to_srgb(l.r), npr_linear_to_srgb(l.g), npr_linear_to_srgb(l.b));
+}

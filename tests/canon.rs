@@ -1,0 +1,210 @@
+//! The modern canon's filters measured from pixels (their exactness
+//! against the CPU reference is in filters_gpu.rs): edge-aware smoothing
+//! removes noise and keeps edges, DoG lines sit on edges, the quantizer
+//! gives its declared number of lightness levels. Validation on.
+mod common;
+
+use common::{finish, reference::color, validating_context};
+use npr_ar::filters::{FilterChain, PathChoice};
+use npr_ar::frame::Frame;
+use npr_ar::style::{Precision, Style};
+
+fn run(ctx: &npr_ar::gpu::Context, toml: &str, input: &Frame) -> Frame {
+    let steps = Style::parse(toml, "test.toml").unwrap().pre;
+    let mut chain =
+        FilterChain::from_steps(ctx, &steps, Precision::Rgba8, PathChoice::Auto).unwrap();
+    let mut out = Frame::new(1, 1);
+    chain.run(ctx, input, &mut out).unwrap();
+    out
+}
+
+/// Deterministic noise, roughly Gaussian (sum of four uniforms), sd `sd`.
+fn noise(seed: &mut u32, sd: f32) -> f32 {
+    let mut s = 0.0;
+    for _ in 0..4 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 17;
+        *seed ^= *seed << 5;
+        s += (*seed >> 8) as f32 / 16_777_216.0 - 0.5;
+    }
+    // Four uniforms on [-0.5, 0.5) have variance 1/3.
+    s * sd * 3f32.sqrt()
+}
+
+fn grey_frame(w: u32, h: u32, f: impl Fn(u32, u32) -> f32) -> Frame {
+    let mut out = Frame::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let v = (f(x, y).clamp(0.0, 1.0) * 255.0).round() as u8;
+            let i = (y * w + x) as usize * 4;
+            out.rgba[i..i + 4].copy_from_slice(&[v, v, v, 255]);
+        }
+    }
+    out
+}
+
+fn psnr(a: &Frame, b: &Frame) -> f64 {
+    let mse: f64 = a
+        .rgba
+        .chunks_exact(4)
+        .zip(b.rgba.chunks_exact(4))
+        .map(|(p, q)| {
+            (0..3)
+                .map(|k| (p[k] as f64 - q[k] as f64).powi(2))
+                .sum::<f64>()
+                / 3.0
+        })
+        .sum::<f64>()
+        / (a.width * a.height) as f64;
+    10.0 * (255.0f64 * 255.0 / mse.max(1e-9)).log10()
+}
+
+/// 10-90% width, pixels, of the step in the column means of the red channel.
+fn edge_width(f: &Frame) -> f64 {
+    let (w, h) = (f.width as usize, f.height as usize);
+    let profile: Vec<f64> = (0..w)
+        .map(|x| (0..h).map(|y| f.rgba[(y * w + x) * 4] as f64).sum::<f64>() / h as f64)
+        .collect();
+    let lo = profile[..w / 4].iter().sum::<f64>() / (w / 4) as f64;
+    let hi = profile[3 * w / 4..].iter().sum::<f64>() / (w - 3 * w / 4) as f64;
+    let crossing = |level: f64| {
+        let t = lo + level * (hi - lo);
+        let i = (1..w).find(|&i| profile[i] >= t).unwrap();
+        // Linear interpolation between the samples around the crossing.
+        (i - 1) as f64 + (t - profile[i - 1]) / (profile[i] - profile[i - 1])
+    };
+    crossing(0.9) - crossing(0.1)
+}
+
+#[test]
+fn bilateral_removes_noise_and_keeps_the_edge_better_than_the_mean() {
+    let ctx = validating_context();
+    let (w, h) = (256, 96);
+    let clean = grey_frame(w, h, |x, _| if x < w / 2 { 0.3 } else { 0.7 });
+    let mut seed = 7u32;
+    let mut noisy = clean.clone();
+    for p in noisy.rgba.chunks_exact_mut(4) {
+        let v = (p[0] as f32 / 255.0 + noise(&mut seed, 0.03)).clamp(0.0, 1.0);
+        let v = (v * 255.0).round() as u8;
+        p[..3].copy_from_slice(&[v, v, v]);
+    }
+    let before = psnr(&noisy, &clean);
+    let bilateral = run(
+        &ctx,
+        "[[pre]]\nfilter = \"bilateral\"\niterations = 2\nsigma_d = 3.0\nsigma_r = 8.0\n",
+        &noisy,
+    );
+    let (gain, width) = (psnr(&bilateral, &clean) - before, edge_width(&bilateral));
+    // The fewest mean passes that remove as much noise.
+    let mut mean = None;
+    for n in 1..=40 {
+        let m = run(
+            &ctx,
+            &format!("[[pre]]\nfilter = \"mean\"\niterations = {n}\n"),
+            &noisy,
+        );
+        if psnr(&m, &clean) - before >= gain {
+            mean = Some((n, edge_width(&m)));
+            break;
+        }
+    }
+    eprintln!(
+        "noisy {before:.1} dB; bilateral x2: +{gain:.1} dB, edge {width:.2} px; mean: {mean:?}; clean edge {:.2} px",
+        edge_width(&clean)
+    );
+    assert!(gain >= 6.0, "bilateral gains {gain:.1} dB");
+    assert!(width <= 1.5, "bilateral edge {width:.2} px wide");
+    // Either no number of mean passes matches the gain (the edge's blur
+    // costs PSNR first) or the one that does leaves a wider edge.
+    if let Some((n, mean_width)) = mean {
+        assert!(
+            mean_width > 2.0 * width,
+            "mean x{n}: edge {mean_width:.2} px vs bilateral {width:.2} px"
+        );
+    }
+    finish(ctx);
+}
+
+/// Distance, pixels, from (x, y) to the boundary of the disc (cx, cy, r).
+fn to_circle(x: u32, y: u32, c: (f32, f32, f32)) -> f32 {
+    ((x as f32 + 0.5 - c.0).hypot(y as f32 + 0.5 - c.1) - c.2).abs()
+}
+
+#[test]
+fn dog_and_xdog_lines_sit_on_the_edges() {
+    let ctx = validating_context();
+    let (w, h) = (240, 180);
+    let disc = (120.0, 90.0, 50.0);
+    let inside = |x: u32, y: u32| (x as f32 + 0.5 - disc.0).hypot(y as f32 + 0.5 - disc.1) < disc.2;
+    let input = grey_frame(w, h, |x, y| if inside(x, y) { 0.55 } else { 0.9 });
+    for (filter, extra) in [("dog", ""), ("xdog", "epsilon = 0.3\n")] {
+        let toml = format!("[[pre]]\nfilter = \"{filter}\"\nbackground = \"white\"\n{extra}");
+        let out = run(&ctx, &toml, &input);
+        let ink = |x: u32, y: u32| out.rgba[((y * w + x) * 4) as usize] < 128;
+        let (mut inked, mut near) = (0, 0);
+        let (mut boundary, mut covered) = (0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let d = to_circle(x, y, disc);
+                if ink(x, y) {
+                    inked += 1;
+                    if d <= 3.0 {
+                        near += 1;
+                    }
+                }
+                if d <= 0.5 {
+                    boundary += 1;
+                    let hit = (y.saturating_sub(3)..(y + 4).min(h))
+                        .any(|yy| (x.saturating_sub(3)..(x + 4).min(w)).any(|xx| ink(xx, yy)));
+                    if hit {
+                        covered += 1;
+                    }
+                }
+            }
+        }
+        eprintln!("{filter}: {inked} ink pixels, {near} within 3 px of the edge; {covered} of {boundary} edge pixels inked nearby");
+        assert!(inked > 0, "{filter}: no lines");
+        assert!(near * 100 >= inked * 95, "{filter}: ink off the edge");
+        assert!(covered * 100 >= boundary * 95, "{filter}: edge not inked");
+    }
+    finish(ctx);
+}
+
+#[test]
+fn quantize_gives_its_number_of_lightness_levels() {
+    let ctx = validating_context();
+    let (w, h) = (600, 40);
+    let ramp = grey_frame(w, h, |x, _| x as f32 / (w - 1) as f32);
+    for bins in [4u32, 6, 9] {
+        let out = run(
+            &ctx,
+            &format!("[[pre]]\nfilter = \"quantize\"\nbins = {bins}\nphi_q = 50.0\n"),
+            &ramp,
+        );
+        let dq = 100.0 / bins as f32;
+        let mut counts = vec![0usize; bins as usize];
+        let mut off = 0;
+        for p in out.rgba.chunks_exact(4) {
+            let l = color::lightness([p[0], p[1], p[2]].map(|v| v as f32 / 255.0));
+            let k = ((l / dq - 0.5).round().max(0.0) as usize).min(bins as usize - 1);
+            // Within an 8-bit step's lightness of the bin's centre.
+            if (l - (k as f32 + 0.5) * dq).abs() <= 0.6 {
+                counts[k] += 1;
+            } else {
+                off += 1;
+            }
+        }
+        let n = (w * h) as usize;
+        eprintln!("bins {bins}: per level {counts:?}, {off} of {n} pixels between levels");
+        // Only the steps between levels: at most two ramp columns each.
+        assert!(
+            off <= 2 * (bins as usize - 1) * h as usize,
+            "bins {bins}: {off} pixels off the levels"
+        );
+        assert!(
+            counts.iter().all(|&c| c * 100 >= n * 2),
+            "bins {bins}: a level is missing: {counts:?}"
+        );
+    }
+    finish(ctx);
+}
