@@ -192,11 +192,31 @@ filter = "gooch"
 filter = "sobel"
 [[pre]]
 filter = "thicken"
+[[pre]]
+filter = "bilateral"
+sigma_d = 1.0
 [[post]]
 filter = "toon"
 [[post]]
+filter = "dog"
+[[post]]
+filter = "xdog"
+background = "white"
+[[post]]
+filter = "quantize"
+[[post]]
 filter = "mean"
 "#;
+
+#[test]
+fn the_every_filter_style_has_every_filter() {
+    for name in npr_ar::filters::registry::names() {
+        assert!(
+            EVERY_FILTER.contains(&format!("filter = \"{name}\"")),
+            "{name} is missing from EVERY_FILTER"
+        );
+    }
+}
 
 /// The frame on the GPU: one submission per frame, the camera's native
 /// bytes up (YUYV 640x480 = 614,400), pixels back only for the screenshot,

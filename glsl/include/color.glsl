@@ -45,3 +45,31 @@ vec3 npr_lab_to_rgb(vec3 lab) {
     l = clamp(l, 0.0, 1.0);
     return vec3(npr_linear_to_srgb(l.r), npr_linear_to_srgb(l.g), npr_linear_to_srgb(l.b));
 }
+
+// [0, 1] in two 8-bit channels (hi, lo): exact through an rgba8 store, so a
+// sampling filter can keep 16 bits between its passes.
+vec2 npr_encode16(float v) {
+    float q = floor(clamp(v, 0.0, 1.0) * 65535.0 + 0.5);
+    float hi = floor(q * (1.0 / 256.0));
+    return vec2(hi, q - hi * 256.0) * (1.0 / 255.0);
+}
+float npr_decode16(vec2 e) {
+    vec2 b = floor(e * 255.0 + 0.5);
+    return (b.x * 256.0 + b.y) * (1.0 / 65535.0);
+}
+
+// Lab in an intermediate: with 8-bit targets L at 16 bits (r, g) and a, b
+// in whole units (b, a channels, offset 128); plain floats otherwise.
+vec4 npr_lab_encode(vec3 lab) {
+    if (pc.exact8 == 0) {
+        return vec4(lab, 1.0);
+    }
+    vec2 ab = clamp(floor(lab.yz + 128.5), 0.0, 255.0) * (1.0 / 255.0);
+    return vec4(npr_encode16(lab.x * 0.01), ab);
+}
+vec3 npr_lab_decode(vec4 e) {
+    if (pc.exact8 == 0) {
+        return e.xyz;
+    }
+    return vec3(npr_decode16(e.xy) * 100.0, floor(e.zw * 255.0 + 0.5) - 128.0);
+}

@@ -254,38 +254,6 @@ fn at(px: &[Px], w: u32, h: u32, x: i32, y: i32) -> Px {
     px[yy * w as usize + xx]
 }
 
-/// One separable bilateral pass (`horizontal` or vertical), as bilateral.glsl.
-fn bilateral(px: &[Px], w: u32, h: u32, sd: f32, sr: f32, horizontal: bool) -> Vec<Px> {
-    let r = ((2.0 * sd).ceil() as i32).min(12);
-    let (kd, kr) = (-0.5 / (sd * sd), -0.5 / (sr * sr));
-    let mut out = Vec::with_capacity(px.len());
-    for y in 0..h as i32 {
-        for x in 0..w as i32 {
-            let c = at(px, w, h, x, y);
-            let lc = color::rgb_to_lab([c[0], c[1], c[2]]);
-            let (mut sum, mut wsum) = ([0.0f32; 3], 0.0f32);
-            for i in -r..=r {
-                let s = if horizontal {
-                    at(px, w, h, x + i, y)
-                } else {
-                    at(px, w, h, x, y + i)
-                };
-                let ls = color::rgb_to_lab([s[0], s[1], s[2]]);
-                let d = [ls[0] - lc[0], ls[1] - lc[1], ls[2] - lc[2]];
-                let wt =
-                    (kd * (i * i) as f32 + kr * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])).exp();
-                for k in 0..3 {
-                    sum[k] += wt * ls[k];
-                }
-                wsum += wt;
-            }
-            let rgb = color::lab_to_rgb(sum.map(|v| v / wsum));
-            out.push([rgb[0], rgb[1], rgb[2], c[3]]);
-        }
-    }
-    out
-}
-
 fn encode16(v: f32) -> [f32; 2] {
     let q = (v.clamp(0.0, 1.0) * 65535.0 + 0.5).floor();
     let hi = (q * (1.0 / 256.0)).floor();
@@ -297,60 +265,120 @@ fn decode16(e: [f32; 2]) -> f32 {
     (b[0] * 256.0 + b[1]) * (1.0 / 65535.0)
 }
 
-/// Gaussian taps of sigma (exp(-i^2 / 2 sigma^2), unnormalized) for |i| <= r.
-fn dog_radius(sigma: f32, k: f32) -> i32 {
-    ((3.0 * k * sigma).ceil() as i32).min(16)
+/// Lab kept in an 8-bit intermediate, as npr_lab_encode/decode.
+fn lab_encode(lab: [f32; 3]) -> Px {
+    let l = encode16(lab[0] * 0.01);
+    let ab = |v: f32| (v + 128.5).floor().clamp(0.0, 255.0) / 255.0;
+    [l[0], l[1], ab(lab[1]), ab(lab[2])]
 }
 
-/// The DoG filters' first pass: lightness blurred along x at sigma and k
-/// sigma, each 16 bits in two channels (rgba8 intermediates).
-fn dog_x(px: &[Px], w: u32, h: u32, sigma: f32, k: f32) -> Vec<Px> {
-    let r = dog_radius(sigma, k);
-    let (k1, k2) = (-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma));
-    let light: Vec<f32> = px
-        .iter()
-        .map(|p| color::lightness([p[0], p[1], p[2]]) * 0.01)
-        .collect();
+fn lab_decode(e: Px) -> [f32; 3] {
+    [
+        decode16([e[0], e[1]]) * 100.0,
+        (e[2] * 255.0 + 0.5).floor() - 128.0,
+        (e[3] * 255.0 + 0.5).floor() - 128.0,
+    ]
+}
+
+/// One bilateral pass over encoded Lab along x (`horizontal`) or y, as
+/// bilateral.glsl; the y pass converts back to RGB with `orig`'s alpha.
+fn bilateral(
+    px: &[Px],
+    orig: &[Px],
+    w: u32,
+    h: u32,
+    sd: f32,
+    sr: f32,
+    horizontal: bool,
+) -> Vec<Px> {
+    let r = ((2.0 * sd).ceil() as i32).min(12);
+    let (kd, kr) = (-0.5 / (sd * sd), -0.5 / (sr * sr));
     let mut out = Vec::with_capacity(px.len());
+    let dist = |d: [f32; 3]| d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     for y in 0..h as i32 {
         for x in 0..w as i32 {
-            let (mut g1, mut g2, mut w1, mut w2) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-            for i in -r..=r {
-                let xx = (x + i).clamp(0, w as i32 - 1) as usize;
-                let l = light[y as usize * w as usize + xx];
-                let a = (k1 * (i * i) as f32).exp();
-                let b = (k2 * (i * i) as f32).exp();
-                g1 += a * l;
-                w1 += a;
-                g2 += b * l;
-                w2 += b;
+            let tap = |i: i32| {
+                lab_decode(if horizontal {
+                    at(px, w, h, x + i, y)
+                } else {
+                    at(px, w, h, x, y + i)
+                })
+            };
+            let lc = tap(0);
+            let (mut sum, mut wsum) = (lc, 1.0f32);
+            let (mut g, mut step, grow) = (1.0f32, kd.exp(), (2.0 * kd).exp());
+            for i in 1..=r {
+                g *= step;
+                step *= grow;
+                let (a, b) = (tap(-i), tap(i));
+                let wa = g * (kr * dist([a[0] - lc[0], a[1] - lc[1], a[2] - lc[2]])).exp();
+                let wb = g * (kr * dist([b[0] - lc[0], b[1] - lc[1], b[2] - lc[2]])).exp();
+                for k in 0..3 {
+                    sum[k] += wa * a[k] + wb * b[k];
+                }
+                wsum += wa + wb;
             }
-            let (e1, e2) = (encode16(g1 / w1), encode16(g2 / w2));
-            out.push([e1[0], e1[1], e2[0], e2[1]]);
+            let lab = sum.map(|v| v / wsum);
+            out.push(if horizontal {
+                lab_encode(lab)
+            } else {
+                let rgb = color::lab_to_rgb(lab);
+                [rgb[0], rgb[1], rgb[2], at(orig, w, h, x, y)[3]]
+            });
         }
     }
     out
 }
 
-/// The DoG filters' second pass: the y blur, the response and the ink.
-fn dog_y(px: &[Px], orig: &[Px], w: u32, h: u32, p: &[f32], extended: bool) -> Vec<Px> {
-    let (sigma, k, tau, eps, phi, background) = (p[0], p[1], p[2], p[3], p[4], p[5] as u32);
+fn dog_radius(sigma: f32, k: f32) -> i32 {
+    ((3.0 * k * sigma).ceil() as i32).min(16)
+}
+
+/// A DoG blur pass at sigma and k sigma along x (over the lightness,
+/// 16 bits in r, g) or y (over the two x blurs), as xdog.glsl.
+fn dog_blur(px: &[Px], w: u32, h: u32, sigma: f32, k: f32, horizontal: bool) -> Vec<[f32; 2]> {
     let r = dog_radius(sigma, k);
-    let (k1, k2) = (-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma));
+    let kk = [-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma)];
     let mut out = Vec::with_capacity(px.len());
     for y in 0..h as i32 {
         for x in 0..w as i32 {
-            let (mut g1, mut g2, mut w1, mut w2) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-            for i in -r..=r {
-                let e = at(px, w, h, x, y + i);
-                let a = (k1 * (i * i) as f32).exp();
-                let b = (k2 * (i * i) as f32).exp();
-                g1 += a * decode16([e[0], e[1]]);
-                w1 += a;
-                g2 += b * decode16([e[2], e[3]]);
-                w2 += b;
+            let pair = |i: i32| {
+                if horizontal {
+                    let e = at(px, w, h, x + i, y);
+                    let l = decode16([e[0], e[1]]);
+                    [l, l]
+                } else {
+                    let e = at(px, w, h, x, y + i);
+                    [decode16([e[0], e[1]]), decode16([e[2], e[3]])]
+                }
+            };
+            let mut sum = pair(0);
+            let mut wsum = [1.0f32; 2];
+            let mut g = [1.0f32; 2];
+            let mut step = kk.map(f32::exp);
+            let grow = kk.map(|v| (2.0 * v).exp());
+            for i in 1..=r {
+                let (a, b) = (pair(-i), pair(i));
+                for j in 0..2 {
+                    g[j] *= step[j];
+                    step[j] *= grow[j];
+                    sum[j] += g[j] * (a[j] + b[j]);
+                    wsum[j] += 2.0 * g[j];
+                }
             }
-            let (g1, g2) = (g1 / w1, g2 / w2);
+            out.push([sum[0] / wsum[0], sum[1] / wsum[1]]);
+        }
+    }
+    out
+}
+
+/// The DoG filters' ink from the two blurs, over `orig`.
+fn dog_ink(blur: &[[f32; 2]], orig: &[Px], w: u32, h: u32, p: &[f32], extended: bool) -> Vec<Px> {
+    let (tau, eps, phi, background) = (p[2], p[3], p[4], p[5] as u32);
+    let mut out = Vec::with_capacity(blur.len());
+    for y in 0..h as i32 {
+        for x in 0..w as i32 {
+            let [g1, g2] = blur[(y * w as i32 + x) as usize];
             let s = if extended {
                 (1.0 + tau) * g1 - tau * g2
             } else {
@@ -397,12 +425,30 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
     let p = &step.params;
     let out = match step.filter.name {
         "bilateral" => {
-            let x = round8(bilateral(&px, w, h, p[0], p[1], true));
-            bilateral(&x, w, h, p[0], p[1], false)
+            let lab: Vec<Px> = px
+                .iter()
+                .map(|c| lab_encode(color::rgb_to_lab([c[0], c[1], c[2]])))
+                .collect();
+            let x = round8(bilateral(&lab, &px, w, h, p[0], p[1], true));
+            bilateral(&x, &px, w, h, p[0], p[1], false)
         }
         "dog" | "xdog" => {
-            let x = round8(dog_x(&px, w, h, p[0], p[1]));
-            dog_y(&x, &px, w, h, p, step.filter.name == "xdog")
+            let light: Vec<Px> = px
+                .iter()
+                .map(|c| {
+                    let e = encode16(color::lightness([c[0], c[1], c[2]]) * 0.01);
+                    [e[0], e[1], 0.0, 0.0]
+                })
+                .collect();
+            let x: Vec<Px> = dog_blur(&light, w, h, p[0], p[1], true)
+                .into_iter()
+                .map(|[a, b]| {
+                    let (ea, eb) = (encode16(a), encode16(b));
+                    [ea[0], ea[1], eb[0], eb[1]]
+                })
+                .collect();
+            let blur = dog_blur(&x, w, h, p[0], p[1], false);
+            dog_ink(&blur, &px, w, h, p, step.filter.name == "xdog")
         }
         _ => return None,
     };

@@ -1,0 +1,59 @@
+#!/usr/bin/env python3
+"""npr-ar's edge-aware filters vs OpenCV's on the same frame and machine.
+
+Times, in one run: OpenCV's 3x3 blur (the machine-speed canary),
+cv2.bilateralFilter (13 taps across, as our sigma_d = 3) and
+cv2.stylization (its edge-preserving abstraction) on a 640x480 demo frame,
+next to the GPU time of npr-ar's bilateral iteration and of the
+abstraction style's steps (bilateral x3 + dog + quantize) from
+`npr-ar bench --json` (GPU timestamps, filters only). OpenCV runs with its
+default threads, as lavapipe uses every core.
+Needs python3-opencv (apt) and a release build. Usage:
+scripts/compare-opencv-filters.py [WxH]
+"""
+import json, os, subprocess, sys, tempfile, time
+
+import cv2
+import numpy as np
+
+size = sys.argv[1] if len(sys.argv) > 1 else "640x480"
+w, h = map(int, size.split("x"))
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+exe = os.path.join(root, "target", "release", "npr-ar")
+
+
+def median_ms(f, n):
+    t = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        f()
+        t.append((time.perf_counter() - t0) * 1e3)
+    return sorted(t)[len(t) // 2]
+
+
+with tempfile.TemporaryDirectory() as tmp:
+    style = os.path.join(tmp, "none.toml")
+    open(style, "w").write('name = "none"\n')
+    subprocess.run([exe, "stylize", "demo", "--style", style, "-o", os.path.join(tmp, "%04d.png"), "--quiet"],
+                   check=True)
+    img = cv2.resize(cv2.imread(os.path.join(tmp, "0010.png")), (w, h))
+    rows = []
+    for filters, iterations in [("bilateral", "1"), ("bilateral", "3"), ("dog", "1"), ("quantize", "1")]:
+        out = os.path.join(tmp, "b.json")
+        subprocess.run([exe, "bench", "--sizes", size, "--filters", filters, "--iterations", iterations,
+                        "--path", "compute", "--frames", "10", "--json", out, "--force"],
+                       check=True, capture_output=True)
+        r = [x for x in json.load(open(out))["results"] if x["filter"] == filters][0]
+        rows.append((filters, int(iterations), r["gpu_ms_filters"]))
+
+canary = median_ms(lambda: cv2.blur(img, (3, 3)), 200)
+cv_bilateral = median_ms(lambda: cv2.bilateralFilter(img, 13, 25, 3), 20)
+cv_stylization = median_ms(lambda: cv2.stylization(img), 5)
+ours = {(f, i): ms for f, i, ms in rows}
+abstraction = ours[("bilateral", 3)] + ours[("dog", 1)] + ours[("quantize", 1)]
+print(f"frame {size}; canary cv2.blur 3x3: {canary:.2f} ms (OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads)")
+print(f"bilateral, one iteration:  npr-ar {ours[('bilateral', 1)]:8.2f} ms   cv2.bilateralFilter {cv_bilateral:8.2f} ms"
+      f"   ratio {ours[('bilateral', 1)] / cv_bilateral:.2f}")
+print(f"abstraction style:         npr-ar {abstraction:8.2f} ms   cv2.stylization     {cv_stylization:8.2f} ms"
+      f"   ratio {abstraction / cv_stylization:.2f}")
+print("(npr-ar: GPU timestamps of the filter passes on this machine's Vulkan device; ratio < 1: npr-ar faster)")
