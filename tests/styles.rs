@@ -170,3 +170,32 @@ fn object_table_parses_and_rejects_mistakes() {
     let e = err("[object]\nshine = 1\n");
     assert!(e.starts_with("my.toml:2:") && e.contains("shine"), "{e}");
 }
+
+/// The registry's `sampling` flag matches the GLSL: a sampling filter
+/// (`#define NPR_SAMPLE`, itself or through a filter it includes) must never
+/// be fused, and only sampling filters have subpasses or read the original.
+#[test]
+fn registry_agrees_with_the_glsl_about_sampling_filters() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("glsl/filters");
+    let source = |name: &str| std::fs::read_to_string(dir.join(format!("{name}.glsl"))).unwrap();
+    for spec in npr_ar::filters::registry::FILTERS {
+        let mut text = source(spec.name);
+        // One level of includes of sibling filters (dog.glsl -> xdog.glsl).
+        for line in text.clone().lines() {
+            if let Some(inc) = line.strip_prefix("#include \"") {
+                let inc = inc.trim_end_matches('"');
+                if !inc.contains('/') {
+                    text.push_str(&source(inc.trim_end_matches(".glsl")));
+                }
+            }
+        }
+        let sampling = text.contains("#define NPR_SAMPLE");
+        assert_eq!(sampling, spec.sampling, "{}: sampling flag", spec.name);
+        assert!(
+            spec.sampling || (spec.subpasses == 1 && !spec.original),
+            "{}: subpasses and original need the sampling API",
+            spec.name
+        );
+        assert!(spec.subpasses >= 1, "{}", spec.name);
+    }
+}
