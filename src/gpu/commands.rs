@@ -388,19 +388,12 @@ impl Recorder<'_> {
                 Barrier::Image { image, from, to } => {
                     let (ss, sa, sl) = combine(from);
                     let (ds, da, dl) = combine(to);
-                    images.push(
-                        vk::ImageMemoryBarrier2::default()
-                            .src_stage_mask(ss)
-                            .src_access_mask(sa)
-                            .dst_stage_mask(ds)
-                            .dst_access_mask(da)
-                            .old_layout(sl)
-                            .new_layout(dl)
-                            .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                            .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                            .image(image.raw)
-                            .subresource_range(image.range()),
-                    );
+                    images.push(super::frame::image_barrier(
+                        image,
+                        (ss, sa),
+                        (ds, da),
+                        (sl, dl),
+                    ));
                 }
             }
         }

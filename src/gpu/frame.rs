@@ -334,7 +334,8 @@ impl<'a> FrameRecorder<'_, 'a> {
     }
 }
 
-fn image_barrier(
+/// One image's barrier, no queue-family transfer (also `Barrier::Image`).
+pub(crate) fn image_barrier(
     image: &Image,
     (ss, sa): (S, A),
     (ds, da): (S, A),
