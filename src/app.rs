@@ -13,7 +13,7 @@ use std::io::IsTerminal;
 /// Options of `npr-ar stylize` (the command line parses straight into them).
 #[derive(Clone, Debug, clap::Args)]
 pub struct StylizeOptions {
-    /// demo | IMAGE.png/.jpg | DIR | PATTERN (frames/%04d.png) | VIDEO.y4m | - (Y4M on stdin)
+    /// demo | demo:still (camera held still: only sensor noise changes) | IMAGE.png/.jpg | DIR | PATTERN (frames/%04d.png) | VIDEO.y4m | - (Y4M on stdin)
     pub input: String,
     /// OUT.png | DIR | PATTERN (out/%04d.png) | OUT.y4m | - (Y4M on stdout)
     #[arg(short, long)]

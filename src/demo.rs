@@ -64,6 +64,12 @@ fn fbm(x: f32, y: f32, seed: u32) -> f32 {
 /// One frame of the demo scene at time `t` (frames), `seed` varying the
 /// arrangement. Works at any size, 1x1 included.
 pub fn scene(width: u32, height: u32, t: f32, seed: u64) -> Frame {
+    scene_frame(width, height, t, t as u64, seed)
+}
+
+/// The scene at time `t` with the sensor noise of frame `index`: a still
+/// camera is a fixed `t` while the index counts on.
+pub fn scene_frame(width: u32, height: u32, t: f32, index: u64, seed: u64) -> Frame {
     let mut frame = Frame::new(width, height);
     let mut rng = Rng::new(seed ^ 0x5eed);
     let (w, h) = (width as f32, height as f32);
@@ -106,7 +112,7 @@ pub fn scene(width: u32, height: u32, t: f32, seed: u64) -> Frame {
         })
         .collect();
     let light = [-0.5f32, -0.6, 0.62];
-    let mut noise = Rng::new(seed.wrapping_add(t as u64 * 7919 + 1));
+    let mut noise = Rng::new(seed.wrapping_add(index.wrapping_mul(7919) + 1));
     let exposure = 1.0 + 0.05 * (t * 0.11).sin();
     for y in 0..height {
         for x in 0..width {

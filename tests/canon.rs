@@ -208,3 +208,76 @@ fn quantize_gives_its_number_of_lightness_levels() {
     }
     finish(ctx);
 }
+
+/// The halftone's ink coverage over a block tracks the input's darkness
+/// (mono: Lab darkness; CMYK on grey: the K screen, 1 - value) up to where
+/// round dots start to touch (ink pi/4), and rises monotonically.
+#[test]
+fn halftone_coverage_tracks_darkness() {
+    let ctx = validating_context();
+    let (w, h) = (640, 96);
+    let ramp = grey_frame(w, h, |x, _| 1.0 - x as f32 / (w - 1) as f32);
+    for (mode, lab) in [("mono", true), ("cmyk", false)] {
+        let toml = format!("[[pre]]\nfilter = \"halftone\"\nmode = \"{mode}\"\ncell = 8\n");
+        let out = run(&ctx, &toml, &ramp);
+        let mut last = -1.0;
+        let mut worst = 0.0f32;
+        // 40x96 blocks: five cells across, twelve down.
+        for bx in 0..w / 40 {
+            let (mut ink, mut dark, mut n) = (0.0f32, 0.0f32, 0.0f32);
+            for y in 0..h {
+                for x in bx * 40..bx * 40 + 40 {
+                    let o = out.pixel(x, y);
+                    ink += 1.0 - (o[0] as f32 + o[1] as f32 + o[2] as f32) / (3.0 * 255.0);
+                    let v = ramp.pixel(x, y)[0] as f32 / 255.0;
+                    dark += if lab {
+                        1.0 - color::lightness([v; 3]) / 100.0
+                    } else {
+                        1.0 - v
+                    };
+                    n += 1.0;
+                }
+            }
+            let (ink, dark) = (ink / n, dark / n);
+            if dark <= 0.75 {
+                worst = worst.max((ink - dark).abs());
+            }
+            assert!(
+                ink >= last - 0.01,
+                "{mode}: coverage falls at block {bx}: {ink} < {last}"
+            );
+            last = ink;
+        }
+        eprintln!("halftone {mode}: coverage within {worst:.3} of darkness");
+        assert!(worst <= 0.03, "{mode}: coverage off darkness by {worst}");
+    }
+    finish(ctx);
+}
+
+/// Hatching: darker input, more ink, through at least four distinct tones.
+#[test]
+fn hatching_ink_grows_with_darkness() {
+    let ctx = validating_context();
+    let (w, h) = (640, 96);
+    let ramp = grey_frame(w, h, |x, _| 1.0 - x as f32 / (w - 1) as f32);
+    let out = run(
+        &ctx,
+        "[[pre]]\nfilter = \"hatching\"\nbackground = \"white\"\n",
+        &ramp,
+    );
+    let mut inks = Vec::new();
+    for bx in 0..8 {
+        let mut ink = 0.0;
+        for y in 0..h {
+            for x in bx * 80..bx * 80 + 80 {
+                ink += 1.0 - out.pixel(x, y)[0] as f32 / 255.0;
+            }
+        }
+        inks.push(ink / (80 * h) as f32);
+    }
+    eprintln!("hatching ink by darkness: {inks:.3?}");
+    for pair in inks.windows(2) {
+        assert!(pair[1] > pair[0] + 0.02, "{inks:?}");
+    }
+    finish(ctx);
+}

@@ -223,11 +223,17 @@ fn every_builtin_style_on_every_path() {
             drop(chain);
             outs.push((path, out));
         }
+        // The thesis' filters give the same bytes on every path. The canon's
+        // trigonometry (halftone screens) is compiled per path, and a float
+        // contraction there may move a value across an 8-bit rounding
+        // boundary: measured 3 pixels of 307,200, by one step.
+        let canon = steps.iter().any(|s| s.filter.sampling);
         for (path, out) in &outs[1..] {
+            let d = diff(out, &outs[0].1);
             assert!(
-                *out == outs[0].1,
-                "style {name}: {path:?} differs from compute-buffer: {:?}",
-                diff(out, &outs[0].1)
+                *out == outs[0].1
+                    || (canon && d.max <= 1 && d.differing_pixels * 10_000 <= d.pixels),
+                "style {name}: {path:?} differs from compute-buffer: {d:?}"
             );
         }
         let out = &outs[0].1;
@@ -273,4 +279,34 @@ fn quantize_matches_reference() {
     let toml = "[[pre]]\nfilter = \"quantize\"\nbins = 6\n";
     check("quantize", toml, &scene(), 1, 0.001);
     check("quantize-odd", toml, &odd_scene(), 1, 0.001);
+}
+
+// Halftone and hatching place dots and strokes by trigonometry on pixel
+// coordinates: a halftone cell's centre tap within float error of a pixel
+// boundary may land on the neighbour on the GPU, so a few pixels may
+// differ by a whole dot edge (measured: 0.2% in mono, max 1 in CMYK);
+// hatching strokes agree within one step (0.3% of pixels).
+
+#[test]
+fn halftone_matches_reference_in_every_mode() {
+    for mode in ["cmyk", "mono", "shade", "dither"] {
+        let toml = format!("[[pre]]\nfilter = \"halftone\"\nmode = \"{mode}\"\ncell = 7\n");
+        check(&format!("halftone-{mode}"), &toml, &scene(), 255, 0.005);
+        check(
+            &format!("halftone-{mode}-odd"),
+            &toml,
+            &odd_scene(),
+            255,
+            0.005,
+        );
+    }
+}
+
+#[test]
+fn hatching_matches_reference() {
+    for bg in ["image", "paper"] {
+        let toml = format!("[[pre]]\nfilter = \"hatching\"\nbackground = \"{bg}\"\n");
+        check(&format!("hatching-{bg}"), &toml, &scene(), 1, 0.005);
+        check(&format!("hatching-{bg}-odd"), &toml, &odd_scene(), 1, 0.005);
+    }
 }

@@ -205,6 +205,14 @@ background = "white"
 [[post]]
 filter = "quantize"
 [[post]]
+filter = "halftone"
+mode = "shade"
+[[post]]
+filter = "hatching"
+background = "image"
+[[post]]
+filter = "temporal"
+[[post]]
 filter = "mean"
 "#;
 

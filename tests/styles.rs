@@ -179,6 +179,12 @@ fn registry_agrees_with_the_glsl_about_sampling_filters() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("glsl/filters");
     let source = |name: &str| std::fs::read_to_string(dir.join(format!("{name}.glsl"))).unwrap();
     for spec in npr_ar::filters::registry::FILTERS {
+        if spec.history {
+            // Its own pass, not a filter body.
+            let comp = dir.join(format!("../history/{}.comp", spec.name));
+            assert!(comp.exists(), "{}: {comp:?}", spec.name);
+            continue;
+        }
         let mut text = source(spec.name);
         // One level of includes of sibling filters (dog.glsl -> xdog.glsl).
         for line in text.clone().lines() {

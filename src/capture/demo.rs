@@ -52,6 +52,8 @@ pub struct DemoCamera {
     /// The sensor clock's start and the last slot delivered (paced).
     start: Option<Instant>,
     slot: u64,
+    /// The camera held still: every frame at time 0, fresh sensor noise.
+    still: bool,
 }
 
 /// Wood: planks along y with grain, as a function of the table point (m).
@@ -244,6 +246,7 @@ impl DemoCamera {
             start: None,
             slot: 0,
             format: None,
+            still: false,
         })
     }
 
@@ -254,9 +257,16 @@ impl DemoCamera {
         self
     }
 
+    /// Holds the camera still (for flicker measurements): the pose and the
+    /// exposure of time 0, the sensor noise of each frame.
+    pub fn held_still(mut self, still: bool) -> DemoCamera {
+        self.still = still;
+        self
+    }
+
     /// The frame at index `i` and its true marker pose.
     pub fn render(&self, i: u64) -> Result<(crate::frame::Frame, DMat3, DVec3), SourceError> {
-        let t = i as f64 / self.fps;
+        let t = if self.still { 0.0 } else { i as f64 / self.fps };
         let (r, tr) = camera_pose(t);
         let k = &self.intrinsics;
         let mut frame = crate::frame::Frame::new(k.width, k.height);

@@ -17,6 +17,7 @@
 //! Size-dependent targets and descriptor sets are built once per frame size
 //! and frame slot. [`FilterChain::run`] wraps that in a one-frame round trip.
 
+use super::temporal::{TemporalHistory, TemporalPass};
 use super::{Precision, Step};
 use crate::frame::Frame;
 use crate::gpu::{
@@ -85,8 +86,10 @@ struct Dispatch {
     /// Index of the first pass.
     pass: usize,
     count: u32,
-    /// Index of the pipeline in the chain's list.
+    /// Index of the pipeline in the chain's list (filters).
     pipeline: usize,
+    /// Index of the history of a history step (then no pipeline).
+    history: Option<usize>,
 }
 
 /// GPU times of the last frame, from timestamp queries.
@@ -113,6 +116,44 @@ struct Targets {
     pool: Option<DescriptorPool>,
     /// `sets[k]` reads target k and writes target 1-k.
     sets: Vec<vk::DescriptorSet>,
+    /// A copy of the chain's input, for history steps (None without them).
+    input: Option<Image>,
+}
+
+impl Targets {
+    /// Copies `picture` into target `k` (the path's own layout; a blit
+    /// converts 8-bit pixels to half floats, at rgba8 it is a plain copy).
+    fn upload(&self, fr: &mut FrameRecorder<'_, '_>, picture: &Image, k: usize) {
+        fr.image(picture, Access::TransferRead);
+        match &self.storage {
+            Storage::Buffers { ping, .. } => {
+                fr.buffer(&ping[k], Access::TransferWrite);
+                fr.rec()
+                    .copy_image_to_buffer(picture, &ping[k], self.stride);
+            }
+            Storage::Images(ping) => {
+                fr.image_discard(&ping[k], Access::TransferWrite);
+                fr.rec().blit(picture, &ping[k]);
+            }
+        }
+    }
+
+    /// Copies target `k` back into `picture`.
+    fn download(&self, fr: &mut FrameRecorder<'_, '_>, k: usize, picture: &Image) {
+        match &self.storage {
+            Storage::Buffers { ping, .. } => {
+                fr.buffer(&ping[k], Access::TransferRead);
+                fr.image_discard(picture, Access::TransferWrite);
+                fr.rec()
+                    .copy_buffer_to_image(&ping[k], picture, self.stride);
+            }
+            Storage::Images(ping) => {
+                fr.image(&ping[k], Access::TransferRead);
+                fr.image_discard(picture, Access::TransferWrite);
+                fr.rec().blit(&ping[k], picture);
+            }
+        }
+    }
 }
 
 /// Two ping-pong targets (vectors, filled one at a time).
@@ -137,6 +178,9 @@ pub struct FilterChain {
     targets: Vec<Option<Targets>>,
     /// For [`FilterChain::run`], made on first use.
     round_trip: Option<RoundTrip>,
+    /// The temporal pass and one history per temporal step.
+    temporal: Option<TemporalPass>,
+    histories: Vec<TemporalHistory>,
 }
 
 fn format_of(p: Precision) -> vk::Format {
@@ -233,6 +277,8 @@ impl FilterChain {
             dispatches: Vec::new(),
             targets: Vec::new(),
             round_trip: None,
+            temporal: None,
+            histories: Vec::new(),
         };
         chain.plan(ctx, steps, Vec::new())?;
         Ok(chain)
@@ -250,6 +296,8 @@ impl FilterChain {
             .collect();
         self.passes.clear();
         self.dispatches.clear();
+        // A new chain starts its histories afresh.
+        self.histories.clear();
         self.plan(ctx, steps, old)?;
         Ok(self)
     }
@@ -265,6 +313,22 @@ impl FilterChain {
     ) -> Result<()> {
         let path = self.path;
         for step in steps {
+            if step.filter.history {
+                // Once per frame, whatever the iterations.
+                self.dispatches.push(Dispatch {
+                    pass: self.passes.len(),
+                    count: 1,
+                    pipeline: usize::MAX,
+                    history: Some(self.histories.len()),
+                });
+                self.passes.push(Pass {
+                    step: step.clone(),
+                    iteration: 0,
+                    subpass: 0,
+                });
+                self.histories.push(TemporalHistory::default());
+                continue;
+            }
             let mut left = step.iterations;
             while left > 0 {
                 let fused = path == ExecPath::ComputeBuffer && left >= 2 && !step.filter.sampling;
@@ -284,6 +348,7 @@ impl FilterChain {
                             pass: self.passes.len(),
                             count: 1,
                             pipeline,
+                            history: None,
                         });
                         self.passes.push(Pass {
                             step: step.clone(),
@@ -299,6 +364,7 @@ impl FilterChain {
                     pass: self.passes.len(),
                     count,
                     pipeline,
+                    history: None,
                 });
                 for _ in 0..count {
                     let iteration = step.iterations - left;
@@ -345,6 +411,9 @@ impl FilterChain {
             }
         }
         self.pipelines = slots.into_iter().map(|p| p.expect("built")).collect();
+        if !self.histories.is_empty() && self.temporal.is_none() {
+            self.temporal = Some(TemporalPass::new(ctx)?);
+        }
         Ok(())
     }
 
@@ -416,8 +485,10 @@ impl FilterChain {
     }
 
     /// Records the chain over `picture` (RGBA8, [`gpu::PICTURE_USAGE`]) in
-    /// place: copied into the chain's targets, filtered, copied back. GPU
-    /// times are marked "{stage} upload", "{stage}: {filter}", "{stage} readback".
+    /// place: copied into the chain's targets, filtered, copied back. A
+    /// history step runs over `picture` itself (the targets are copied back
+    /// before it and again after it where filters follow). GPU times are
+    /// marked "{stage} upload", "{stage}: {filter}", "{stage} readback".
     pub fn record(
         &mut self,
         ctx: &Context,
@@ -432,15 +503,45 @@ impl FilterChain {
         self.prepare(ctx, slot, picture.width, picture.height)?;
         let t = self.targets[slot].as_ref().expect("prepared");
         let label = |d: &Dispatch| format!("{stage}: {}", self.passes[d.pass].step.filter.name);
-        match &t.storage {
-            Storage::Buffers { ping, .. } => {
-                fr.image(picture, Access::TransferRead);
-                fr.buffer(&ping[0], Access::TransferWrite);
-                fr.rec().copy_image_to_buffer(picture, &ping[0], t.stride);
-                fr.mark(format!("{stage} upload"), 0);
-                let mut cur = 0;
-                for d in &self.dispatches {
-                    let pass = &self.passes[d.pass];
+        if let Some(input) = &t.input {
+            // History steps compare the chain's input with the last frame's.
+            fr.image(picture, Access::TransferRead);
+            fr.image_discard(input, Access::TransferWrite);
+            fr.rec().blit(picture, input);
+        }
+        t.upload(fr, picture, 0);
+        fr.mark(format!("{stage} upload"), 0);
+        let fragment = self.path == ExecPath::Fragment;
+        let (read, write) = if fragment {
+            (Access::FragmentRead, Access::ColorAttachmentWrite)
+        } else {
+            (Access::ComputeRead, Access::ComputeWrite)
+        };
+        let mut cur = 0;
+        // Whether `picture` holds the latest result (after a history step).
+        let mut in_picture = false;
+        for d in &self.dispatches {
+            let pass = &self.passes[d.pass];
+            if let Some(k) = d.history {
+                if !in_picture {
+                    t.download(fr, cur, picture);
+                    in_picture = true;
+                }
+                let input = t.input.as_ref().expect("made with history steps");
+                let temporal = self.temporal.as_ref().expect("made with history steps");
+                let params = [pass.step.params[0], pass.step.params[1]];
+                self.histories[k].record(ctx, temporal, fr, picture, input, params)?;
+                fr.mark(label(d), 1);
+                continue;
+            }
+            if in_picture {
+                t.upload(fr, picture, cur);
+                in_picture = false;
+            }
+            let other = 1 - cur;
+            let push = self.push_block(t, pass);
+            match &t.storage {
+                Storage::Buffers { ping, .. } => {
                     if pass.step.filter.original {
                         if pass.subpass == 0 {
                             fr.buffer(&ping[cur], Access::TransferRead);
@@ -450,38 +551,16 @@ impl FilterChain {
                         fr.buffer(&ping[2], Access::ComputeRead);
                     }
                     fr.buffer(&ping[cur], Access::ComputeRead);
-                    fr.buffer(&ping[1 - cur], Access::ComputeWrite);
+                    fr.buffer(&ping[other], Access::ComputeWrite);
                     let rec = fr.rec();
                     rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
-                    rec.push_constants(&self.layout, &self.push_block(t, &self.passes[d.pass]));
+                    rec.push_constants(&self.layout, &push);
                     rec.dispatch(
                         t.width.div_ceil(BUFFER_BLOCK.0),
                         t.height.div_ceil(BUFFER_BLOCK.1),
                     );
-                    fr.mark(label(d), d.count);
-                    cur = 1 - cur;
                 }
-                fr.buffer(&ping[cur], Access::TransferRead);
-                fr.image_discard(picture, Access::TransferWrite);
-                fr.rec().copy_buffer_to_image(&ping[cur], picture, t.stride);
-            }
-            Storage::Images(ping) => {
-                let fragment = self.path == ExecPath::Fragment;
-                let (read, write) = if fragment {
-                    (Access::FragmentRead, Access::ColorAttachmentWrite)
-                } else {
-                    (Access::ComputeRead, Access::ComputeWrite)
-                };
-                // A blit converts 8-bit pixels to half floats and back; at
-                // rgba8 it is a plain copy.
-                fr.image(picture, Access::TransferRead);
-                fr.image_discard(&ping[0], Access::TransferWrite);
-                fr.rec().blit(picture, &ping[0]);
-                fr.mark(format!("{stage} upload"), 0);
-                let mut cur = 0;
-                for d in &self.dispatches {
-                    let other = 1 - cur;
-                    let pass = &self.passes[d.pass];
+                Storage::Images(ping) => {
                     if pass.step.filter.original {
                         if pass.subpass == 0 {
                             fr.image(&ping[cur], Access::TransferRead);
@@ -494,7 +573,7 @@ impl FilterChain {
                     fr.image_discard(&ping[other], write);
                     let rec = fr.rec();
                     rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
-                    rec.push_constants(&self.layout, &self.push_block(t, &self.passes[d.pass]));
+                    rec.push_constants(&self.layout, &push);
                     if fragment {
                         rec.draw_fullscreen(&ping[other]);
                     } else {
@@ -503,13 +582,13 @@ impl FilterChain {
                             t.height.div_ceil(IMAGE_BLOCK.1),
                         );
                     }
-                    fr.mark(label(d), d.count);
-                    cur = other;
                 }
-                fr.image(&ping[cur], Access::TransferRead);
-                fr.image_discard(picture, Access::TransferWrite);
-                fr.rec().blit(&ping[cur], picture);
             }
+            fr.mark(label(d), d.count);
+            cur = other;
+        }
+        if !in_picture {
+            t.download(fr, cur, picture);
         }
         fr.mark(format!("{stage} readback"), 0);
         Ok(())
@@ -565,7 +644,17 @@ impl FilterChain {
             },
             pool: None,
             sets: Vec::new(),
+            input: None,
         };
+        if !self.histories.is_empty() {
+            t.input = Some(ctx.create_image(
+                "chain input",
+                width,
+                height,
+                vk::Format::R8G8B8A8_UNORM,
+                vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_DST,
+            )?);
+        }
         // On error everything made so far goes with the half-made targets.
         self.fill_targets(ctx, &mut t)?;
         Ok(t)

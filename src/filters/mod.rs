@@ -6,6 +6,7 @@ pub mod camera;
 mod chain;
 pub mod history;
 pub mod registry;
+mod temporal;
 
 pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, Pass, PathChoice};
 

@@ -49,6 +49,10 @@ pub struct FilterSpec {
     pub original: bool,
     /// A sampling filter (`filter_sample`): never fused in registers.
     pub sampling: bool,
+    /// A history step (`glsl/history/NAME.comp`): runs once per frame over
+    /// the chain's picture with images kept from the previous frame, not as
+    /// a filter body (see `src/filters/temporal.rs`).
+    pub history: bool,
 }
 
 /// A 3x3 body filter: one pass per iteration.
@@ -59,6 +63,7 @@ const BODY: FilterSpec = FilterSpec {
     subpasses: 1,
     original: false,
     sampling: false,
+    history: false,
 };
 
 const fn choice(
@@ -237,6 +242,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 3,
         original: true,
         sampling: true,
+        history: false,
     },
     FilterSpec {
         name: "dog",
@@ -245,6 +251,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 3,
         original: true,
         sampling: true,
+        history: false,
     },
     FilterSpec {
         name: "xdog",
@@ -253,6 +260,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 3,
         original: true,
         sampling: true,
+        history: false,
     },
     FilterSpec {
         name: "quantize",
@@ -267,6 +275,78 @@ pub const FILTERS: &[FilterSpec] = &[
                 "sharpness of the step between levels (per Lab unit)",
             ),
         ],
+        ..BODY
+    },
+    FilterSpec {
+        name: "halftone",
+        summary: "print screens: CMYK or black AM dots, comic shading, ordered dither",
+        params: &[
+            float("cell", 6.0, 2.0, 32.0, "screen cell (dot pitch), pixels"),
+            choice(
+                "mode",
+                &["cmyk", "mono", "shade", "dither"],
+                0,
+                "four CMYK screens, black dots, black dots over the colours, 8x8 Bayer",
+            ),
+            float(
+                "angle",
+                45.0,
+                -90.0,
+                90.0,
+                "screen angle of mono and shade, degrees",
+            ),
+        ],
+        sampling: true,
+        ..BODY
+    },
+    FilterSpec {
+        name: "hatching",
+        summary: "pencil hatching: nested stroke layers by darkness (a tonal art map)",
+        params: &[
+            float(
+                "angle",
+                45.0,
+                -180.0,
+                180.0,
+                "direction of the first strokes, degrees",
+            ),
+            float(
+                "spacing",
+                6.0,
+                2.0,
+                24.0,
+                "distance of the first strokes, pixels",
+            ),
+            float("tones", 6.0, 4.0, 8.0, "stroke layers from white to black"),
+            choice(
+                "background",
+                &["image", "white", "paper"],
+                2,
+                "what the strokes are drawn on",
+            ),
+        ],
+        ..BODY
+    },
+    FilterSpec {
+        name: "temporal",
+        summary: "temporal coherence: keeps the last output where the input is still",
+        params: &[
+            float(
+                "strength",
+                0.8,
+                0.0,
+                1.0,
+                "weight of the previous output where the input has not changed",
+            ),
+            float(
+                "threshold",
+                0.06,
+                0.005,
+                1.0,
+                "3x3 mean colour change (0-1) at which a pixel follows the new frame",
+            ),
+        ],
+        history: true,
         ..BODY
     },
 ];

@@ -211,11 +211,13 @@ impl<R: std::io::BufRead + Send> FrameSource for Y4mSource<R> {
     }
 }
 
-/// The built-in demo scene, animated.
+/// The built-in demo scene, animated, or with the camera held still
+/// (`demo:still`: only the sensor noise changes).
 pub struct DemoSource {
     pub frames: u32,
     pub width: u32,
     pub height: u32,
+    pub still: bool,
     next: u32,
 }
 
@@ -225,6 +227,7 @@ impl DemoSource {
             frames,
             width,
             height,
+            still: false,
             next: 0,
         }
     }
@@ -241,11 +244,14 @@ impl FrameSource for DemoSource {
         if self.next >= self.frames {
             return Ok(None);
         }
+        let i = self.next;
         self.next += 1;
-        Ok(Some(demo::scene(
+        let t = if self.still { 0.0 } else { i as f32 };
+        Ok(Some(demo::scene_frame(
             self.width,
             self.height,
-            self.next as f32 - 1.0,
+            t,
+            i as u64,
             1,
         )))
     }
@@ -383,7 +389,7 @@ fn sequence_frames(p: &Pattern, allow_gaps: bool) -> Result<Vec<PathBuf>, IoErro
     Ok(found.into_iter().map(|(_, path)| path).collect())
 }
 
-/// Opens an input: `demo`, `-` (Y4M on stdin), a `.y4m` file, a PNG/JPEG
+/// Opens an input: `demo` (or `demo:still`), `-` (Y4M on stdin), a `.y4m` file, a PNG/JPEG
 /// file, a directory of PNG/JPEG files, or a pattern such as `frames/%04d.png`.
 /// A source whose first frame was read when it was opened, so a corrupt,
 /// oversized or empty input is an error before any GPU work starts.
@@ -430,9 +436,11 @@ pub fn open_input(spec: &str, allow_gaps: bool) -> Result<Box<dyn FrameSource>, 
 
 /// A gap in a numbered sequence is an error unless `allow_gaps`.
 fn open_file_input(spec: &str, allow_gaps: bool) -> Result<Box<dyn FrameSource>, IoError> {
-    if spec == "demo" {
+    if spec == "demo" || spec == "demo:still" {
         let (w, h) = demo::DEMO_SIZE;
-        return Ok(Box::new(DemoSource::new(demo::DEMO_FRAMES, w, h)));
+        let mut d = DemoSource::new(demo::DEMO_FRAMES, w, h);
+        d.still = spec == "demo:still";
+        return Ok(Box::new(d));
     }
     if spec == "-" {
         let stdin = BufReader::new(std::io::stdin());
@@ -449,7 +457,7 @@ fn open_file_input(spec: &str, allow_gaps: bool) -> Result<Box<dyn FrameSource>,
     let path = Path::new(spec);
     if !path.exists() {
         return Err(IoError::Usage(format!(
-            "input {} does not exist (give an image, a directory, a pattern, a .y4m, - or demo)",
+            "input {} does not exist (give an image, a directory, a pattern, a .y4m, -, demo or demo:still)",
             limits::excerpt(spec)
         )));
     }

@@ -124,6 +124,10 @@ pub struct LiveOptions {
     /// Pixel format of the demo camera, as a webcam delivers it (converted on the GPU).
     #[arg(long, value_enum, default_value = "yuyv")]
     pub demo_format: DemoFormat,
+    /// Hold the demo camera still (only its sensor noise changes): shows
+    /// what a `temporal` step does to flicker.
+    #[arg(long)]
+    pub demo_still: bool,
 }
 
 /// One value of `--screenshot-at N FILE`: the frame number, then the file.
@@ -196,6 +200,7 @@ impl LiveOptions {
             force: false,
             frames_in_flight: 2,
             demo_format: DemoFormat::Yuyv,
+            demo_still: false,
         }
     }
 
@@ -228,7 +233,8 @@ fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsic
     let (w, h) = o.camera_size;
     let demo = || -> Result<(Box<dyn LiveSource>, Option<Intrinsics>)> {
         let cam = DemoCamera::new(w, h, o.camera_fps as f64, true)?
-            .with_format(o.demo_format.pixel_format());
+            .with_format(o.demo_format.pixel_format())
+            .held_still(o.demo_still);
         let k = cam.intrinsics.clone();
         Ok((Box::new(cam), Some(k)))
     };

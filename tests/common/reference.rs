@@ -154,14 +154,15 @@ pub fn gooch(c: Px, surface: [f32; 3], warm: [f32; 3], cool: [f32; 3], dw: f32, 
 }
 
 /// The project's paper texture, mirrored from glsl/include/filter_api.glsl.
+fn hash(qx: u32, qy: u32) -> u32 {
+    let mut h = qx
+        .wrapping_mul(374_761_393)
+        .wrapping_add(qy.wrapping_mul(668_265_263));
+    h = (h ^ (h >> 13)).wrapping_mul(1_274_126_177);
+    h ^ (h >> 16)
+}
+
 pub fn paper(x: i32, y: i32) -> [f32; 3] {
-    fn hash(qx: u32, qy: u32) -> u32 {
-        let mut h = qx
-            .wrapping_mul(374_761_393)
-            .wrapping_add(qy.wrapping_mul(668_265_263));
-        h = (h ^ (h >> 13)).wrapping_mul(1_274_126_177);
-        h ^ (h >> 16)
-    }
     fn lattice(cx: i32, cy: i32, seed: u32) -> f32 {
         (hash(
             (cx as u32).wrapping_add(seed),
@@ -411,6 +412,162 @@ pub fn quantize(c: Px, bins: f32, phi: f32) -> Px {
     [rgb[0], rgb[1], rgb[2], c[3]]
 }
 
+/// Halftone screens, written from the registry's description: each cell of
+/// a screen turned by `deg` carries a dot of the ink read around its centre.
+mod halftone {
+    use super::Px;
+
+    /// The cell's colour (five taps) and p's distance to its centre.
+    fn cell_colour(
+        px: &[Px],
+        w: u32,
+        h: u32,
+        x: i32,
+        y: i32,
+        cell: f32,
+        deg: f32,
+    ) -> ([f32; 3], f32) {
+        let (s, c) = deg.to_radians().sin_cos();
+        let (fx, fy) = (x as f32 + 0.5, y as f32 + 0.5);
+        let u = [c * fx + s * fy, -s * fx + c * fy];
+        let centre = u.map(|v| ((v / cell).floor() + 0.5) * cell);
+        let dist = (u[0] - centre[0]).hypot(u[1] - centre[1]);
+        let mut sum = [0.0f32; 3];
+        for o in [[0.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]] {
+            let cc = [
+                centre[0] + o[0] * 0.25 * cell,
+                centre[1] + o[1] * 0.25 * cell,
+            ];
+            let q = [c * cc[0] - s * cc[1], s * cc[0] + c * cc[1]];
+            let p = super::at(px, w, h, q[0].floor() as i32, q[1].floor() as i32);
+            for k in 0..3 {
+                sum[k] += p[k];
+            }
+        }
+        (sum.map(|v| v * 0.2), dist)
+    }
+
+    fn dot_ink(ink: f32, dist: f32, cell: f32) -> f32 {
+        let r = cell * (ink.clamp(0.0, 1.0) / std::f32::consts::PI).sqrt();
+        (r - dist + 0.5).clamp(0.0, 1.0)
+    }
+
+    fn bayer8(x: i32, y: i32) -> f32 {
+        // Recursive definition M(2n) = [4M, 4M+2; 4M+3, 4M+1]: the quadrant
+        // at the coarsest level is the least significant digit.
+        let mut v = 0;
+        for level in 0..3 {
+            v = v * 4 + [[0, 2], [3, 1]][((y >> level) & 1) as usize][((x >> level) & 1) as usize];
+        }
+        (v as f32 + 0.5) / 64.0
+    }
+
+    pub fn pixel(px: &[Px], w: u32, h: u32, x: i32, y: i32, p: &[f32]) -> Px {
+        let (cell, mode, angle) = (p[0], p[1] as u32, p[2]);
+        let c = super::at(px, w, h, x, y);
+        match mode {
+            3 => {
+                let n = (cell as i32).max(1);
+                let t = bayer8(x / n, y / n);
+                [0, 1, 2]
+                    .map(|k| if c[k] >= t { 1.0 } else { 0.0 })
+                    .into_iter()
+                    .chain([c[3]])
+                    .collect::<Vec<_>>()
+                    .try_into()
+                    .unwrap()
+            }
+            0 => {
+                let screen = |deg: f32, k: usize| {
+                    let (cc, d) = cell_colour(px, w, h, x, y, cell, deg);
+                    let black = 1.0 - cc[0].max(cc[1]).max(cc[2]);
+                    let ink = match k {
+                        3 => black,
+                        _ if black < 1.0 => (1.0 - cc[k] - black) / (1.0 - black),
+                        _ => 0.0,
+                    };
+                    dot_ink(ink, d, cell)
+                };
+                let kk = screen(45.0, 3);
+                let cmy = [screen(15.0, 0), screen(75.0, 1), screen(0.0, 2)];
+                [
+                    (1.0 - cmy[0]) * (1.0 - kk),
+                    (1.0 - cmy[1]) * (1.0 - kk),
+                    (1.0 - cmy[2]) * (1.0 - kk),
+                    c[3],
+                ]
+            }
+            _ => {
+                let (cc, d) = cell_colour(px, w, h, x, y, cell, angle);
+                let dark = 1.0 - (super::color::lightness(cc) * 0.01).clamp(0.0, 1.0);
+                if mode == 1 {
+                    let v = 1.0 - dot_ink(dark, d, cell);
+                    [v, v, v, c[3]]
+                } else {
+                    let k = 1.0 - dot_ink((dark - 0.5).max(0.0) * 2.0, d, cell);
+                    [c[0] * k, c[1] * k, c[2] * k, c[3]]
+                }
+            }
+        }
+    }
+}
+
+/// Hatching from the tonal art map, written from the registry's
+/// description and `glsl/filters/hatching.glsl`'s header.
+fn hatching(c: Px, x: i32, y: i32, p: &[f32]) -> Px {
+    let (angle, spacing, tones, background) = (p[0], p[1], p[2], p[3] as u32);
+    let rnd = |a: i32, b: i32, seed: u32| {
+        (hash(
+            (a as u32).wrapping_add(seed.wrapping_mul(1013)),
+            (b as u32).wrapping_add(seed.wrapping_mul(7919)),
+        ) >> 8) as f32
+            / 16_777_215.0
+    };
+    let layer = |k: i32| -> f32 {
+        let turn = if k % 2 == 1 { 90.0 } else { 0.0 } + if k >= 4 { 45.0 } else { 0.0 };
+        let a = (angle + turn).to_radians();
+        let (sn, cs) = a.sin_cos();
+        let (fx, fy) = (x as f32 + 0.5, y as f32 + 0.5);
+        let u = cs * fx + sn * fy;
+        let v = -sn * fx + cs * fy;
+        let s = spacing;
+        let shift = if k == 2 || k == 3 { 0.5 * spacing } else { 0.0 };
+        let line = ((v - shift) / s).floor();
+        let len = 6.0 * spacing;
+        let j = line as i32;
+        let start = rnd(j, k, 1) * len;
+        let seg = ((u + start) / len).floor();
+        let n = seg as i32;
+        let along = (u + start) - seg * len;
+        let gap = len * (0.1 + 0.25 * rnd(j, n + 31 * k, 2));
+        if along > len - gap {
+            return 0.0;
+        }
+        let t = along / (len - gap);
+        let wobble = (rnd(j, n, 3 + k as u32) - 0.5) * 0.3 * s * (t - 0.5);
+        let centre = (line + 0.5) * s + shift + wobble;
+        let width = 0.9 + 0.6 * rnd(j, n, 4 + k as u32);
+        let pressure = 0.55 + 0.45 * (std::f32::consts::PI * t).sin();
+        pressure * (width * 0.5 + 0.5 - (v - centre).abs()).clamp(0.0, 1.0)
+    };
+    let dark = 1.0 - (color::lightness([c[0], c[1], c[2]]) * 0.01).clamp(0.0, 1.0);
+    let level = dark.powf(1.5) * tones;
+    let mut light = 1.0;
+    for k in 0..8 {
+        let show = (level - k as f32).clamp(0.0, 1.0);
+        if show <= 0.0 {
+            break;
+        }
+        light *= 1.0 - 0.8 * show * layer(k);
+    }
+    let base = match background {
+        0 => [c[0], c[1], c[2]],
+        1 => [1.0; 3],
+        _ => paper(x, y),
+    };
+    [base[0] * light, base[1] * light, base[2] * light, c[3]]
+}
+
 /// 8-bit rounding of an intermediate, as an rgba8 target stores it.
 fn round8(px: Vec<Px>) -> Vec<Px> {
     px.into_iter()
@@ -450,6 +607,10 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
             let blur = dog_blur(&x, w, h, p[0], p[1], false);
             dog_ink(&blur, &px, w, h, p, step.filter.name == "xdog")
         }
+        "halftone" => (0..h as i32)
+            .flat_map(|y| (0..w as i32).map(move |x| (x, y)))
+            .map(|(x, y)| halftone::pixel(&px, w, h, x, y, p))
+            .collect(),
         _ => return None,
     };
     Some(store(w, h, &out))
@@ -457,6 +618,11 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
 
 /// One pass of `step`'s filter (one iteration, every subpass).
 pub fn pass(frame: &Frame, step: &Step) -> Frame {
+    if step.filter.name == "temporal" {
+        // A single frame has no history: the picture passes unchanged
+        // (sequences: `run_sequence`).
+        return frame.clone();
+    }
     if let Some(f) = sampling_pass(frame, step) {
         return f;
     }
@@ -475,6 +641,7 @@ pub fn pass(frame: &Frame, step: &Step) -> Frame {
                 "toon" => toon(n[4], p3(p, 0), p3(p, 3)),
                 "gooch" => gooch(n[4], p3(p, 0), p3(p, 3), p3(p, 6), p[9], p[10]),
                 "quantize" => quantize(n[4], p[0], p[1]),
+                "hatching" => hatching(n[4], x as i32, y as i32, p),
                 other => panic!("no CPU reference for filter {other}"),
             });
         }
@@ -525,4 +692,95 @@ pub fn run(frame: &Frame, steps: &[Step]) -> Frame {
         }
     }
     f
+}
+
+/// Rounds to the nearest half float (values in [0, 1]), as an rgba16f
+/// history stores them.
+fn half(x: f32) -> f32 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let e = x.log2().floor().max(-14.0);
+    let ulp = 2f32.powi(e as i32 - 10);
+    (x / ulp).floor() * ulp
+}
+
+/// The `temporal` step's state across frames (written from its
+/// description in the registry and `glsl/history/temporal.comp`'s header).
+#[derive(Default)]
+pub struct Temporal {
+    input: Vec<[f32; 3]>,
+    output: Vec<Px>,
+}
+
+impl Temporal {
+    /// One frame: `input` is the chain's input, `styled` the picture at the
+    /// step; returns the step's output.
+    pub fn step(&mut self, input: &Frame, styled: &Frame, strength: f32, threshold: f32) -> Frame {
+        let (w, h) = (input.width, input.height);
+        let seen: Vec<[f32; 3]> = load(input).iter().map(|p| [p[0], p[1], p[2]]).collect();
+        let now = load(styled);
+        if self.output.is_empty() {
+            self.input = seen.iter().map(|c| c.map(half)).collect();
+            self.output = now.iter().map(|c| c.map(half)).collect();
+            return styled.clone();
+        }
+        let mut out = Vec::with_capacity(now.len());
+        let mut next_input = Vec::with_capacity(now.len());
+        let smoothstep = |a: f32, b: f32, x: f32| {
+            let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+            t * t * (3.0 - 2.0 * t)
+        };
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let mut d = [0.0f32; 3];
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let qx = (x + dx).clamp(0, w as i32 - 1) as usize;
+                        let qy = (y + dy).clamp(0, h as i32 - 1) as usize;
+                        let q = qy * w as usize + qx;
+                        for k in 0..3 {
+                            d[k] += seen[q][k] - self.input[q][k];
+                        }
+                    }
+                }
+                let change = d.iter().fold(0.0f32, |m, v| m.max(v.abs() / 9.0));
+                let wt = strength * (1.0 - smoothstep(0.5 * threshold, threshold, change));
+                let i = y as usize * w as usize + x as usize;
+                let mix = |a: f32, b: f32| a + (b - a) * wt;
+                let o = [
+                    mix(now[i][0], self.output[i][0]),
+                    mix(now[i][1], self.output[i][1]),
+                    mix(now[i][2], self.output[i][2]),
+                    now[i][3],
+                ];
+                out.push(o);
+                next_input.push([0, 1, 2].map(|k| half(mix(seen[i][k], self.input[i][k]))));
+            }
+        }
+        self.output = out.iter().map(|c| c.map(half)).collect();
+        self.input = next_input;
+        store(w, h, &out)
+    }
+}
+
+/// A sequence through `steps`, temporal steps included (one state each).
+pub fn run_sequence(frames: &[Frame], steps: &[Step]) -> Vec<Frame> {
+    let mut states: Vec<Temporal> = steps.iter().map(|_| Temporal::default()).collect();
+    frames
+        .iter()
+        .map(|input| {
+            let mut f = input.clone();
+            for (s, state) in steps.iter().zip(&mut states) {
+                if s.filter.name == "temporal" {
+                    f = state.step(input, &f, s.params[0], s.params[1]);
+                    continue;
+                }
+                for _ in 0..s.iterations {
+                    f = pass(&f, s);
+                }
+            }
+            f
+        })
+        .collect()
 }
