@@ -22,6 +22,9 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../assets/styles/abstraction.toml"),
     ),
     ("pencil", include_str!("../assets/styles/pencil.toml")),
+    ("hatching", include_str!("../assets/styles/hatching.toml")),
+    ("halftone", include_str!("../assets/styles/halftone.toml")),
+    ("comic", include_str!("../assets/styles/comic.toml")),
 ];
 
 /// Default style for `stylize` when none is given.
