@@ -269,18 +269,94 @@ pub fn render(gpu: &ContextOptions, o: &RenderOptions) -> Result<String> {
     let mut sink = io::open_output(&o.output, &one, o.force)?;
     let ctx = Context::new(gpu).context("starting Vulkan")?;
     let result = (|| -> Result<Frame> {
-        let pre = run_steps(&ctx, &style.pre, style.precision, o.path, &background)?;
         let mut renderer = crate::scene::renderer::ObjectRenderer::new(&ctx, &loaded.mesh)?;
         let height = loaded.mesh.bounds().max.z;
-        let params = draw_params(&style, o, background.width, background.height, height);
-        let composite = renderer.render(&ctx, &pre, &params);
-        drop(renderer);
-        run_steps(&ctx, &style.post, style.precision, o.path, &composite?)
+        render_with(&ctx, &mut renderer, &style, o, &background, height)
     })();
     let finished = ctx.finish_checked();
     let frame = result?;
     finished?;
     sink.write(&frame)?;
+    Ok(sink.finish()?)
+}
+
+/// One styled composite: `pre` over the background, the object, `post`.
+fn render_with(
+    ctx: &Context,
+    renderer: &mut crate::scene::renderer::ObjectRenderer,
+    style: &Style,
+    o: &RenderOptions,
+    background: &Frame,
+    height: f32,
+) -> Result<Frame> {
+    let pre = run_steps(ctx, &style.pre, style.precision, o.path, background)?;
+    let params = draw_params(style, o, background.width, background.height, height);
+    let composite = renderer.render(ctx, &pre, &params)?;
+    run_steps(ctx, &style.post, style.precision, o.path, &composite)
+}
+
+/// `npr-ar styles --sheet`: every built-in style on the demo frame with the
+/// teapot, as `render` draws it, at half size in a labelled grid.
+pub fn style_sheet(gpu: &ContextOptions, output: &str, force: bool) -> Result<String> {
+    use crate::style::BUILTIN;
+    let o = RenderOptions {
+        model: "teapot".into(),
+        model_size: 1.0,
+        style: String::new(),
+        shading: None,
+        silhouette: None,
+        fallback_outline: false,
+        background: "demo".into(),
+        size: None,
+        yaw: 30.0,
+        pitch: 25.0,
+        distance: 2.6,
+        light_azimuth: -35.0,
+        light_elevation: 35.0,
+        output: output.into(),
+        force,
+        path: PathChoice::Auto,
+    };
+    let loaded = crate::scene::models::load(&o.model, o.model_size)?;
+    let background = background_frame("demo", None)?;
+    let (tw, th, bar, cols) = (background.width / 2, background.height / 2, 24, 4u32);
+    let rows = (BUILTIN.len() as u32).div_ceil(cols);
+    let mut sheet = Frame::new(tw * cols, (th + bar) * rows);
+    for p in sheet.rgba.chunks_exact_mut(4) {
+        p.copy_from_slice(&[24, 24, 24, 255]);
+    }
+    // The output is checked (and an existing file refused) before any GPU work.
+    let one = io::DemoSource::new(1, sheet.width, sheet.height);
+    let mut sink = io::open_output(output, &one, force)?;
+    let ctx = Context::new(gpu).context("starting Vulkan")?;
+    let result = (|| -> Result<()> {
+        let mut renderer = crate::scene::renderer::ObjectRenderer::new(&ctx, &loaded.mesh)?;
+        let height = loaded.mesh.bounds().max.z;
+        for (i, (name, _)) in BUILTIN.iter().enumerate() {
+            let style = Style::load(name)?;
+            let f = render_with(&ctx, &mut renderer, &style, &o, &background, height)?;
+            let (x0, y0) = ((i as u32 % cols) * tw, (i as u32 / cols) * (th + bar));
+            for y in 0..th {
+                for x in 0..tw {
+                    // A 2x2 box: the half-size tile.
+                    let mut sum = [0u32; 4];
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let p = f.pixel(2 * x + dx, 2 * y + dy);
+                        for k in 0..4 {
+                            sum[k] += p[k] as u32;
+                        }
+                    }
+                    sheet.set_pixel(x0 + x, y0 + y, sum.map(|v| ((v + 2) / 4) as u8));
+                }
+            }
+            crate::live::overlay::draw_text(&mut sheet, x0 + 6, y0 + th + 4, 2, name);
+        }
+        Ok(())
+    })();
+    let finished = ctx.finish_checked();
+    result?;
+    finished?;
+    sink.write(&sheet)?;
     Ok(sink.finish()?)
 }
 

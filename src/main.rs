@@ -45,13 +45,24 @@ enum Command {
     Live(npr_ar::live::LiveOptions),
     /// List the bundled models.
     Models,
-    /// List the built-in styles.
-    Styles,
+    /// List the built-in styles; with --sheet, render each on the demo frame
+    /// into one contact sheet to pick by eye.
+    Styles(StylesOptions),
     /// List Vulkan devices and the features npr-ar uses.
     Devices,
     /// Measure filter passes with GPU timestamps (the thesis' frame-rate table),
     /// or with --objects the object passes of every bundled model.
     Bench(BenchOptions),
+}
+
+#[derive(clap::Args)]
+struct StylesOptions {
+    /// Write a contact sheet of every built-in style (PNG).
+    #[arg(long)]
+    sheet: Option<String>,
+    /// Overwrite an existing sheet.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Subcommand)]
@@ -129,7 +140,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Styles => {
+        Command::Styles(o) => {
             for (name, _) in style::BUILTIN {
                 let s = Style::load(name)?;
                 let steps = |v: &[style::Step]| {
@@ -148,6 +159,10 @@ fn run(cli: Cli) -> Result<()> {
                     steps(&s.pre),
                     steps(&s.post)
                 );
+            }
+            if let Some(sheet) = &o.sheet {
+                let dest = app::style_sheet(&gpu, sheet, o.force)?;
+                eprintln!("npr-ar: contact sheet of every built-in style -> {dest}");
             }
             Ok(())
         }

@@ -22,6 +22,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../assets/styles/abstraction.toml"),
     ),
     ("pencil", include_str!("../assets/styles/pencil.toml")),
+    ("kuwahara", include_str!("../assets/styles/kuwahara.toml")),
     ("hatching", include_str!("../assets/styles/hatching.toml")),
     ("halftone", include_str!("../assets/styles/halftone.toml")),
     ("comic", include_str!("../assets/styles/comic.toml")),

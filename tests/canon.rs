@@ -77,7 +77,7 @@ fn edge_width(f: &Frame) -> f64 {
 }
 
 #[test]
-fn bilateral_removes_noise_and_keeps_the_edge_better_than_the_mean() {
+fn edge_aware_filters_remove_noise_and_keep_the_edge_better_than_the_mean() {
     let ctx = validating_context();
     let (w, h) = (256, 96);
     let clean = grey_frame(w, h, |x, _| if x < w / 2 { 0.3 } else { 0.7 });
@@ -89,38 +89,43 @@ fn bilateral_removes_noise_and_keeps_the_edge_better_than_the_mean() {
         p[..3].copy_from_slice(&[v, v, v]);
     }
     let before = psnr(&noisy, &clean);
-    let bilateral = run(
-        &ctx,
-        "[[pre]]\nfilter = \"bilateral\"\niterations = 2\nsigma_d = 3.0\nsigma_r = 8.0\n",
-        &noisy,
-    );
-    let (gain, width) = (psnr(&bilateral, &clean) - before, edge_width(&bilateral));
-    // The fewest mean passes that remove as much noise.
-    let mut mean = None;
-    for n in 1..=40 {
-        let m = run(
-            &ctx,
-            &format!("[[pre]]\nfilter = \"mean\"\niterations = {n}\n"),
-            &noisy,
-        );
-        if psnr(&m, &clean) - before >= gain {
-            mean = Some((n, edge_width(&m)));
-            break;
+    let filters = [
+        (
+            "bilateral x2",
+            "[[pre]]\nfilter = \"bilateral\"\niterations = 2\nsigma_d = 3.0\nsigma_r = 8.0\n",
+        ),
+        ("kuwahara", "[[pre]]\nfilter = \"kuwahara\"\n"),
+    ];
+    for (name, toml) in filters {
+        let out = run(&ctx, toml, &noisy);
+        let (gain, width) = (psnr(&out, &clean) - before, edge_width(&out));
+        // The fewest mean passes that remove as much noise.
+        let mut mean = None;
+        for n in 1..=40 {
+            let m = run(
+                &ctx,
+                &format!("[[pre]]\nfilter = \"mean\"\niterations = {n}\n"),
+                &noisy,
+            );
+            if psnr(&m, &clean) - before >= gain {
+                mean = Some((n, edge_width(&m)));
+                break;
+            }
         }
-    }
-    eprintln!(
-        "noisy {before:.1} dB; bilateral x2: +{gain:.1} dB, edge {width:.2} px; mean: {mean:?}; clean edge {:.2} px",
-        edge_width(&clean)
-    );
-    assert!(gain >= 6.0, "bilateral gains {gain:.1} dB");
-    assert!(width <= 1.5, "bilateral edge {width:.2} px wide");
-    // Either no number of mean passes matches the gain (the edge's blur
-    // costs PSNR first) or the one that does leaves a wider edge.
-    if let Some((n, mean_width)) = mean {
-        assert!(
-            mean_width > 2.0 * width,
-            "mean x{n}: edge {mean_width:.2} px vs bilateral {width:.2} px"
+        eprintln!(
+            "noisy {before:.1} dB; {name}: +{gain:.1} dB, edge {width:.2} px; mean: {mean:?}; clean edge {:.2} px",
+            edge_width(&clean)
         );
+        assert!(gain >= 6.0, "{name} gains {gain:.1} dB");
+        assert!(width <= 1.5, "{name}: edge {width:.2} px wide");
+        // Either no number of mean passes matches the gain (the edge's blur
+        // costs PSNR first) or the one that does leaves a wider edge.
+        if let Some((n, mean_width)) = mean {
+            assert!(
+                mean_width > 2.0 * width,
+                "mean x{n}: edge {mean_width:.2} px vs {name} {width:.2} px"
+            );
+        }
     }
     finish(ctx);
 }

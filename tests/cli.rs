@@ -774,3 +774,50 @@ fn template_markers_train_print_and_track() {
         "bad.patt",
     );
 }
+
+/// `styles --sheet`: one tile per built-in style, each unlike the others,
+/// and an existing sheet is not overwritten without --force.
+#[test]
+fn styles_contact_sheet() {
+    let d = tmp("sheet");
+    let out = d.join("sheet.png");
+    let _ = std::fs::remove_file(&out);
+    let o = npr(
+        &["--validate", "styles", "--sheet", out.to_str().unwrap()],
+        None,
+    );
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("comic"));
+    let sheet = image::open(&out).unwrap().to_rgba8();
+    let n = npr_ar::style::BUILTIN.len() as u32;
+    let (tw, th) = (320, 264);
+    assert_eq!(sheet.dimensions(), (4 * tw, n.div_ceil(4) * th));
+    let tile = |i: u32| -> Vec<u8> {
+        let (x0, y0) = ((i % 4) * tw, (i / 4) * th);
+        let mut v = Vec::new();
+        for y in y0..y0 + 240 {
+            for x in x0..x0 + tw {
+                v.extend_from_slice(&sheet.get_pixel(x, y).0[..3]);
+            }
+        }
+        v
+    };
+    let tiles: Vec<Vec<u8>> = (0..n).map(tile).collect();
+    for i in 0..tiles.len() {
+        for j in 0..i {
+            let d: u64 = tiles[i]
+                .iter()
+                .zip(&tiles[j])
+                .map(|(a, b)| a.abs_diff(*b) as u64)
+                .sum();
+            let mean = d as f64 / tiles[i].len() as f64;
+            assert!(mean > 1.0, "tiles {j} and {i} look alike ({mean:.2})");
+        }
+    }
+    let before = std::fs::read(&out).unwrap();
+    fails_with(
+        &npr(&["styles", "--sheet", out.to_str().unwrap()], None),
+        "exists",
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+}

@@ -310,3 +310,10 @@ fn hatching_matches_reference() {
         check(&format!("hatching-{bg}-odd"), &toml, &odd_scene(), 1, 0.005);
     }
 }
+
+#[test]
+fn kuwahara_matches_reference() {
+    let toml = "[[pre]]\nfilter = \"kuwahara\"\nradius = 4\n";
+    check("kuwahara", toml, &scene(), 1, 0.005);
+    check("kuwahara-odd", toml, &odd_scene(), 1, 0.005);
+}

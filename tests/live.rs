@@ -195,6 +195,9 @@ filter = "thicken"
 [[pre]]
 filter = "bilateral"
 sigma_d = 1.0
+[[pre]]
+filter = "kuwahara"
+radius = 3.0
 [[post]]
 filter = "toon"
 [[post]]

@@ -278,6 +278,38 @@ pub const FILTERS: &[FilterSpec] = &[
         ..BODY
     },
     FilterSpec {
+        name: "kuwahara",
+        summary: "anisotropic Kuwahara (2009): painterly strokes along the image's structure",
+        params: &[
+            float("radius", 6.0, 2.0, 12.0, "filter radius, pixels"),
+            float(
+                "q",
+                8.0,
+                1.0,
+                16.0,
+                "sharpness of the choice of the flattest sector",
+            ),
+            float(
+                "alpha",
+                1.0,
+                0.1,
+                10.0,
+                "how far the ellipse stretches along edges (small: more)",
+            ),
+            float(
+                "sigma_t",
+                2.0,
+                0.5,
+                5.0,
+                "smoothing of the structure tensor, pixels",
+            ),
+        ],
+        subpasses: 4,
+        original: true,
+        sampling: true,
+        history: false,
+    },
+    FilterSpec {
         name: "halftone",
         summary: "print screens: CMYK or black AM dots, comic shading, ordered dither",
         params: &[

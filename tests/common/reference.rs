@@ -568,6 +568,167 @@ fn hatching(c: Px, x: i32, y: i32, p: &[f32]) -> Px {
     [base[0] * light, base[1] * light, base[2] * light, c[3]]
 }
 
+/// The anisotropic Kuwahara filter, written from the 2009 and 2010 papers
+/// as glsl/filters/kuwahara.glsl's header states them, with its 32-bit
+/// tensor packing mirrored so the intermediates agree.
+mod kuwahara {
+    use super::{at, decode16, encode16, Px};
+
+    /// The tensor as the packed 11/11/10 bits carry it.
+    fn quantize(egf: [f32; 3]) -> [f32; 3] {
+        let e = ((egf[0] / 3.0).clamp(0.0, 1.0).sqrt() * 2047.0).round() / 2047.0;
+        let g = ((egf[1] / 3.0).clamp(0.0, 1.0).sqrt() * 2047.0).round() / 2047.0;
+        let f = egf[2].signum() * (egf[2].abs() / 3.0).clamp(0.0, 1.0).sqrt();
+        let f = ((f * 0.5 + 0.5) * 1023.0).round() / 1023.0 * 2.0 - 1.0;
+        [3.0 * e * e, 3.0 * g * g, 3.0 * f.signum() * f * f]
+    }
+
+    fn smooth(t: &[[f32; 3]], w: u32, h: u32, sigma: f32, horizontal: bool) -> Vec<[f32; 3]> {
+        let r = ((2.0 * sigma).ceil() as i32).min(10);
+        let k = -0.5 / (sigma * sigma);
+        let at3 = |x: i32, y: i32| {
+            let xx = x.clamp(0, w as i32 - 1) as usize;
+            let yy = y.clamp(0, h as i32 - 1) as usize;
+            t[yy * w as usize + xx]
+        };
+        let mut out = Vec::with_capacity(t.len());
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let mut sum = at3(x, y);
+                let mut wsum = 1.0;
+                for i in 1..=r {
+                    let wt = (k * (i * i) as f32).exp();
+                    let (a, b) = if horizontal {
+                        (at3(x - i, y), at3(x + i, y))
+                    } else {
+                        (at3(x, y - i), at3(x, y + i))
+                    };
+                    for c in 0..3 {
+                        sum[c] += wt * (a[c] + b[c]);
+                    }
+                    wsum += 2.0 * wt;
+                }
+                out.push(sum.map(|v| v / wsum));
+            }
+        }
+        out
+    }
+
+    pub fn run(px: &[Px], w: u32, h: u32, p: &[f32]) -> Vec<Px> {
+        let (radius, q, alpha, sigma_t) = (p[0], p[1], p[2], p[3]);
+        let mut tensor = Vec::with_capacity(px.len());
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let c = |dx: i32, dy: i32| at(px, w, h, x + dx, y + dy);
+                let (mut e, mut g, mut f) = (0.0, 0.0, 0.0);
+                for k in 0..3 {
+                    let u = ((c(1, -1)[k] + 2.0 * c(1, 0)[k] + c(1, 1)[k])
+                        - (c(-1, -1)[k] + 2.0 * c(-1, 0)[k] + c(-1, 1)[k]))
+                        * 0.25;
+                    let v = ((c(-1, 1)[k] + 2.0 * c(0, 1)[k] + c(1, 1)[k])
+                        - (c(-1, -1)[k] + 2.0 * c(0, -1)[k] + c(1, -1)[k]))
+                        * 0.25;
+                    e += u * u;
+                    g += v * v;
+                    f += u * v;
+                }
+                tensor.push(quantize([e, g, f]));
+            }
+        }
+        let sx: Vec<[f32; 3]> = smooth(&tensor, w, h, sigma_t, true)
+            .into_iter()
+            .map(quantize)
+            .collect();
+        let sy = smooth(&sx, w, h, sigma_t, false);
+        let pi = std::f32::consts::PI;
+        let zeta = 2.0 / radius;
+        let eta = (zeta + (pi / 8.0).cos()) / (pi / 8.0).sin().powi(2);
+        let mut out = Vec::with_capacity(px.len());
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let [e, g, f] = sy[y as usize * w as usize + x as usize];
+                let root = ((g - e) * (g - e) + 4.0 * f * f).sqrt();
+                let (l1, l2) = (0.5 * (e + g + root), 0.5 * (e + g - root));
+                let t = [l1 - e, -f];
+                let phi = if t[0] * t[0] + t[1] * t[1] > 0.0 {
+                    t[1].atan2(t[0])
+                } else {
+                    std::f32::consts::FRAC_PI_2
+                };
+                let an = if l1 + l2 > 0.0 {
+                    (l1 - l2) / (l1 + l2)
+                } else {
+                    0.0
+                };
+                // Through the 16-bit encoding of the third pass.
+                let phi = (decode16(encode16(phi * (0.5 / pi) + 0.5)) - 0.5) * 2.0 * pi;
+                let an = decode16(encode16(an));
+                let a = radius * ((alpha + an) / alpha).clamp(0.1, 2.0);
+                let b = radius * (alpha / (alpha + an)).clamp(0.1, 2.0);
+                let (sp, cp) = phi.sin_cos();
+                let mx = (a * a * cp * cp + b * b * sp * sp).sqrt() as i32;
+                let my = (a * a * sp * sp + b * b * cp * cp).sqrt() as i32;
+                let mut m = [[0.0f32; 4]; 8];
+                let mut s = [[0.0f32; 3]; 8];
+                for j in -my..=my {
+                    for i in -mx..=mx {
+                        let (dx, dy) = (i as f32, j as f32);
+                        let v = [(cp * dx + sp * dy) / a, (-sp * dx + cp * dy) / b];
+                        let rr = v[0] * v[0] + v[1] * v[1];
+                        if rr > 1.0 {
+                            continue;
+                        }
+                        let c = at(px, w, h, x + i, y + j);
+                        let mut wt = [0.0f32; 8];
+                        let sector = |v: [f32; 2]| {
+                            let vxx = zeta - eta * v[0] * v[0];
+                            let vyy = zeta - eta * v[1] * v[1];
+                            [
+                                (v[1] + vxx).max(0.0),
+                                (-v[0] + vyy).max(0.0),
+                                (-v[1] + vxx).max(0.0),
+                                (v[0] + vyy).max(0.0),
+                            ]
+                        };
+                        let even = sector(v);
+                        let h2 = std::f32::consts::FRAC_1_SQRT_2;
+                        let odd = sector([h2 * (v[0] - v[1]), h2 * (v[0] + v[1])]);
+                        for k in 0..4 {
+                            wt[2 * k] = even[k] * even[k];
+                            wt[2 * k + 1] = odd[k] * odd[k];
+                        }
+                        let sum: f32 = wt.iter().sum();
+                        let gw = (-0.78125 * rr).exp() / sum;
+                        for k in 0..8 {
+                            let wk = wt[k] * gw;
+                            for ch in 0..3 {
+                                m[k][ch] += c[ch] * wk;
+                                s[k][ch] += c[ch] * c[ch] * wk;
+                            }
+                            m[k][3] += wk;
+                        }
+                    }
+                }
+                let mut o = [0.0f32; 4];
+                for k in 0..8 {
+                    let mean = [0, 1, 2].map(|ch| m[k][ch] / m[k][3]);
+                    let var: f32 = (0..3)
+                        .map(|ch| (s[k][ch] / m[k][3] - mean[ch] * mean[ch]).abs())
+                        .sum();
+                    let wk = 1.0 / (1.0 + (255.0 * var).powf(0.5 * q));
+                    for ch in 0..3 {
+                        o[ch] += mean[ch] * wk;
+                    }
+                    o[3] += wk;
+                }
+                let c = at(px, w, h, x, y);
+                out.push([o[0] / o[3], o[1] / o[3], o[2] / o[3], c[3]]);
+            }
+        }
+        out
+    }
+}
+
 /// 8-bit rounding of an intermediate, as an rgba8 target stores it.
 fn round8(px: Vec<Px>) -> Vec<Px> {
     px.into_iter()
@@ -607,6 +768,7 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
             let blur = dog_blur(&x, w, h, p[0], p[1], false);
             dog_ink(&blur, &px, w, h, p, step.filter.name == "xdog")
         }
+        "kuwahara" => kuwahara::run(&px, w, h, p),
         "halftone" => (0..h as i32)
             .flat_map(|y| (0..w as i32).map(move |x| (x, y)))
             .map(|(x, y)| halftone::pixel(&px, w, h, x, y, p))
