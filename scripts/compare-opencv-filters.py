@@ -49,6 +49,11 @@ with tempfile.TemporaryDirectory() as tmp:
                        check=True, capture_output=True)
         r = [x for x in json.load(open(out))["results"] if x["filter"] == filters][0]
         rows.append((filters, int(iterations), r["gpu_ms_filters"]))
+    # The abstraction style as shipped: its bilateral block at half resolution.
+    out = os.path.join(tmp, "p.json")
+    subprocess.run([exe, "bench", "--pyramid", "--sizes", size, "--frames", "5", "--json", out, "--force"],
+                   check=True, capture_output=True)
+    shipped = [x for x in json.load(open(out))["pyramid"] if x["case"] == "abstraction"][0]["scaled_ms"]
 
 canary = median_ms(lambda: cv2.blur(img, (3, 3)), 200)
 cv_bilateral = median_ms(lambda: cv2.bilateralFilter(img, 13, 25, 3), 20)
@@ -60,8 +65,10 @@ comic = ours[("bilateral", 2)] + ours[("quantize", 1)] + ours[("dog", 1)] + ours
 print(f"frame {size}; canary cv2.blur 3x3: {canary:.2f} ms (OpenCV {cv2.__version__}, {cv2.getNumThreads()} threads)")
 print(f"bilateral, one iteration:  npr-ar {ours[('bilateral', 1)]:8.2f} ms   cv2.bilateralFilter {cv_bilateral:8.2f} ms"
       f"   ratio {ours[('bilateral', 1)] / cv_bilateral:.2f}")
-print(f"abstraction style:         npr-ar {abstraction:8.2f} ms   cv2.stylization     {cv_stylization:8.2f} ms"
+print(f"abstraction, full res:     npr-ar {abstraction:8.2f} ms   cv2.stylization     {cv_stylization:8.2f} ms"
       f"   ratio {abstraction / cv_stylization:.2f}")
+print(f"abstraction as shipped:    npr-ar {shipped:8.2f} ms   cv2.stylization     {cv_stylization:8.2f} ms"
+      f"   ratio {shipped / cv_stylization:.2f}   (bilateral x3 at scale 0.5)")
 print(f"kuwahara, one iteration:   npr-ar {ours[('kuwahara', 1)]:8.2f} ms   cv2.xphoto.oilPainting {cv_oil:8.2f} ms"
       f"   ratio {ours[('kuwahara', 1)] / cv_oil:.2f}")
 print(f"comic style (no temporal): npr-ar {comic:8.2f} ms")

@@ -491,11 +491,39 @@ fn parse_step(
         },
     };
 
+    let scale = match entries.get("scale") {
+        None => 1.0,
+        Some(v) => {
+            let x = match v.get_ref() {
+                toml::Value::Float(f) => *f as f32,
+                toml::Value::Integer(i) => *i as f32,
+                _ => return Err(located("scale", v, "expected a number".into())),
+            };
+            if ![1.0, 0.5, 0.25].contains(&x) {
+                return Err(located(
+                    "scale",
+                    v,
+                    format!("{x} is not a pyramid level (expected 1, 0.5 or 0.25)"),
+                ));
+            }
+            if filter.history && x != 1.0 {
+                return Err(located(
+                    "scale",
+                    v,
+                    format!("\"{name}\" runs on the full frame (its history is full size)"),
+                ));
+            }
+            x
+        }
+    };
+
     for (key, v) in entries {
-        let known =
-            key == "filter" || key == "iterations" || filter.params.iter().any(|p| p.key == key);
+        let known = key == "filter"
+            || key == "iterations"
+            || key == "scale"
+            || filter.params.iter().any(|p| p.key == key);
         if !known {
-            let expected: Vec<&str> = ["filter", "iterations"]
+            let expected: Vec<&str> = ["filter", "iterations", "scale"]
                 .into_iter()
                 .chain(filter.params.iter().map(|p| p.key))
                 .collect();
@@ -513,5 +541,6 @@ fn parse_step(
         filter,
         iterations,
         params,
+        scale,
     })
 }

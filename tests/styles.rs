@@ -205,3 +205,22 @@ fn registry_agrees_with_the_glsl_about_sampling_filters() {
         assert!(spec.subpasses >= 1, "{}", spec.name);
     }
 }
+
+/// `scale` takes the pyramid's levels only, and never on a history step.
+#[test]
+fn scale_is_a_pyramid_level() {
+    let ok = Style::parse("[[pre]]\nfilter = \"snn\"\nscale = 0.25\n", "my.toml").unwrap();
+    assert_eq!(ok.pre[0].scale, 0.25);
+    let e = err("[[pre]]\nfilter = \"mean\"\n\nscale = 0.3\n");
+    assert!(
+        e.starts_with("my.toml:4:") && e.contains("scale") && e.contains("0.25"),
+        "{e}"
+    );
+    let e = err("[[post]]\nfilter = \"temporal\"\nscale = 0.5\n");
+    assert!(
+        e.starts_with("my.toml:3:") && e.contains("full frame"),
+        "{e}"
+    );
+    let e = err("[[pre]]\nfilter = \"mean\"\nscale = \"half\"\n");
+    assert!(e.contains("expected a number"), "{e}");
+}

@@ -17,6 +17,7 @@
 //! Size-dependent targets and descriptor sets are built once per frame size
 //! and frame slot. [`FilterChain::run`] wraps that in a one-frame round trip.
 
+use super::pyramid::{Block, PyramidPass};
 use super::temporal::{TemporalHistory, TemporalPass};
 use super::{Precision, Step};
 use crate::frame::Frame;
@@ -90,6 +91,8 @@ struct Dispatch {
     pipeline: usize,
     /// Index of the history of a history step (then no pipeline).
     history: Option<usize>,
+    /// Index of a reduced-resolution block (then no pipeline).
+    block: Option<usize>,
 }
 
 /// GPU times of the last frame, from timestamp queries.
@@ -181,6 +184,12 @@ pub struct FilterChain {
     /// The temporal pass and one history per temporal step.
     temporal: Option<TemporalPass>,
     histories: Vec<TemporalHistory>,
+    /// The pyramid passes and the reduced-resolution blocks.
+    pyramid: Option<PyramidPass>,
+    blocks: Vec<Block>,
+    /// Writes GPU timestamps (false in a block's own chain: its time is
+    /// the block's).
+    marks: bool,
 }
 
 fn format_of(p: Precision) -> vk::Format {
@@ -279,6 +288,9 @@ impl FilterChain {
             round_trip: None,
             temporal: None,
             histories: Vec::new(),
+            pyramid: None,
+            blocks: Vec::new(),
+            marks: true,
         };
         chain.plan(ctx, steps, Vec::new())?;
         Ok(chain)
@@ -298,6 +310,7 @@ impl FilterChain {
         self.dispatches.clear();
         // A new chain starts its histories afresh.
         self.histories.clear();
+        self.blocks.clear();
         self.plan(ctx, steps, old)?;
         Ok(self)
     }
@@ -312,7 +325,47 @@ impl FilterChain {
         reuse: Vec<((&'static str, bool), Pipeline)>,
     ) -> Result<()> {
         let path = self.path;
-        for step in steps {
+        let mut at = 0;
+        while at < steps.len() {
+            let step = &steps[at];
+            at += 1;
+            if step.scale < 1.0 {
+                // Consecutive steps at the same scale: one block.
+                let mut end = at;
+                while end < steps.len() && steps[end].scale == step.scale {
+                    end += 1;
+                }
+                let inner: Vec<Step> = steps[at - 1..end]
+                    .iter()
+                    .map(|s| Step {
+                        scale: 1.0,
+                        ..s.clone()
+                    })
+                    .collect();
+                at = end;
+                let choice = match path {
+                    ExecPath::ComputeImage => PathChoice::ComputeImage,
+                    ExecPath::ComputeBuffer => PathChoice::ComputeBuffer,
+                    ExecPath::Fragment => PathChoice::Fragment,
+                };
+                let mut chain = FilterChain::from_steps(ctx, &inner, self.precision, choice)?;
+                chain.marks = false;
+                self.dispatches.push(Dispatch {
+                    pass: self.passes.len(),
+                    count: 1,
+                    pipeline: usize::MAX,
+                    history: None,
+                    block: Some(self.blocks.len()),
+                });
+                self.passes.push(Pass {
+                    step: step.clone(),
+                    iteration: 0,
+                    subpass: 0,
+                });
+                self.blocks
+                    .push(Block::new((1.0 / step.scale).round() as u32, chain));
+                continue;
+            }
             if step.filter.history {
                 // Once per frame, whatever the iterations.
                 self.dispatches.push(Dispatch {
@@ -320,6 +373,7 @@ impl FilterChain {
                     count: 1,
                     pipeline: usize::MAX,
                     history: Some(self.histories.len()),
+                    block: None,
                 });
                 self.passes.push(Pass {
                     step: step.clone(),
@@ -349,6 +403,7 @@ impl FilterChain {
                             count: 1,
                             pipeline,
                             history: None,
+                            block: None,
                         });
                         self.passes.push(Pass {
                             step: step.clone(),
@@ -365,6 +420,7 @@ impl FilterChain {
                     count,
                     pipeline,
                     history: None,
+                    block: None,
                 });
                 for _ in 0..count {
                     let iteration = step.iterations - left;
@@ -413,6 +469,9 @@ impl FilterChain {
         self.pipelines = slots.into_iter().map(|p| p.expect("built")).collect();
         if !self.histories.is_empty() && self.temporal.is_none() {
             self.temporal = Some(TemporalPass::new(ctx)?);
+        }
+        if !self.blocks.is_empty() && self.pyramid.is_none() {
+            self.pyramid = Some(PyramidPass::new(ctx)?);
         }
         Ok(())
     }
@@ -510,7 +569,9 @@ impl FilterChain {
             fr.rec().blit(picture, input);
         }
         t.upload(fr, picture, 0);
-        fr.mark(format!("{stage} upload"), 0);
+        if self.marks {
+            fr.mark(format!("{stage} upload"), 0);
+        }
         let fragment = self.path == ExecPath::Fragment;
         let (read, write) = if fragment {
             (Access::FragmentRead, Access::ColorAttachmentWrite)
@@ -522,6 +583,20 @@ impl FilterChain {
         let mut in_picture = false;
         for d in &self.dispatches {
             let pass = &self.passes[d.pass];
+            if let Some(k) = d.block {
+                if !in_picture {
+                    t.download(fr, cur, picture);
+                    in_picture = true;
+                }
+                let pyramid = self.pyramid.as_ref().expect("made with blocks");
+                self.blocks[k].record(ctx, pyramid, fr, picture, stage)?;
+                if self.marks {
+                    let label =
+                        format!("{stage}: {} at {}", pass.step.filter.name, pass.step.scale);
+                    fr.mark(label, 1);
+                }
+                continue;
+            }
             if let Some(k) = d.history {
                 if !in_picture {
                     t.download(fr, cur, picture);
@@ -531,7 +606,9 @@ impl FilterChain {
                 let temporal = self.temporal.as_ref().expect("made with history steps");
                 let params = [pass.step.params[0], pass.step.params[1]];
                 self.histories[k].record(ctx, temporal, fr, picture, input, params)?;
-                fr.mark(label(d), 1);
+                if self.marks {
+                    fr.mark(label(d), 1);
+                }
                 continue;
             }
             if in_picture {
@@ -584,13 +661,17 @@ impl FilterChain {
                     }
                 }
             }
-            fr.mark(label(d), d.count);
+            if self.marks {
+                fr.mark(label(d), d.count);
+            }
             cur = other;
         }
         if !in_picture {
             t.download(fr, cur, picture);
         }
-        fr.mark(format!("{stage} readback"), 0);
+        if self.marks {
+            fr.mark(format!("{stage} readback"), 0);
+        }
         Ok(())
     }
 

@@ -5,6 +5,7 @@
 pub mod camera;
 mod chain;
 pub mod history;
+mod pyramid;
 pub mod registry;
 mod temporal;
 
@@ -29,4 +30,7 @@ pub struct Step {
     pub iterations: u32,
     /// Parameter values in the slots the shader reads as `P(i)`.
     pub params: [f32; MAX_SLOTS],
+    /// Resolution the step runs at: 1, 0.5 or 0.25 (consecutive steps with
+    /// the same scale below 1 form one block: down once, up once).
+    pub scale: f32,
 }

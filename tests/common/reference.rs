@@ -845,13 +845,36 @@ pub fn run_float(frame: &Frame, steps: &[Step]) -> Frame {
     store(frame.width, frame.height, &px)
 }
 
-/// Every step with its iterations, in order.
+/// Every step with its iterations, in order; consecutive steps at the same
+/// scale below 1 as one pyramid block (down, the steps, joint bilateral up).
 pub fn run(frame: &Frame, steps: &[Step]) -> Frame {
     let mut f = frame.clone();
-    for s in steps {
+    let mut i = 0;
+    while i < steps.len() {
+        let s = &steps[i];
+        if s.scale < 1.0 {
+            let mut end = i + 1;
+            while end < steps.len() && steps[end].scale == s.scale {
+                end += 1;
+            }
+            let inner: Vec<Step> = steps[i..end]
+                .iter()
+                .map(|s| Step {
+                    scale: 1.0,
+                    ..s.clone()
+                })
+                .collect();
+            let factor = (1.0 / s.scale).round() as u32;
+            let guide = pyramid_down(&f, factor);
+            let small = run(&guide, &inner);
+            f = pyramid_up(&f, &guide, &small, factor);
+            i = end;
+            continue;
+        }
         for _ in 0..s.iterations {
             f = pass(&f, s);
         }
+        i += 1;
     }
     f
 }
@@ -945,4 +968,69 @@ pub fn run_sequence(frames: &[Frame], steps: &[Step]) -> Vec<Frame> {
             f
         })
         .collect()
+}
+
+/// The pyramid's way down: box mean of each f x f block (clamped), rounded
+/// half up in integers, as glsl/pyramid/down.comp.
+pub fn pyramid_down(f: &Frame, factor: u32) -> Frame {
+    let (sw, sh) = (f.width.div_ceil(factor), f.height.div_ceil(factor));
+    let mut out = Frame::new(sw, sh);
+    let n = factor * factor;
+    for y in 0..sh {
+        for x in 0..sw {
+            let mut sum = [0u32; 4];
+            for dy in 0..factor {
+                for dx in 0..factor {
+                    let p = f.pixel(
+                        (x * factor + dx).min(f.width - 1),
+                        (y * factor + dy).min(f.height - 1),
+                    );
+                    for k in 0..4 {
+                        sum[k] += p[k] as u32;
+                    }
+                }
+            }
+            out.set_pixel(x, y, sum.map(|s| ((s + n / 2) / n) as u8));
+        }
+    }
+    out
+}
+
+/// The way up: joint bilateral upsampling, as glsl/pyramid/up.comp's
+/// header states it.
+pub fn pyramid_up(guide_full: &Frame, guide: &Frame, small: &Frame, factor: u32) -> Frame {
+    let (w, h) = (guide_full.width, guide_full.height);
+    let mut out = Frame::new(w, h);
+    let unit = |p: [u8; 4]| p.map(|v| v as f32 / 255.0);
+    for y in 0..h {
+        for x in 0..w {
+            let g = unit(guide_full.pixel(x, y));
+            let u = [
+                (x as f32 + 0.5) / factor as f32 - 0.5,
+                (y as f32 + 0.5) / factor as f32 - 0.5,
+            ];
+            let c = [u[0].floor(), u[1].floor()];
+            let f = [u[0] - c[0], u[1] - c[1]];
+            let (mut sum, mut wsum) = ([0.0f32; 3], 0.0f32);
+            for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let q = (
+                    (c[0] as i32 + ox).clamp(0, small.width as i32 - 1) as u32,
+                    (c[1] as i32 + oy).clamp(0, small.height as i32 - 1) as u32,
+                );
+                let bx = if ox == 1 { f[0] } else { 1.0 - f[0] };
+                let by = if oy == 1 { f[1] } else { 1.0 - f[1] };
+                let e = unit(guide.pixel(q.0, q.1));
+                let e2: f32 = (0..3).map(|k| (e[k] - g[k]).powi(2)).sum();
+                let wr = (-e2 / (2.0 * 0.08 * 0.08)).exp() + 1e-4;
+                let s = unit(small.pixel(q.0, q.1));
+                for k in 0..3 {
+                    sum[k] += bx * by * wr * s[k];
+                }
+                wsum += bx * by * wr;
+            }
+            let px = [0, 1, 2].map(|k| ((sum[k] / wsum).clamp(0.0, 1.0) * 255.0).round() as u8);
+            out.set_pixel(x, y, [px[0], px[1], px[2], guide_full.pixel(x, y)[3]]);
+        }
+    }
+    out
 }

@@ -3,6 +3,8 @@
 //! frame rates.
 #![forbid(unsafe_code)]
 
+pub mod pyramid;
+
 use crate::demo;
 use crate::filters::{ExecPath, FilterChain, PathChoice};
 use crate::frame::Frame;
@@ -65,6 +67,12 @@ pub struct BenchOptions {
     /// --sizes applies (default there: 640x480), --frames (at least 30).
     #[arg(long)]
     pub live: bool,
+    /// Measure pyramid blocks: the thesis' mean + SNN at half resolution and
+    /// every built-in style with scaled steps, against the same steps at
+    /// full resolution (GPU ms, ratio, PSNR, SSIM); --sizes applies
+    /// (default there: 640x480,1280x720).
+    #[arg(long)]
+    pub pyramid: bool,
     /// With --tracking: also write the frames and their ground truth to this
     /// folder (for scripts/compare-opencv.py).
     #[arg(long)]
@@ -97,7 +105,7 @@ impl BenchOptions {
         if !self.sizes.is_empty() {
             return self.sizes.clone();
         }
-        let d: &[&str] = if self.objects {
+        let d: &[&str] = if self.objects || self.pyramid {
             &["640x480", "1280x720"]
         } else if self.live {
             &["640x480"]
@@ -190,7 +198,10 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
         return measure_live(gpu, o, &sizes, json);
     }
     let ctx = Context::new(gpu).context("starting Vulkan")?;
-    let result = if o.objects {
+    let result = if o.pyramid {
+        pyramid::measure(&ctx, &sizes, o.frames)
+            .and_then(|rows| write_json(json, serde_json::json!({ "pyramid": rows })))
+    } else if o.objects {
         measure_objects(&ctx, o, &sizes, json)
     } else {
         measure(&ctx, o, &sizes, json)
