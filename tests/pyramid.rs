@@ -6,7 +6,7 @@ mod common;
 use common::{diff, dump_failure, finish, reference, validating_context};
 use npr_ar::bench::pyramid::{cases, psnr, ssim};
 use npr_ar::demo;
-use npr_ar::filters::{FilterChain, PathChoice};
+use npr_ar::filters::{at_full_resolution, FilterChain, PathChoice};
 use npr_ar::frame::Frame;
 use npr_ar::style::{Precision, Step, Style};
 
@@ -62,13 +62,7 @@ fn pyramid_results_stay_close_to_full_resolution() {
     let ctx = validating_context();
     let input = demo::scene(640, 480, 3.0, 1);
     for (label, steps) in cases().unwrap() {
-        let full: Vec<Step> = steps
-            .iter()
-            .map(|s| Step {
-                scale: 1.0,
-                ..s.clone()
-            })
-            .collect();
+        let full = at_full_resolution(&steps);
         let a = gpu_run(&ctx, &full, PathChoice::Auto, &input);
         let b = gpu_run(&ctx, &steps, PathChoice::Auto, &input);
         let (p, s) = (psnr(&b, &a), ssim(&b, &a));

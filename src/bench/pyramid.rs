@@ -2,7 +2,7 @@
 //! the same steps at full resolution, cost and quality side by side.
 #![forbid(unsafe_code)]
 
-use crate::filters::{FilterChain, PathChoice};
+use crate::filters::{at_full_resolution, FilterChain, PathChoice};
 use crate::frame::Frame;
 use crate::gpu::Context;
 use crate::style::{Step, Style, BUILTIN};
@@ -100,13 +100,7 @@ pub fn measure(ctx: &Context, sizes: &[(u32, u32)], frames: u32) -> Result<Vec<s
     );
     let mut rows = Vec::new();
     for (label, steps) in cases()? {
-        let full: Vec<Step> = steps
-            .iter()
-            .map(|s| Step {
-                scale: 1.0,
-                ..s.clone()
-            })
-            .collect();
+        let full = at_full_resolution(&steps);
         for &(w, h) in sizes {
             let input = crate::demo::scene(w, h, 3.0, 1);
             let (full_ms, a) = time_chain(ctx, &full, &input, frames)?;

@@ -335,13 +335,7 @@ impl FilterChain {
                 while end < steps.len() && steps[end].scale == step.scale {
                     end += 1;
                 }
-                let inner: Vec<Step> = steps[at - 1..end]
-                    .iter()
-                    .map(|s| Step {
-                        scale: 1.0,
-                        ..s.clone()
-                    })
-                    .collect();
+                let inner = super::at_full_resolution(&steps[at - 1..end]);
                 at = end;
                 let choice = match path {
                     ExecPath::ComputeImage => PathChoice::ComputeImage,

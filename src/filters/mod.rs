@@ -34,3 +34,15 @@ pub struct Step {
     /// the same scale below 1 form one block: down once, up once).
     pub scale: f32,
 }
+
+/// The same steps, every one at full resolution (a block's own chain, and
+/// the baseline a pyramid is measured against).
+pub fn at_full_resolution(steps: &[Step]) -> Vec<Step> {
+    steps
+        .iter()
+        .map(|s| Step {
+            scale: 1.0,
+            ..s.clone()
+        })
+        .collect()
+}

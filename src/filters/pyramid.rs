@@ -133,18 +133,22 @@ impl Block {
         fr.image(picture, Access::ComputeStorageRead);
         fr.image_discard(&s.guide, Access::ComputeWrite);
         fr.image_discard(&s.small, Access::ComputeWrite);
-        let rec = fr.rec();
-        rec.bind(&pass.down.1, s.down.1);
-        rec.push_constants(&pass.down.0, &push);
-        rec.dispatch(sw.div_ceil(16), sh.div_ceil(16));
+        let run = |fr: &mut FrameRecorder<'_, '_>,
+                   p: &(PipelineLayout, Pipeline),
+                   set,
+                   w: u32,
+                   h: u32| {
+            let rec = fr.rec();
+            rec.bind(&p.1, set);
+            rec.push_constants(&p.0, &push);
+            rec.dispatch(w.div_ceil(16), h.div_ceil(16));
+        };
+        run(fr, &pass.down, s.down.1, sw, sh);
         self.chain.record(ctx, fr, &s.small, stage)?;
         fr.image(picture, Access::ComputeReadWrite);
         fr.image(&s.guide, Access::ComputeStorageRead);
         fr.image(&s.small, Access::ComputeStorageRead);
-        let rec = fr.rec();
-        rec.bind(&pass.up.1, s.up.1);
-        rec.push_constants(&pass.up.0, &push);
-        rec.dispatch(w.div_ceil(16), h.div_ceil(16));
+        run(fr, &pass.up, s.up.1, w, h);
         Ok(())
     }
 }

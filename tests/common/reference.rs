@@ -857,13 +857,7 @@ pub fn run(frame: &Frame, steps: &[Step]) -> Frame {
             while end < steps.len() && steps[end].scale == s.scale {
                 end += 1;
             }
-            let inner: Vec<Step> = steps[i..end]
-                .iter()
-                .map(|s| Step {
-                    scale: 1.0,
-                    ..s.clone()
-                })
-                .collect();
+            let inner = npr_ar::filters::at_full_resolution(&steps[i..end]);
             let factor = (1.0 / s.scale).round() as u32;
             let guide = pyramid_down(&f, factor);
             let small = run(&guide, &inner);
