@@ -142,8 +142,14 @@ fn dog_and_xdog_lines_sit_on_the_edges() {
     let disc = (120.0, 90.0, 50.0);
     let inside = |x: u32, y: u32| (x as f32 + 0.5 - disc.0).hypot(y as f32 + 0.5 - disc.1) < disc.2;
     let input = grey_frame(w, h, |x, y| if inside(x, y) { 0.55 } else { 0.9 });
-    for (filter, extra) in [("dog", ""), ("xdog", "epsilon = 0.3\n")] {
+    for (filter, extra) in [
+        ("dog", ""),
+        ("xdog", "epsilon = 0.3\n"),
+        ("dog", "flow = \"tensor\"\n"),
+        ("xdog", "epsilon = 0.3\nflow = \"tensor\"\n"),
+    ] {
         let toml = format!("[[pre]]\nfilter = \"{filter}\"\nbackground = \"white\"\n{extra}");
+        let filter = format!("{filter} {}", extra.replace('\n', " "));
         let out = run(&ctx, &toml, &input);
         let ink = |x: u32, y: u32| out.rgba[((y * w + x) * 4) as usize] < 128;
         let (mut inked, mut near) = (0, 0);
@@ -172,6 +178,60 @@ fn dog_and_xdog_lines_sit_on_the_edges() {
         assert!(near * 100 >= inked * 95, "{filter}: ink off the edge");
         assert!(covered * 100 >= boundary * 95, "{filter}: edge not inked");
     }
+    finish(ctx);
+}
+
+/// On a noisy frame the flow-guided XDoG smooths along the edges: fewer
+/// specks of ink away from the shape's edge than the plain XDoG, with the
+/// edge still inked.
+#[test]
+fn flow_xdog_has_fewer_specks_on_noise() {
+    let ctx = validating_context();
+    let (w, h) = (320, 240);
+    let disc = (160.0, 120.0, 70.0);
+    let inside = |x: u32, y: u32| (x as f32 + 0.5 - disc.0).hypot(y as f32 + 0.5 - disc.1) < disc.2;
+    let mut seed = 11u32;
+    let mut values = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let base = if inside(x, y) { 0.5 } else { 0.85 };
+            values.push(base + noise(&mut seed, 0.04));
+        }
+    }
+    let input = grey_frame(w, h, |x, y| values[(y * w + x) as usize]);
+    let mut specks = Vec::new();
+    for flow in ["off", "tensor"] {
+        let toml = format!(
+            "[[pre]]\nfilter = \"xdog\"\nbackground = \"white\"\nepsilon = 0.3\nflow = \"{flow}\"\n"
+        );
+        let out = run(&ctx, &toml, &input);
+        let ink = |x: u32, y: u32| out.rgba[((y * w + x) * 4) as usize] < 128;
+        let (mut off_edge, mut boundary, mut covered) = (0, 0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let d = to_circle(x, y, disc);
+                if ink(x, y) && d > 4.0 {
+                    off_edge += 1;
+                }
+                if d <= 0.5 {
+                    boundary += 1;
+                    let hit = (y.saturating_sub(3)..(y + 4).min(h))
+                        .any(|yy| (x.saturating_sub(3)..(x + 4).min(w)).any(|xx| ink(xx, yy)));
+                    covered += hit as u32;
+                }
+            }
+        }
+        eprintln!("xdog flow {flow}: {off_edge} ink pixels off the edge; {covered} of {boundary} edge pixels inked");
+        assert!(
+            covered * 100 >= boundary * 95,
+            "flow {flow}: edge not inked"
+        );
+        specks.push(off_edge);
+    }
+    assert!(
+        specks[1] * 3 <= specks[0],
+        "flow-guided XDoG should leave a third of the specks or fewer: {specks:?}"
+    );
     finish(ctx);
 }
 
@@ -284,5 +344,76 @@ fn hatching_ink_grows_with_darkness() {
     for pair in inks.windows(2) {
         assert!(pair[1] > pair[0] + 0.02, "{inks:?}");
     }
+    finish(ctx);
+}
+
+/// The dominant stroke direction of `out` in a window: the major
+/// eigenvector of its gradient tensor is across the strokes, so the
+/// strokes run along its normal. Radians in [0, pi).
+fn stroke_direction(out: &Frame, x0: u32, y0: u32, size: u32) -> f32 {
+    let v = |x: u32, y: u32| out.pixel(x, y)[0] as f32 / 255.0;
+    let (mut e, mut g, mut f) = (0.0, 0.0, 0.0);
+    for y in y0..y0 + size {
+        for x in x0..x0 + size {
+            let u = v(x + 1, y) - v(x - 1, y);
+            let w = v(x, y + 1) - v(x, y - 1);
+            e += u * u;
+            g += w * w;
+            f += u * w;
+        }
+    }
+    // Major eigenvector angle, then a quarter turn.
+    let across = 0.5 * (2.0 * f).atan2(e - g);
+    (across + std::f32::consts::FRAC_PI_2).rem_euclid(std::f32::consts::PI)
+}
+
+/// With `flow = "tensor"` the strokes inside a disc run along its rim;
+/// without, along the fixed angle whatever the rim does.
+#[test]
+fn flow_hatching_strokes_follow_the_edges() {
+    let ctx = validating_context();
+    let (w, h) = (320, 320);
+    let (cx, cy, r) = (160.0f32, 160.0f32, 120.0f32);
+    // Light enough for one layer of strokes (no cross-hatching).
+    let input = grey_frame(w, h, |x, y| {
+        if (x as f32 + 0.5 - cx).hypot(y as f32 + 0.5 - cy) < r {
+            0.72
+        } else {
+            1.0
+        }
+    });
+    let mut errors = Vec::new();
+    for flow in ["off", "tensor"] {
+        let toml = format!(
+            "[[pre]]\nfilter = \"hatching\"\nbackground = \"white\"\nangle = 0\nflow = \"{flow}\"\n"
+        );
+        let out = run(&ctx, &toml, &input);
+        // Windows just inside the rim, every 30 degrees.
+        let mut total = 0.0;
+        for k in 0..12 {
+            let a = (k as f32 * 30.0 + 15.0).to_radians();
+            let (wx, wy) = (cx + (r - 9.0) * a.cos(), cy + (r - 9.0) * a.sin());
+            let dir = stroke_direction(&out, wx as u32 - 6, wy as u32 - 6, 12);
+            let tangent = (a + std::f32::consts::FRAC_PI_2).rem_euclid(std::f32::consts::PI);
+            let mut err = (dir - tangent).abs();
+            err = err.min(std::f32::consts::PI - err);
+            total += err.to_degrees();
+        }
+        errors.push(total / 12.0);
+    }
+    eprintln!(
+        "hatching: mean stroke angle off the rim's tangent: fixed {:.1} deg, flow {:.1} deg",
+        errors[0], errors[1]
+    );
+    assert!(
+        errors[1] <= 15.0,
+        "flow strokes off the rim by {} degrees",
+        errors[1]
+    );
+    assert!(
+        errors[0] >= 30.0,
+        "fixed strokes should not follow the rim: {}",
+        errors[0]
+    );
     finish(ctx);
 }

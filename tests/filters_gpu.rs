@@ -242,7 +242,14 @@ fn every_builtin_style_on_every_path() {
         // by thicken and post filters).
         // Toon colours such as 0.9 * 255 = 229.5 may round either way (1 LSB)
         // anywhere; both at once are allowed.
-        assert!(d.beyond_one * 200 <= d.pixels, "style {name}: {d:?}");
+        // A flow-guided step follows the tensor of its input, so the one-step
+        // differences of the steps before it may turn a streamline or a
+        // stroke's direction bin (hatching: measured 0.66% beyond one).
+        let flow = steps
+            .iter()
+            .any(|s| s.filter.slot("flow").is_some_and(|k| s.params[k] != 0.0));
+        let allowed = if flow { 100 } else { 200 };
+        assert!(d.beyond_one * allowed <= d.pixels, "style {name}: {d:?}");
     }
     finish(ctx);
 }
@@ -316,4 +323,47 @@ fn kuwahara_matches_reference() {
     let toml = "[[pre]]\nfilter = \"kuwahara\"\nradius = 4\n";
     check("kuwahara", toml, &scene(), 1, 0.005);
     check("kuwahara-odd", toml, &odd_scene(), 1, 0.005);
+}
+
+// The flow-guided filters follow the tensor's direction through
+// discontinuous choices (the nearest pixel of a streamline step, a stroke
+// direction's bin, a stroke's end): where a float difference between GPU
+// and CPU (cos, exp, atan) falls on one, one pixel takes the other branch.
+// Measured on 640x480: 0.01% (hatching) and 0.06% (xdog, tau 20 amplifies)
+// of pixels beyond one step, the rest within one.
+fn check_flow(name: &str, toml: &str, input: &Frame) {
+    let ctx = validating_context();
+    let s = steps(toml);
+    let expected = reference::run(input, &s);
+    for path in PATHS {
+        let actual = gpu_run(&ctx, &s, path, input);
+        let d = diff(&actual, &expected);
+        let any = d.differing_pixels as f64 / d.pixels as f64;
+        let beyond = d.beyond_one as f64 / d.pixels as f64;
+        if any > 0.01 || beyond > 0.001 {
+            dump_failure(&format!("{name}-{path:?}"), &actual, &expected);
+            panic!("{name} on {path:?}: {d:?} (allowed 1% differing, 0.1% beyond one)");
+        }
+        eprintln!(
+            "{name} {path:?}: {} of {} pixels differ, {} beyond one (max {})",
+            d.differing_pixels, d.pixels, d.beyond_one, d.max
+        );
+    }
+    finish(ctx);
+}
+
+#[test]
+fn flow_dog_and_xdog_match_reference() {
+    for (f, bg) in [("dog", "image"), ("xdog", "paper")] {
+        let toml = format!("[[pre]]\nfilter = \"{f}\"\nbackground = \"{bg}\"\nflow = \"tensor\"\n");
+        check_flow(&format!("flow-{f}-{bg}"), &toml, &scene());
+        check_flow(&format!("flow-{f}-{bg}-odd"), &toml, &odd_scene());
+    }
+}
+
+#[test]
+fn flow_hatching_matches_reference() {
+    let toml = "[[pre]]\nfilter = \"hatching\"\nbackground = \"white\"\nflow = \"tensor\"\n";
+    check_flow("flow-hatching", toml, &scene());
+    check_flow("flow-hatching-odd", toml, &odd_scene());
 }

@@ -9,7 +9,20 @@
 // `tones`, says how many layers a pixel shows (mid tones stay airy); the
 // last one fades in, so the tone is continuous. Ink is multiplied over the
 // image, white or paper.
+//
+// With `flow = "tensor"` the strokes follow the edges: three passes of the
+// structure tensor (glsl/include/tensor.glsl) give the edge direction phi
+// where the structure is clear: doubled angles blended from `angle` to phi
+// by smoothstep(0.3, 0.6, A) smoothstep(1e-4, 5e-4, l1 - l2) (measured on
+// the demo frame: sensor noise A < 0.3, l1 - l2 < 1e-5; wood grain
+// 2e-5 .. 2e-4; the edges of objects 5e-4 .. 3e-2), the result snapped
+// to 12 directions 15 degrees apart, and each pixel shows the hatching of
+// its nearest direction, the two cross-faded in the middle 30% between
+// them: each pattern stays straight and unbroken (bending one frame
+// through varying angles shears it to noise), strokes turn with the edges.
+#define NPR_SAMPLE
 #include "../include/color.glsl"
+#include "../include/tensor.glsl"
 
 float stroke_hash(int a, int b, uint seed) {
     return float(npr_hash(uvec2(uint(a) + seed * 1013u, uint(b) + seed * 7919u)) >> 8u)
@@ -48,14 +61,8 @@ float hatch_layer(ivec2 p, int k, float angle, float spacing) {
     return pressure * clamp(width * 0.5 + 0.5 - abs(v - centre), 0.0, 1.0);
 }
 
-vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
-                  vec4 bl, vec4 b, vec4 br) {
-    float angle = P(0);
-    float spacing = P(1);
-    float tones = P(2);
-    int background = int(P(3));
-    float dark = 1.0 - clamp(npr_lightness(c.rgb) * 0.01, 0.0, 1.0);
-    float level = pow(dark, 1.5) * tones;
+// Light (1: none) of the first `level` layers at p.
+float hatch_light(ivec2 p, float level, float angle, float spacing) {
     float light = 1.0;
     for (int k = 0; k < 8; k++) {
         float show = clamp(level - float(k), 0.0, 1.0);
@@ -63,6 +70,45 @@ vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
             break;
         }
         light *= 1.0 - 0.8 * show * hatch_layer(p, k, angle, spacing);
+    }
+    return light;
+}
+
+vec4 filter_sample(ivec2 p) {
+    float angle = P(0);
+    float spacing = P(1);
+    float tones = P(2);
+    int background = int(P(3));
+    bool flow = int(P(4)) != 0;
+    float sigma_t = P(5);
+    if (flow && pc.subpass < 2) {
+        return tensor_passes01(p, sigma_t);
+    }
+    if (flow && pc.subpass == 2) {
+        vec3 f = tensor_flow(tensor_smooth(p, ivec2(0, 1), sigma_t));
+        float follow = smoothstep(0.3, 0.6, f.y) * smoothstep(1e-4, 5e-4, f.z);
+        return vec4(tensor_phi_encode(f.x), npr_encode16(follow));
+    }
+    // One pass without flow: its input is src_at (orig_at is not copied).
+    vec4 c = flow ? orig_at(p) : src_at(p);
+    float dark = 1.0 - clamp(npr_lightness(c.rgb) * 0.01, 0.0, 1.0);
+    float level = pow(dark, 1.5) * tones;
+    float light;
+    if (!flow) {
+        light = hatch_light(p, level, angle, spacing);
+    } else {
+        vec4 tf = src_at(p);
+        float phi = tensor_phi_decode(tf.xy);
+        float w = npr_decode16(tf.zw);
+        float a2 = radians(2.0 * angle);
+        vec2 d = mix(vec2(cos(a2), sin(a2)), vec2(cos(2.0 * phi), sin(2.0 * phi)), w);
+        float dir = degrees(0.5 * atan(d.y, d.x)) / 15.0;
+        float b0 = floor(dir);
+        float blend = smoothstep(0.35, 0.65, dir - b0);
+        light = blend < 1.0 ? hatch_light(p, level, 15.0 * b0, spacing) : 1.0;
+        if (blend > 0.0) {
+            light = mix(light, hatch_light(p, level, 15.0 * (b0 + 1.0), spacing), blend);
+        }
     }
     vec3 base = background == 0 ? c.rgb : background == 1 ? vec3(1.0) : npr_paper(p);
     return vec4(base * light, c.a);

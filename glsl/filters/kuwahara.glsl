@@ -11,74 +11,17 @@
 //   (each clamped to [0.1, 2] radius); its 8 sectors' weighted means and
 //   variances are blended with weights 1 / (1 + (255 sigma^2)^(q / 2)):
 //   the flattest sector wins, so regions flatten and edges stay.
-// Between passes the tensor travels in 32 bits: sqrt-companded E, G (11
-// bits each) and F (10 bits, signed), exact through any target format.
+// The tensor passes are glsl/include/tensor.glsl's.
 #define NPR_SAMPLE
 #include "../include/color.glsl"
-
-vec4 tensor_encode(vec3 egf) {
-    uint e = uint(round(sqrt(clamp(egf.x / 3.0, 0.0, 1.0)) * 2047.0));
-    uint g = uint(round(sqrt(clamp(egf.y / 3.0, 0.0, 1.0)) * 2047.0));
-    float f = sign(egf.z) * sqrt(clamp(abs(egf.z) / 3.0, 0.0, 1.0));
-    uint fq = uint(round((f * 0.5 + 0.5) * 1023.0));
-    uint bits = e | (g << 11) | (fq << 22);
-    return vec4(uvec4(bits, bits >> 8, bits >> 16, bits >> 24) & 255u) * (1.0 / 255.0);
-}
-
-vec3 tensor_decode(vec4 c) {
-    uvec4 b = uvec4(round(c * 255.0));
-    uint bits = b.x | (b.y << 8) | (b.z << 16) | (b.w << 24);
-    float e = float(bits & 2047u) / 2047.0;
-    float g = float((bits >> 11) & 2047u) / 2047.0;
-    float f = float(bits >> 22) / 1023.0 * 2.0 - 1.0;
-    return vec3(3.0 * e * e, 3.0 * g * g, 3.0 * sign(f) * f * f);
-}
-
-vec4 structure_tensor(ivec2 p) {
-    vec3 tl = orig_at(p + ivec2(-1, -1)).rgb;
-    vec3 t = orig_at(p + ivec2(0, -1)).rgb;
-    vec3 tr = orig_at(p + ivec2(1, -1)).rgb;
-    vec3 l = orig_at(p + ivec2(-1, 0)).rgb;
-    vec3 r = orig_at(p + ivec2(1, 0)).rgb;
-    vec3 bl = orig_at(p + ivec2(-1, 1)).rgb;
-    vec3 b = orig_at(p + ivec2(0, 1)).rgb;
-    vec3 br = orig_at(p + ivec2(1, 1)).rgb;
-    vec3 u = ((tr + 2.0 * r + br) - (tl + 2.0 * l + bl)) * 0.25;
-    vec3 v = ((bl + 2.0 * b + br) - (tl + 2.0 * t + tr)) * 0.25;
-    return tensor_encode(vec3(dot(u, u), dot(v, v), dot(u, v)));
-}
-
-vec4 smooth_tensor(ivec2 p, ivec2 dir, float sigma) {
-    int r = min(int(ceil(2.0 * sigma)), 10);
-    float k = -0.5 / (sigma * sigma);
-    vec3 sum = tensor_decode(src_at(p));
-    float wsum = 1.0;
-    for (int i = 1; i <= r; i++) {
-        float w = exp(k * float(i * i));
-        sum += w * (tensor_decode(src_at(p - dir * i)) + tensor_decode(src_at(p + dir * i)));
-        wsum += 2.0 * w;
-    }
-    vec3 g = sum / wsum;
-    if (dir.y == 0) {
-        return tensor_encode(g);
-    }
-    // Eigen-analysis of [[E, F], [F, G]]: the minor eigenvector is the
-    // direction along the edges.
-    float root = sqrt((g.y - g.x) * (g.y - g.x) + 4.0 * g.z * g.z);
-    float l1 = 0.5 * (g.x + g.y + root);
-    float l2 = 0.5 * (g.x + g.y - root);
-    vec2 t = vec2(l1 - g.x, -g.z);
-    float phi = dot(t, t) > 0.0 ? atan(t.y, t.x) : 1.5707963;
-    float a = l1 + l2 > 0.0 ? (l1 - l2) / (l1 + l2) : 0.0;
-    return vec4(npr_encode16(phi * (0.5 / 3.14159265) + 0.5), npr_encode16(a));
-}
+#include "../include/tensor.glsl"
 
 vec4 kuwahara(ivec2 p) {
     float radius = P(0);
     float q = P(1);
     float alpha = P(2);
     vec4 tf = src_at(p);
-    float phi = (npr_decode16(tf.xy) - 0.5) * (2.0 * 3.14159265);
+    float phi = tensor_phi_decode(tf.xy);
     float an = npr_decode16(tf.zw);
     float a = radius * clamp((alpha + an) / alpha, 0.1, 2.0);
     float b = radius * clamp(alpha / (alpha + an), 0.1, 2.0);
@@ -145,14 +88,12 @@ vec4 kuwahara(ivec2 p) {
 
 vec4 filter_sample(ivec2 p) {
     float sigma_t = P(3);
-    if (pc.subpass == 0) {
-        return structure_tensor(p);
-    }
-    if (pc.subpass == 1) {
-        return smooth_tensor(p, ivec2(1, 0), sigma_t);
+    if (pc.subpass < 2) {
+        return tensor_passes01(p, sigma_t);
     }
     if (pc.subpass == 2) {
-        return smooth_tensor(p, ivec2(0, 1), sigma_t);
+        vec3 f = tensor_flow(tensor_smooth(p, ivec2(0, 1), sigma_t));
+        return vec4(tensor_phi_encode(f.x), npr_encode16(f.y));
     }
     return kuwahara(p);
 }

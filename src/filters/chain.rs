@@ -388,10 +388,11 @@ impl FilterChain {
                         self.keys.len() - 1
                     }
                 };
-                if step.filter.subpasses > 1 {
+                let subpasses = step.filter.passes(&step.params);
+                if subpasses > 1 {
                     // One dispatch per subpass of the iteration.
                     let iteration = step.iterations - left;
-                    for subpass in 0..step.filter.subpasses {
+                    for subpass in 0..subpasses {
                         self.dispatches.push(Dispatch {
                             pass: self.passes.len(),
                             count: 1,
@@ -611,10 +612,12 @@ impl FilterChain {
             }
             let other = 1 - cur;
             let push = self.push_block(t, pass);
+            // A one-pass iteration reads its input as src_at: no copy.
+            let copies_original = pass.step.filter.passes(&pass.step.params) > 1;
             match &t.storage {
                 Storage::Buffers { ping, .. } => {
                     if pass.step.filter.original {
-                        if pass.subpass == 0 {
+                        if pass.subpass == 0 && copies_original {
                             fr.buffer(&ping[cur], Access::TransferRead);
                             fr.buffer(&ping[2], Access::TransferWrite);
                             fr.rec().copy_buffer(&ping[cur], &ping[2], ping[2].size());
@@ -633,7 +636,7 @@ impl FilterChain {
                 }
                 Storage::Images(ping) => {
                     if pass.step.filter.original {
-                        if pass.subpass == 0 {
+                        if pass.subpass == 0 && copies_original {
                             fr.image(&ping[cur], Access::TransferRead);
                             fr.image_discard(&ping[2], Access::TransferWrite);
                             fr.rec().blit(&ping[cur], &ping[2]);

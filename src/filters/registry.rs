@@ -45,7 +45,11 @@ pub struct FilterSpec {
     /// Passes per iteration (a separable filter: 2, x then y); each sees
     /// its index as `pc.subpass`.
     pub subpasses: u32,
-    /// Reads the iteration's input (`orig_at`) beside the previous pass.
+    /// Passes per iteration set by a choice parameter instead: its key and
+    /// the count for each of its options.
+    pub subpasses_by: Option<(&'static str, &'static [u32])>,
+    /// Reads the iteration's input (`orig_at`) beside the previous pass
+    /// (copied at the start of iterations of more than one pass).
     pub original: bool,
     /// A sampling filter (`filter_sample`): never fused in registers.
     pub sampling: bool,
@@ -61,6 +65,7 @@ const BODY: FilterSpec = FilterSpec {
     summary: "",
     params: &[],
     subpasses: 1,
+    subpasses_by: None,
     original: false,
     sampling: false,
     history: false,
@@ -88,7 +93,7 @@ const BACKGROUND: ParamSpec = choice(
 );
 
 /// The DoG parameters; only the defaults of tau, epsilon and phi differ.
-const fn dog_params(tau: f32, tau_max: f32, eps: f32, phi: f32) -> [ParamSpec; 6] {
+const fn dog_params(tau: f32, tau_max: f32, eps: f32, phi: f32) -> [ParamSpec; 9] {
     [
         float(
             "sigma",
@@ -108,8 +113,34 @@ const fn dog_params(tau: f32, tau_max: f32, eps: f32, phi: f32) -> [ParamSpec; 6
         ),
         float("phi", phi, 0.0, 1000.0, "sharpness of the ink falloff"),
         BACKGROUND,
+        FLOW,
+        SIGMA_T,
+        float(
+            "sigma_m",
+            3.0,
+            0.5,
+            6.0,
+            "with flow: smoothing along the edges, pixels",
+        ),
     ]
 }
+
+/// Lines or strokes along a fixed frame, or along the image's structure
+/// (the smoothed structure tensor: three more passes).
+const FLOW: ParamSpec = choice(
+    "flow",
+    &["off", "tensor"],
+    0,
+    "follow the edges (the smoothed structure tensor): connected lines, curved strokes",
+);
+
+const SIGMA_T: ParamSpec = float(
+    "sigma_t",
+    2.0,
+    0.5,
+    5.0,
+    "smoothing of the structure tensor, pixels",
+);
 
 const fn float(
     key: &'static str,
@@ -240,6 +271,7 @@ pub const FILTERS: &[FilterSpec] = &[
             ),
         ],
         subpasses: 3,
+        subpasses_by: None,
         original: true,
         sampling: true,
         history: false,
@@ -249,6 +281,7 @@ pub const FILTERS: &[FilterSpec] = &[
         summary: "difference-of-Gaussians lines (2006): soft ink along edges",
         params: &dog_params(0.98, 1.0, 0.0, 100.0),
         subpasses: 3,
+        subpasses_by: Some(("flow", &[3, 5])),
         original: true,
         sampling: true,
         history: false,
@@ -258,6 +291,7 @@ pub const FILTERS: &[FilterSpec] = &[
         summary: "extended difference of Gaussians (2012): pencil and ink looks",
         params: &dog_params(20.0, 100.0, 0.4, 6.0),
         subpasses: 3,
+        subpasses_by: Some(("flow", &[3, 5])),
         original: true,
         sampling: true,
         history: false,
@@ -296,15 +330,10 @@ pub const FILTERS: &[FilterSpec] = &[
                 10.0,
                 "how far the ellipse stretches along edges (small: more)",
             ),
-            float(
-                "sigma_t",
-                2.0,
-                0.5,
-                5.0,
-                "smoothing of the structure tensor, pixels",
-            ),
+            SIGMA_T,
         ],
         subpasses: 4,
+        subpasses_by: None,
         original: true,
         sampling: true,
         history: false,
@@ -356,7 +385,19 @@ pub const FILTERS: &[FilterSpec] = &[
                 2,
                 "what the strokes are drawn on",
             ),
+            FLOW,
+            float(
+                "sigma_t",
+                4.0,
+                0.5,
+                5.0,
+                "with flow: smoothing of the structure tensor, pixels",
+            ),
         ],
+        subpasses: 1,
+        subpasses_by: Some(("flow", &[1, 4])),
+        original: true,
+        sampling: true,
         ..BODY
     },
     FilterSpec {
@@ -389,6 +430,31 @@ pub fn find(name: &str) -> Option<&'static FilterSpec> {
 
 pub fn names() -> Vec<&'static str> {
     FILTERS.iter().map(|f| f.name).collect()
+}
+
+impl FilterSpec {
+    /// The first `P()` slot of parameter `key`.
+    pub fn slot(&self, key: &str) -> Option<usize> {
+        let mut slot = 0;
+        for p in self.params {
+            if p.key == key {
+                return Some(slot);
+            }
+            slot += slots(&p.kind);
+        }
+        None
+    }
+
+    /// Passes per iteration with these parameter values.
+    pub fn passes(&self, params: &[f32]) -> u32 {
+        match self.subpasses_by {
+            Some((key, counts)) => {
+                let choice = self.slot(key).map_or(0, |s| params[s] as usize);
+                counts[choice.min(counts.len() - 1)]
+            }
+            None => self.subpasses,
+        }
+    }
 }
 
 /// Float slots a parameter occupies in the shader's `P()` array.

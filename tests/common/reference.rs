@@ -373,33 +373,158 @@ fn dog_blur(px: &[Px], w: u32, h: u32, sigma: f32, k: f32, horizontal: bool) -> 
     out
 }
 
+/// The DoG filters' response S from the two blurs.
+fn dog_response([g1, g2]: [f32; 2], tau: f32, extended: bool) -> f32 {
+    if extended {
+        (1.0 + tau) * g1 - tau * g2
+    } else {
+        g1 - tau * g2
+    }
+}
+
+/// The DoG filters' ink for response `s` over pixel `c` at (x, y).
+fn dog_ink_px(s: f32, c: Px, x: i32, y: i32, p: &[f32]) -> Px {
+    let (eps, phi, background) = (p[3], p[4], p[5] as u32);
+    let ink = if s >= eps {
+        1.0
+    } else {
+        1.0 + (phi * (s - eps)).tanh()
+    };
+    let bg = match background {
+        0 => [c[0], c[1], c[2]],
+        1 => [1.0; 3],
+        _ => paper(x, y),
+    };
+    [bg[0] * ink, bg[1] * ink, bg[2] * ink, c[3]]
+}
+
 /// The DoG filters' ink from the two blurs, over `orig`.
 fn dog_ink(blur: &[[f32; 2]], orig: &[Px], w: u32, h: u32, p: &[f32], extended: bool) -> Vec<Px> {
-    let (tau, eps, phi, background) = (p[2], p[3], p[4], p[5] as u32);
     let mut out = Vec::with_capacity(blur.len());
     for y in 0..h as i32 {
         for x in 0..w as i32 {
-            let [g1, g2] = blur[(y * w as i32 + x) as usize];
-            let s = if extended {
-                (1.0 + tau) * g1 - tau * g2
-            } else {
-                g1 - tau * g2
-            };
-            let ink = if s >= eps {
-                1.0
-            } else {
-                1.0 + (phi * (s - eps)).tanh()
-            };
-            let c = at(orig, w, h, x, y);
-            let bg = match background {
-                0 => [c[0], c[1], c[2]],
-                1 => [1.0; 3],
-                _ => paper(x, y),
-            };
-            out.push([bg[0] * ink, bg[1] * ink, bg[2] * ink, c[3]]);
+            let s = dog_response(blur[(y * w as i32 + x) as usize], p[2], extended);
+            out.push(dog_ink_px(s, at(orig, w, h, x, y), x, y, p));
         }
     }
     out
+}
+
+fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// The flow-guided DoG of xdog.glsl (`flow = "tensor"`): the tensor's
+/// edge direction and the lightness, both Gaussians across the edges,
+/// line integral convolution along them, then the ink.
+mod flow_dog {
+    use super::{at, color, decode16, dog_ink_px, dog_radius, dog_response, encode16, tensor, Px};
+
+    /// The bilinear zw value of packed pixels at x (pixel centres on
+    /// integers) and the nearest pixel's phi.
+    fn sample(px: &[Px], w: u32, h: u32, x: [f32; 2]) -> (f32, f32) {
+        let f0 = [x[0].floor(), x[1].floor()];
+        let (i, j) = (f0[0] as i32, f0[1] as i32);
+        let f = [x[0] - f0[0], x[1] - f0[1]];
+        let a = at(px, w, h, i, j);
+        let b = at(px, w, h, i + 1, j);
+        let c = at(px, w, h, i, j + 1);
+        let d = at(px, w, h, i + 1, j + 1);
+        let near = match (f[0] < 0.5, f[1] < 0.5) {
+            (true, true) => a,
+            (false, true) => b,
+            (true, false) => c,
+            (false, false) => d,
+        };
+        let z = |p: Px| decode16([p[2], p[3]]);
+        let top = z(a) + (z(b) - z(a)) * f[0];
+        let bottom = z(c) + (z(d) - z(c)) * f[0];
+        (
+            top + (bottom - top) * f[1],
+            tensor::phi_decode([near[0], near[1]]),
+        )
+    }
+
+    fn tangent(e: Px) -> [f32; 2] {
+        let (s, c) = tensor::phi_decode([e[0], e[1]]).sin_cos();
+        [c, s]
+    }
+
+    pub fn run(px: &[Px], w: u32, h: u32, p: &[f32], extended: bool) -> Vec<Px> {
+        let (sigma, k, tau, sigma_t, sigma_m) = (p[0], p[1], p[2], p[7], p[8]);
+        let sy = tensor::smoothed(px, w, h, sigma_t);
+        let flow: Vec<Px> = sy
+            .iter()
+            .zip(px)
+            .map(|(g, c)| {
+                let e = tensor::phi_encode(tensor::flow(*g)[0]);
+                let l = encode16(color::lightness([c[0], c[1], c[2]]) * 0.01);
+                [e[0], e[1], l[0], l[1]]
+            })
+            .collect();
+        let r = dog_radius(sigma, k);
+        let kk = [-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma)];
+        let mut across = Vec::with_capacity(px.len());
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let here = at(&flow, w, h, x, y);
+                let t = tangent(here);
+                let n = [-t[1], t[0]];
+                let l0 = decode16([here[2], here[3]]);
+                let (mut sum, mut wsum) = ([l0; 2], [1.0f32; 2]);
+                let (fx, fy) = (x as f32, y as f32);
+                for i in 1..=r {
+                    let fi = i as f32;
+                    let l = sample(&flow, w, h, [fx - n[0] * fi, fy - n[1] * fi]).0
+                        + sample(&flow, w, h, [fx + n[0] * fi, fy + n[1] * fi]).0;
+                    for j in 0..2 {
+                        let wt = (kk[j] * (i * i) as f32).exp();
+                        sum[j] += wt * l;
+                        wsum[j] += 2.0 * wt;
+                    }
+                }
+                let s = dog_response([sum[0] / wsum[0], sum[1] / wsum[1]], tau, extended);
+                let e = encode16((s + 4.0) * 0.125);
+                across.push([here[0], here[1], e[0], e[1]]);
+            }
+        }
+        let steps = ((2.0 * sigma_m).ceil() as i32).min(12);
+        let km = -0.5 / (sigma_m * sigma_m);
+        let last = [(w - 1) as f32, (h - 1) as f32];
+        let mut out = Vec::with_capacity(px.len());
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let here = at(&across, w, h, x, y);
+                let t = tangent(here);
+                let mut sum = decode16([here[2], here[3]]);
+                let mut wsum = 1.0;
+                for side in 0..2 {
+                    let mut v = if side == 0 { t } else { [-t[0], -t[1]] };
+                    let mut pos = [x as f32, y as f32];
+                    for i in 1..=steps {
+                        pos = [pos[0] + v[0], pos[1] + v[1]];
+                        if pos[0] < 0.0 || pos[1] < 0.0 || pos[0] > last[0] || pos[1] > last[1] {
+                            break;
+                        }
+                        let wt = (km * (i * i) as f32).exp();
+                        let (sv, phi) = sample(&across, w, h, pos);
+                        sum += wt * sv;
+                        wsum += wt;
+                        let (sn, cs) = phi.sin_cos();
+                        v = if cs * v[0] + sn * v[1] < 0.0 {
+                            [-cs, -sn]
+                        } else {
+                            [cs, sn]
+                        };
+                    }
+                }
+                let s = (sum / wsum) * 8.0 - 4.0;
+                out.push(dog_ink_px(s, at(px, w, h, x, y), x, y, p));
+            }
+        }
+        out
+    }
 }
 
 /// Soft luminance quantization, as quantize.glsl.
@@ -513,9 +638,9 @@ mod halftone {
 }
 
 /// Hatching from the tonal art map, written from the registry's
-/// description and `glsl/filters/hatching.glsl`'s header.
-fn hatching(c: Px, x: i32, y: i32, p: &[f32]) -> Px {
-    let (angle, spacing, tones, background) = (p[0], p[1], p[2], p[3] as u32);
+/// description and `glsl/filters/hatching.glsl`'s header: the light left
+/// by the first `level` layers of strokes along `angle` at (x, y).
+fn hatch_light(x: i32, y: i32, level: f32, angle: f32, spacing: f32) -> f32 {
     let rnd = |a: i32, b: i32, seed: u32| {
         (hash(
             (a as u32).wrapping_add(seed.wrapping_mul(1013)),
@@ -550,8 +675,6 @@ fn hatching(c: Px, x: i32, y: i32, p: &[f32]) -> Px {
         let pressure = 0.55 + 0.45 * (std::f32::consts::PI * t).sin();
         pressure * (width * 0.5 + 0.5 - (v - centre).abs()).clamp(0.0, 1.0)
     };
-    let dark = 1.0 - (color::lightness([c[0], c[1], c[2]]) * 0.01).clamp(0.0, 1.0);
-    let level = dark.powf(1.5) * tones;
     let mut light = 1.0;
     for k in 0..8 {
         let show = (level - k as f32).clamp(0.0, 1.0);
@@ -560,19 +683,72 @@ fn hatching(c: Px, x: i32, y: i32, p: &[f32]) -> Px {
         }
         light *= 1.0 - 0.8 * show * layer(k);
     }
-    let base = match background {
-        0 => [c[0], c[1], c[2]],
-        1 => [1.0; 3],
-        _ => paper(x, y),
-    };
-    [base[0] * light, base[1] * light, base[2] * light, c[3]]
+    light
 }
 
-/// The anisotropic Kuwahara filter, written from the 2009 and 2010 papers
-/// as glsl/filters/kuwahara.glsl's header states them, with its 32-bit
-/// tensor packing mirrored so the intermediates agree.
-mod kuwahara {
-    use super::{at, decode16, encode16, Px};
+/// Hatching over the whole frame; with `flow = "tensor"` (p[4]) the
+/// strokes turn with the smoothed structure tensor (sigma_t = p[5]).
+fn hatching(px: &[Px], w: u32, h: u32, p: &[f32]) -> Vec<Px> {
+    let (angle, spacing, tones, background) = (p[0], p[1], p[2], p[3] as u32);
+    let follow: Option<Vec<Px>> = (p[4] != 0.0).then(|| {
+        tensor::smoothed(px, w, h, p[5])
+            .into_iter()
+            .map(|g| {
+                let [phi, an, d] = tensor::flow(g);
+                let e = tensor::phi_encode(phi);
+                let wt = encode16(smoothstep(0.3, 0.6, an) * smoothstep(1e-4, 5e-4, d));
+                [e[0], e[1], wt[0], wt[1]]
+            })
+            .collect()
+    });
+    let mut out = Vec::with_capacity(px.len());
+    for y in 0..h as i32 {
+        for x in 0..w as i32 {
+            let c = at(px, w, h, x, y);
+            let dark = 1.0 - (color::lightness([c[0], c[1], c[2]]) * 0.01).clamp(0.0, 1.0);
+            let level = dark.powf(1.5) * tones;
+            let light = match &follow {
+                None => hatch_light(x, y, level, angle, spacing),
+                Some(f) => {
+                    let e = at(f, w, h, x, y);
+                    let phi = tensor::phi_decode([e[0], e[1]]);
+                    let wt = decode16([e[2], e[3]]);
+                    let a2 = (2.0 * angle).to_radians();
+                    let mix = |a: f32, b: f32| a * (1.0 - wt) + b * wt;
+                    let d = [
+                        mix(a2.cos(), (2.0 * phi).cos()),
+                        mix(a2.sin(), (2.0 * phi).sin()),
+                    ];
+                    let dir = (0.5 * d[1].atan2(d[0])).to_degrees() / 15.0;
+                    let b0 = dir.floor();
+                    let blend = smoothstep(0.35, 0.65, dir - b0);
+                    let mut light = if blend < 1.0 {
+                        hatch_light(x, y, level, 15.0 * b0, spacing)
+                    } else {
+                        1.0
+                    };
+                    if blend > 0.0 {
+                        let l1 = hatch_light(x, y, level, 15.0 * (b0 + 1.0), spacing);
+                        light = light * (1.0 - blend) + l1 * blend;
+                    }
+                    light
+                }
+            };
+            let base = match background {
+                0 => [c[0], c[1], c[2]],
+                1 => [1.0; 3],
+                _ => paper(x, y),
+            };
+            out.push([base[0] * light, base[1] * light, base[2] * light, c[3]]);
+        }
+    }
+    out
+}
+
+/// The smoothed structure tensor of glsl/include/tensor.glsl, with its
+/// 32-bit packing between passes mirrored so the intermediates agree.
+mod tensor {
+    use super::{at, Px};
 
     /// The tensor as the packed 11/11/10 bits carry it.
     fn quantize(egf: [f32; 3]) -> [f32; 3] {
@@ -614,8 +790,8 @@ mod kuwahara {
         out
     }
 
-    pub fn run(px: &[Px], w: u32, h: u32, p: &[f32]) -> Vec<Px> {
-        let (radius, q, alpha, sigma_t) = (p[0], p[1], p[2], p[3]);
+    /// The tensor of the RGB Sobel derivatives, smoothed x then y.
+    pub fn smoothed(px: &[Px], w: u32, h: u32, sigma_t: f32) -> Vec<[f32; 3]> {
         let mut tensor = Vec::with_capacity(px.len());
         for y in 0..h as i32 {
             for x in 0..w as i32 {
@@ -639,29 +815,54 @@ mod kuwahara {
             .into_iter()
             .map(quantize)
             .collect();
-        let sy = smooth(&sx, w, h, sigma_t, false);
+        smooth(&sx, w, h, sigma_t, false)
+    }
+
+    /// (phi along the edges, anisotropy A, l1 - l2) of a smoothed tensor.
+    pub fn flow([e, g, f]: [f32; 3]) -> [f32; 3] {
+        let root = ((g - e) * (g - e) + 4.0 * f * f).sqrt();
+        let (l1, l2) = (0.5 * (e + g + root), 0.5 * (e + g - root));
+        let t = [l1 - e, -f];
+        let phi = if t[0] * t[0] + t[1] * t[1] > 0.0 {
+            t[1].atan2(t[0])
+        } else {
+            std::f32::consts::FRAC_PI_2
+        };
+        let an = if l1 + l2 > 0.0 {
+            (l1 - l2) / (l1 + l2)
+        } else {
+            0.0
+        };
+        [phi, an, l1 - l2]
+    }
+
+    /// phi through its 16-bit encoding.
+    pub fn phi_encode(phi: f32) -> [f32; 2] {
+        super::encode16(phi * (0.5 / std::f32::consts::PI) + 0.5)
+    }
+
+    pub fn phi_decode(e: [f32; 2]) -> f32 {
+        (super::decode16(e) - 0.5) * 2.0 * std::f32::consts::PI
+    }
+}
+
+/// The anisotropic Kuwahara filter, written from the 2009 and 2010 papers
+/// as glsl/filters/kuwahara.glsl's header states them.
+mod kuwahara {
+    use super::{at, decode16, encode16, tensor, Px};
+
+    pub fn run(px: &[Px], w: u32, h: u32, p: &[f32]) -> Vec<Px> {
+        let (radius, q, alpha, sigma_t) = (p[0], p[1], p[2], p[3]);
+        let sy = tensor::smoothed(px, w, h, sigma_t);
         let pi = std::f32::consts::PI;
         let zeta = 2.0 / radius;
         let eta = (zeta + (pi / 8.0).cos()) / (pi / 8.0).sin().powi(2);
         let mut out = Vec::with_capacity(px.len());
         for y in 0..h as i32 {
             for x in 0..w as i32 {
-                let [e, g, f] = sy[y as usize * w as usize + x as usize];
-                let root = ((g - e) * (g - e) + 4.0 * f * f).sqrt();
-                let (l1, l2) = (0.5 * (e + g + root), 0.5 * (e + g - root));
-                let t = [l1 - e, -f];
-                let phi = if t[0] * t[0] + t[1] * t[1] > 0.0 {
-                    t[1].atan2(t[0])
-                } else {
-                    std::f32::consts::FRAC_PI_2
-                };
-                let an = if l1 + l2 > 0.0 {
-                    (l1 - l2) / (l1 + l2)
-                } else {
-                    0.0
-                };
+                let [phi, an, _] = tensor::flow(sy[y as usize * w as usize + x as usize]);
                 // Through the 16-bit encoding of the third pass.
-                let phi = (decode16(encode16(phi * (0.5 / pi) + 0.5)) - 0.5) * 2.0 * pi;
+                let phi = tensor::phi_decode(tensor::phi_encode(phi));
                 let an = decode16(encode16(an));
                 let a = radius * ((alpha + an) / alpha).clamp(0.1, 2.0);
                 let b = radius * (alpha / (alpha + an)).clamp(0.1, 2.0);
@@ -750,6 +951,7 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
             let x = round8(bilateral(&lab, &px, w, h, p[0], p[1], true));
             bilateral(&x, &px, w, h, p[0], p[1], false)
         }
+        "dog" | "xdog" if p[6] != 0.0 => flow_dog::run(&px, w, h, p, step.filter.name == "xdog"),
         "dog" | "xdog" => {
             let light: Vec<Px> = px
                 .iter()
@@ -769,6 +971,7 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
             dog_ink(&blur, &px, w, h, p, step.filter.name == "xdog")
         }
         "kuwahara" => kuwahara::run(&px, w, h, p),
+        "hatching" => hatching(&px, w, h, p),
         "halftone" => (0..h as i32)
             .flat_map(|y| (0..w as i32).map(move |x| (x, y)))
             .map(|(x, y)| halftone::pixel(&px, w, h, x, y, p))
@@ -803,7 +1006,6 @@ pub fn pass(frame: &Frame, step: &Step) -> Frame {
                 "toon" => toon(n[4], p3(p, 0), p3(p, 3)),
                 "gooch" => gooch(n[4], p3(p, 0), p3(p, 3), p3(p, 6), p[9], p[10]),
                 "quantize" => quantize(n[4], p[0], p[1]),
-                "hatching" => hatching(n[4], x as i32, y as i32, p),
                 other => panic!("no CPU reference for filter {other}"),
             });
         }
