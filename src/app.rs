@@ -579,8 +579,12 @@ pub struct MarkerSheetOptions {
 /// Options of `npr-ar markers train`.
 #[derive(Clone, Debug, clap::Args)]
 pub struct TrainOptions {
-    /// An image showing the marker.
+    /// An image showing the marker (with or without a white margin).
     pub image: String,
+    /// The image is the marker's inner picture alone (as AR.js's trainer
+    /// takes it), without the black border.
+    #[arg(long)]
+    pub inner: bool,
     #[arg(short, long)]
     pub output: String,
     #[arg(long)]
@@ -723,7 +727,11 @@ pub fn train_pattern(o: &TrainOptions) -> Result<String> {
     let name = path
         .file_stem()
         .map_or("pattern".into(), |s| s.to_string_lossy().into_owned());
-    let p = crate::tracking::template::train(&frame, image)?;
+    let p = if o.inner {
+        crate::tracking::template::train_inner(&frame, image)?
+    } else {
+        crate::tracking::template::train(&frame, image)?
+    };
     out.write_whole(
         crate::tracking::template::Pattern { name, ..p }
             .to_patt()

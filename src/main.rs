@@ -69,8 +69,9 @@ struct StylesOptions {
 enum MarkersCommand {
     /// A sheet of AprilTags (or template markers) at exact physical size (PDF, SVG or PNG).
     Generate(app::MarkerSheetOptions),
-    /// Make an ARToolKit .patt from an image showing the marker (black
-    /// border of 25% of its side around the picture, on a light background).
+    /// Make an ARToolKit .patt (ARToolKit's and AR.js's block order) from an
+    /// image showing the marker (black border of 25% of its side around the
+    /// picture, white margin or none), or from the inner picture (--inner).
     Train(app::TrainOptions),
 }
 

@@ -64,6 +64,91 @@ fn patt_round_trip_and_bad_files() {
     assert!(e.contains("line 1") || e.contains("line"), "{e}");
 }
 
+/// A 16x16 RGB sample turned a quarter counter-clockwise: (x, y) of the
+/// result comes from (s-1-y, x) of the source.
+fn turn_ccw(p: &[f32]) -> Vec<f32> {
+    let s = PATT_SIZE;
+    let mut out = vec![0.0; p.len()];
+    for y in 0..s {
+        for x in 0..s {
+            for c in 0..3 {
+                out[(y * s + x) * 3 + c] = p[(x * s + (s - 1 - y)) * 3 + c];
+            }
+        }
+    }
+    out
+}
+
+/// A .patt in ARToolKit's block order (arPattSave, and AR.js's trainer:
+/// block k is the sample turned k quarter turns counter-clockwise, B, G, R
+/// matrices): read and written the way ARToolKit does.
+#[test]
+fn patt_blocks_are_in_artoolkits_order() {
+    let sample = glyph(2);
+    let mut blocks = vec![sample.clone()];
+    for k in 1..4 {
+        let next = turn_ccw(&blocks[k - 1]);
+        blocks.push(next);
+    }
+    let mut text = String::new();
+    for b in &blocks {
+        for c in [2, 1, 0] {
+            for y in 0..PATT_SIZE {
+                let row: Vec<String> = (0..PATT_SIZE)
+                    .map(|x| format!("{}", b[(y * PATT_SIZE + x) * 3 + c] as i32))
+                    .collect();
+                text += &row.join(" ");
+                text.push('\n');
+            }
+        }
+        text.push('\n');
+    }
+    let ours = Pattern::from_sample("glyph", sample);
+    let read = Pattern::parse(&text, "artoolkit.patt").unwrap();
+    assert_eq!(
+        read.orientations, ours.orientations,
+        "blocks read in ARToolKit's turn"
+    );
+    let written: Vec<f32> = ours
+        .to_patt()
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
+    let expected: Vec<f32> = text
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
+    assert_eq!(written, expected, "blocks written in ARToolKit's turn");
+}
+
+fn mean_difference(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>() / a.len() as f32
+}
+
+/// A marker image cut at its black border (no white margin), and the inner
+/// picture alone (`--inner`), train the same pattern as the full marker.
+#[test]
+fn training_without_a_margin_and_from_the_inner_picture() {
+    let p = Pattern::from_sample("glyph", glyph(2));
+    let bare = template::marker_image(&p, 160, 0);
+    let trained = template::train(&bare, "bare").unwrap();
+    let d = mean_difference(&trained.orientations[0], &p.orientations[0]);
+    assert!(d < 6.0, "no margin: mean difference {d}");
+    // The inner half of the marker, upscaled 5x by the marker image.
+    let mut inner = Frame::new(80, 80);
+    for y in 0..80 {
+        for x in 0..80 {
+            inner.set_pixel(x, y, bare.pixel(x + 40, y + 40));
+        }
+    }
+    let trained = template::train_inner(&inner, "inner").unwrap();
+    assert_eq!(trained.orientations, p.orientations, "inner picture");
+    assert!(template::train_inner(&Frame::new(8, 8), "tiny.png")
+        .unwrap_err()
+        .to_string()
+        .contains("tiny.png"));
+}
+
 #[test]
 fn training_from_an_image_recovers_the_pattern() {
     let p = Pattern::from_sample("glyph", glyph(1));

@@ -1,8 +1,12 @@
 //! ARToolKit template markers: a black square whose inner half carries a
 //! picture, matched by normalised correlation against a trained `.patt`
 //! (the format of ARToolKit and AR.js: 4 orientations x 3 colour matrices
-//! B, G, R of 16x16 values 0..255; orientation k is the pattern turned k
-//! quarter turns clockwise).
+//! B, G, R of 16x16 values 0..255; file block k is the pattern turned k
+//! quarter turns counter-clockwise, as ARToolKit's arPattSave and AR.js's
+//! trainer write it; checked against ARToolKit 5 itself by
+//! scripts/compare-artoolkit-patt.py). In memory, orientation k is the
+//! pattern turned k quarter turns clockwise: file block k is orientation
+//! (4 - k) % 4.
 //!
 //! Squares are found here, not by the AprilTag decoder: adaptive threshold,
 //! dark connected components, a quadrilateral from each component's convex
@@ -75,7 +79,8 @@ impl Pattern {
         }
         let mut orientations: [Vec<f32>; 4] = Default::default();
         for (k, o) in orientations.iter_mut().enumerate() {
-            let block = &values[k * N..(k + 1) * N];
+            let b = (4 - k) % 4;
+            let block = &values[b * N..(b + 1) * N];
             *o = vec![0.0; N];
             // File order: B, G, R matrices; ours: interleaved R, G, B.
             for c in 0..3 {
@@ -104,7 +109,8 @@ impl Pattern {
 
     pub fn to_patt(&self) -> String {
         let mut s = String::new();
-        for o in &self.orientations {
+        for b in 0..4 {
+            let o = &self.orientations[(4 - b) % 4];
             for c in [2, 1, 0] {
                 for y in 0..PATT_SIZE {
                     let row: Vec<String> = (0..PATT_SIZE)
@@ -503,19 +509,25 @@ pub struct TemplateDetector {
 }
 
 impl TemplateDetector {
+    /// The best (correlation, pattern, orientation) for a sample.
+    pub fn best_match(&self, sample: &[f32]) -> (f32, usize, usize) {
+        let mut best = (0.0f32, 0usize, 0usize);
+        for (pi, p) in self.patterns.iter().enumerate() {
+            for (k, o) in p.orientations.iter().enumerate() {
+                let c = correlation(sample, o);
+                if c > best.0 {
+                    best = (c, pi, k);
+                }
+            }
+        }
+        best
+    }
+
     pub fn detect(&self, frame: &Frame) -> Vec<Detection> {
         let mut out = Vec::new();
         for sq in find_squares(frame) {
             let sample = sample_pattern(frame, &sq.corners);
-            let mut best = (0.0f32, 0usize, 0usize);
-            for (pi, p) in self.patterns.iter().enumerate() {
-                for (k, o) in p.orientations.iter().enumerate() {
-                    let c = correlation(&sample, o);
-                    if c > best.0 {
-                        best = (c, pi, k);
-                    }
-                }
-            }
+            let best = self.best_match(&sample);
             if best.0 >= self.threshold {
                 let (_, pi, k) = best;
                 // Sampled = canonical turned k quarter turns clockwise, so the
@@ -538,7 +550,19 @@ impl TemplateDetector {
 }
 
 /// Trains a pattern from an image showing the marker (the largest square).
+/// The image may end at the black border (a marker file without a white
+/// margin): it is framed in white first, so the border still reads as a
+/// square and not as the background.
 pub fn train(frame: &Frame, name: &str) -> Result<Pattern, TrackingError> {
+    let pad = (frame.width.max(frame.height) / 8).max(4);
+    let mut framed = Frame::new(frame.width + 2 * pad, frame.height + 2 * pad);
+    framed.rgba.fill(255);
+    for y in 0..frame.height {
+        let src = &frame.rgba[(y * frame.width * 4) as usize..((y + 1) * frame.width * 4) as usize];
+        let at = (((y + pad) * framed.width + pad) * 4) as usize;
+        framed.rgba[at..at + src.len()].copy_from_slice(src);
+    }
+    let frame = &framed;
     let squares = find_squares(frame);
     let area = |s: &Square| {
         let c = &s.corners;
@@ -546,7 +570,7 @@ pub fn train(frame: &Frame, name: &str) -> Result<Pattern, TrackingError> {
             .abs()
     };
     let sq = squares.iter().max_by(|a, b| area(a).total_cmp(&area(b))).ok_or_else(|| {
-        TrackingError::Invalid(format!("{name}: no black square found (the marker needs a dark border of 25% of its side on a light background)"))
+        TrackingError::Invalid(format!("{name}: no black square found (the marker needs a dark border of 25% of its side; for the inner picture alone use --inner)"))
     })?;
     // Start from the corner nearest the image's top-left, so an upright
     // marker picture trains as orientation 0.
@@ -557,6 +581,37 @@ pub fn train(frame: &Frame, name: &str) -> Result<Pattern, TrackingError> {
         .unwrap();
     let corners = std::array::from_fn(|i| sq.corners[(i + k) % 4]);
     Ok(Pattern::from_sample(name, sample_pattern(frame, &corners)))
+}
+
+/// Trains a pattern from the marker's inner picture alone (as AR.js's
+/// trainer takes it): the whole image, area-averaged to 16x16.
+pub fn train_inner(frame: &Frame, name: &str) -> Result<Pattern, TrackingError> {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    if w < PATT_SIZE || h < PATT_SIZE {
+        return Err(TrackingError::Invalid(format!(
+            "{name}: {w}x{h} is smaller than the pattern's {PATT_SIZE}x{PATT_SIZE} cells"
+        )));
+    }
+    let mut rgb = vec![0.0f32; N];
+    for cy in 0..PATT_SIZE {
+        let (y0, y1) = (cy * h / PATT_SIZE, (cy + 1) * h / PATT_SIZE);
+        for cx in 0..PATT_SIZE {
+            let (x0, x1) = (cx * w / PATT_SIZE, (cx + 1) * w / PATT_SIZE);
+            let mut acc = [0.0f64; 3];
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    for (c, a) in acc.iter_mut().enumerate() {
+                        *a += frame.rgba[(y * w + x) * 4 + c] as f64;
+                    }
+                }
+            }
+            let n = ((y1 - y0) * (x1 - x0)) as f64;
+            for c in 0..3 {
+                rgb[(cy * PATT_SIZE + cx) * 3 + c] = (acc[c] / n) as f32;
+            }
+        }
+    }
+    Ok(Pattern::from_sample(name, rgb))
 }
 
 /// An ARToolKit-style marker image: black border (25% each side) around the
