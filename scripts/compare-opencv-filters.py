@@ -8,7 +8,8 @@ cv2.stylization (its edge-preserving abstraction) and cv2.xphoto.oilPainting
 GPU time of npr-ar's bilateral and kuwahara iterations and of the
 abstraction and comic styles' steps from `npr-ar bench --json` (GPU
 timestamps, filters only); halftone, hatching and xdog have no OpenCV
-counterpart and are listed alone. OpenCV runs with its
+counterpart and are listed alone (xdog and hatching also flow-guided,
+`flow = "tensor"`). OpenCV runs with its
 default threads, as lavapipe uses every core.
 Needs python3-opencv (apt) and a release build. Usage:
 scripts/compare-opencv-filters.py [WxH]
@@ -41,7 +42,8 @@ with tempfile.TemporaryDirectory() as tmp:
     img = cv2.resize(cv2.imread(os.path.join(tmp, "0010.png")), (w, h))
     rows = []
     runs = [("bilateral", "1"), ("bilateral", "2"), ("bilateral", "3"), ("dog", "1"), ("quantize", "1"),
-            ("kuwahara", "1"), ("halftone", "1"), ("hatching", "1"), ("xdog", "1")]
+            ("kuwahara", "1"), ("halftone", "1"), ("hatching", "1"), ("xdog", "1"),
+            ("xdog:flow=tensor", "1"), ("hatching:flow=tensor", "1")]
     for filters, iterations in runs:
         out = os.path.join(tmp, "b.json")
         subprocess.run([exe, "bench", "--sizes", size, "--filters", filters, "--iterations", iterations,
@@ -72,6 +74,6 @@ print(f"abstraction as shipped:    npr-ar {shipped:8.2f} ms   cv2.stylization   
 print(f"kuwahara, one iteration:   npr-ar {ours[('kuwahara', 1)]:8.2f} ms   cv2.xphoto.oilPainting {cv_oil:8.2f} ms"
       f"   ratio {ours[('kuwahara', 1)] / cv_oil:.2f}")
 print(f"comic style (no temporal): npr-ar {comic:8.2f} ms")
-for f in ["halftone", "hatching", "xdog"]:
+for f in ["halftone", "hatching", "hatching:flow=tensor", "xdog", "xdog:flow=tensor"]:
     print(f"{f + ', one iteration:':27}npr-ar {ours[(f, 1)]:8.2f} ms")
 print("(npr-ar: GPU timestamps of the filter passes on this machine's Vulkan device; ratio < 1: npr-ar faster)")

@@ -445,10 +445,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         .iter()
         .map(|p| crate::tracking::template::Pattern::load(std::path::Path::new(p)))
         .collect::<Result<Vec<_>, _>>()?;
-    let templates = crate::tracking::template::TemplateDetector {
-        patterns,
-        threshold: 0.8,
-    };
+    let templates = crate::tracking::template::TemplateDetector::new(patterns);
     let mut source = io::open_input(&o.input, o.allow_gaps)?;
     let json_out = match o.json.as_deref() {
         Some("-") | None => None,

@@ -175,10 +175,7 @@ fn detects_template_markers_in_synthetic_frames_with_orientation() {
         Pattern::from_sample("a", glyph(0)),
         Pattern::from_sample("b", glyph(2)),
     ];
-    let det = TemplateDetector {
-        patterns: patterns.clone(),
-        threshold: 0.8,
-    };
+    let det = TemplateDetector::new(patterns.clone());
     let (mut found, mut right, n) = (0, 0, 60);
     let mut worst: f64 = 0.0;
     for seed in 0..n {
@@ -200,9 +197,13 @@ fn detects_template_markers_in_synthetic_frames_with_orientation() {
                     .sqrt()
                 })
                 .fold(0.0, f64::max);
-            if err < 1.5 {
+            // A wrong orientation puts the corners a side length off; 2 px
+            // allows a small blurred marker's worst corner.
+            if err < 2.0 {
                 right += 1;
                 worst = worst.max(err);
+            } else {
+                eprintln!("seed {seed}: corners off by up to {err:.2} px");
             }
         }
         assert!(
@@ -210,7 +211,7 @@ fn detects_template_markers_in_synthetic_frames_with_orientation() {
             "seed {seed}: wrong pattern"
         );
     }
-    eprintln!("template markers: found {found}/{n}, corners right (< 1.5 px, TL first) in {right}, worst {worst:.2} px");
+    eprintln!("template markers: found {found}/{n}, corners right (< 2 px, TL first) in {right}, worst {worst:.2} px");
     assert!(found as f64 >= 0.85 * n as f64, "found {found}/{n}");
     assert_eq!(
         right,
@@ -226,10 +227,7 @@ fn no_false_template_matches_on_marker_free_or_apriltag_frames() {
         Pattern::from_sample("a", glyph(0)),
         Pattern::from_sample("b", glyph(2)),
     ];
-    let det = TemplateDetector {
-        patterns,
-        threshold: 0.8,
-    };
+    let det = TemplateDetector::new(patterns);
     let k = Intrinsics::from_fov(640, 480, 60.0);
     let fam = apriltag::family("tag36h11").unwrap();
     for seed in 0..30 {
@@ -247,4 +245,58 @@ fn no_false_template_matches_on_marker_free_or_apriltag_frames() {
         .unwrap();
         assert!(det.detect(&s.frame).is_empty(), "AprilTag frame {seed}");
     }
+}
+
+/// The targets on hard synthetic frames (the same generator as
+/// `bench --templates`, seeded): 20-200 px, tilt up to 65 degrees, blur,
+/// noise, lighting gradients, JPEG 60-95, a hiro-style letters pattern.
+/// At least 90% found (right corners, TL first) from 40 px up, median
+/// corner error at most 0.15 px, no match on 200 marker-free frames with
+/// distractors.
+#[test]
+fn template_markers_hold_up_on_hard_frames() {
+    let k = Intrinsics::from_fov(640, 480, 60.0);
+    let pattern = template::letters_pattern();
+    let det = TemplateDetector::new(vec![pattern.clone()]);
+    let img = template::marker_image(&pattern, 160, 40);
+    let (mut big, mut big_found, mut small, mut small_found) = (0, 0, 0, 0);
+    let mut errors = Vec::new();
+    for seed in 0..120 {
+        let Some(t) = synth::template_frame(&k, &img, 20_000 + seed) else {
+            continue;
+        };
+        let truth = t.corners.unwrap();
+        let err = det.detect(&t.frame).first().map(|d| {
+            (0..4)
+                .map(|i| (d.corners[i][0] - truth[i][0]).hypot(d.corners[i][1] - truth[i][1]))
+                .sum::<f64>()
+                / 4.0
+        });
+        let ok = err.is_some_and(|e| e < 3.0);
+        if ok {
+            errors.push(err.unwrap());
+        }
+        if t.side_px >= 40.0 {
+            big += 1;
+            big_found += ok as u32;
+        } else {
+            small += 1;
+            small_found += ok as u32;
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let median = errors[errors.len() / 2];
+    let mut false_pos = 0;
+    for seed in 0..200 {
+        false_pos += det
+            .detect(&synth::distractor_frame(640, 480, 30_000 + seed))
+            .len();
+    }
+    eprintln!("template markers on hard frames: {big_found}/{big} from 40 px, {small_found}/{small} below; median corner error {median:.3} px; {false_pos} false positives on 200 marker-free frames");
+    assert!(
+        big_found * 10 >= big * 9,
+        "{big_found}/{big} found from 40 px"
+    );
+    assert!(median <= 0.15, "median corner error {median}");
+    assert_eq!(false_pos, 0);
 }

@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 pub mod pyramid;
+mod templates;
 
 use crate::demo;
 use crate::filters::{ExecPath, FilterChain, PathChoice};
@@ -62,6 +63,12 @@ pub struct BenchOptions {
     /// synthetic 640x480 frames; --frames sets how many.
     #[arg(long)]
     pub tracking: bool,
+    /// Measure ARToolKit template markers (detection rate by size, corner
+    /// error, false positives, ms per frame) on synthetic 640x480 frames;
+    /// --frames sets how many, --export writes them for
+    /// scripts/compare-artoolkit.py.
+    #[arg(long)]
+    pub templates: bool,
     /// Measure the live frame loop without a window at 1, 2 and 3 frames
     /// in flight (frame time, GPU and CPU ms, submits, bytes per frame);
     /// --sizes applies (default there: 640x480), --frames (at least 30).
@@ -73,15 +80,17 @@ pub struct BenchOptions {
     /// (default there: 640x480,1280x720).
     #[arg(long)]
     pub pyramid: bool,
-    /// With --tracking: also write the frames and their ground truth to this
-    /// folder (for scripts/compare-opencv.py).
+    /// With --tracking or --templates: also write the frames and their
+    /// ground truth to this folder (for scripts/compare-opencv.py and
+    /// scripts/compare-artoolkit.py).
     #[arg(long)]
     pub export: Option<String>,
     /// Frame sizes, WxH [default: 320x240,640x480; with --objects
     /// 640x480,1280x720; with --live 640x480].
     #[arg(long, value_delimiter = ',')]
     pub sizes: Vec<String>,
-    /// Filters to measure; `none` measures upload and readback only.
+    /// Filters to measure; `none` measures upload and readback only;
+    /// `NAME:KEY=VALUE:...` sets parameters (`xdog:flow=tensor`).
     #[arg(long, value_delimiter = ',', default_value = "none,mean,snn")]
     pub filters: Vec<String>,
     #[arg(long, value_delimiter = ',', default_value = "10,20,30,40")]
@@ -169,6 +178,9 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     if o.tracking {
         return measure_tracking(o);
     }
+    if o.templates {
+        return templates::measure(o.frames, o.export.as_deref(), o.force);
+    }
     if let Some(i) = o.iterations.iter().find(|i| **i > 1000) {
         bail!("--iterations {i}: expected 0 to 1000");
     }
@@ -178,6 +190,7 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
         .map(|s| crate::frame::parse_size(s).map_err(anyhow::Error::msg))
         .collect::<Result<_>>()?;
     for f in &o.filters {
+        let f = f.split(':').next().unwrap_or_default();
         if f != "none" && crate::filters::registry::find(f).is_none() {
             bail!(
                 "unknown filter {f} (expected none or one of {})",
@@ -349,12 +362,9 @@ fn measure(
                 let steps = if filter == "none" {
                     Vec::new()
                 } else {
-                    Style::parse(
-                        &format!("[[pre]]\nfilter = \"{filter}\"\niterations = {iterations}\n"),
-                        "bench",
-                    )
-                    .map_err(|e| anyhow::anyhow!("--filters {filter}: {}", e.message))?
-                    .pre
+                    Style::parse(&filter_toml(filter, iterations), "bench")
+                        .map_err(|e| anyhow::anyhow!("--filters {filter}: {}", e.message))?
+                        .pre
                 };
                 // All paths of one configuration run interleaved, frame by
                 // frame, so the machine's swings hit them alike and their
@@ -715,4 +725,21 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
         println!("  frames and truth written to {dir}");
     }
     Ok(())
+}
+
+/// One `--filters` entry as a style: `NAME[:KEY=VALUE]...` (a value that
+/// is not a number is a string); errors come from the style parser.
+fn filter_toml(spec: &str, iterations: u32) -> String {
+    let mut parts = spec.split(':');
+    let name = parts.next().unwrap_or_default();
+    let mut toml = format!("[[pre]]\nfilter = {name:?}\niterations = {iterations}\n");
+    for kv in parts {
+        let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
+        if v.parse::<f64>().is_ok() {
+            toml += &format!("{k:?} = {v}\n");
+        } else {
+            toml += &format!("{k:?} = {v:?}\n");
+        }
+    }
+    toml
 }

@@ -373,3 +373,27 @@ pub fn distractor_frame(width: u32, height: u32, seed: u64) -> Frame {
     jpeg(&mut f, 75);
     f
 }
+
+/// A template-marker test frame: `marker` (its black square at pixels
+/// [40, 200], as `template::marker_image(p, 160, 40)` makes it) at a random
+/// pose of 20-200 px side and up to 65 degrees tilt over the demo scene,
+/// with random blur, noise, lighting gradient and JPEG quality. Seeded.
+pub fn template_frame(k: &Intrinsics, marker: &Frame, seed: u64) -> Option<SynthFrame> {
+    let mut rng = Rng::new(seed);
+    let mut f = crate::demo::scene(k.width, k.height, (seed % 1000) as f32 * 0.37, seed);
+    let (r, t, corners, tilt) = random_pose(k, 0.08, (20.0, 200.0), 65.0, &mut rng)?;
+    warp_image(&mut f, marker, [40.0, 200.0], &corners);
+    webcam_artefacts(&mut f, &mut rng);
+    let side = (0..4)
+        .map(|i| DVec2::from(corners[i]).distance(DVec2::from(corners[(i + 1) % 4])))
+        .sum::<f64>()
+        / 4.0;
+    Some(SynthFrame {
+        frame: f,
+        corners: Some(corners),
+        rotation: r,
+        translation: t,
+        side_px: side,
+        tilt_deg: tilt,
+    })
+}

@@ -126,6 +126,30 @@ impl Pattern {
     }
 }
 
+/// A 16x16 RGB pattern blurred by a 3x3 binomial kernel (sigma about one
+/// cell), borders clamped.
+fn blur_cells(p: &[f32]) -> Vec<f32> {
+    let s = PATT_SIZE as i32;
+    let at = |x: i32, y: i32, c: usize| {
+        p[((y.clamp(0, s - 1) * s + x.clamp(0, s - 1)) * 3) as usize + c]
+    };
+    let mut out = vec![0.0; N];
+    for y in 0..s {
+        for x in 0..s {
+            for c in 0..3 {
+                let mut v = 0.0;
+                for (dy, wy) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
+                    for (dx, wx) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
+                        v += wy * wx * at(x + dx, y + dy, c);
+                    }
+                }
+                out[((y * s + x) * 3) as usize + c] = v / 16.0;
+            }
+        }
+    }
+    out
+}
+
 /// Normalised correlation of two samples (mean removed).
 fn correlation(a: &[f32], b: &[f32]) -> f32 {
     let (ma, mb) = (
@@ -251,6 +275,12 @@ pub fn find_squares(frame: &Frame) -> Vec<Square> {
             dark[y * w + x] = (g.v[y * w + x] as f64) < mean * 0.8 - 4.0;
         }
     }
+    squares_in(&g, &dark)
+}
+
+/// Quadrilaterals from the connected components of a binarized frame.
+fn squares_in(g: &GrayF, dark: &[bool]) -> Vec<Square> {
+    let (w, h) = (g.w, g.h);
     // Connected components (4-connectivity) of dark pixels.
     let mut parent: Vec<u32> = (0..(w * h) as u32).collect();
     for y in 0..h {
@@ -323,7 +353,7 @@ pub fn find_squares(frame: &Frame) -> Vec<Square> {
         let Some(quad) = quad_from_hull(&hull) else {
             continue;
         };
-        if let Some(corners) = refine_quad(&g, &quad) {
+        if let Some(corners) = refine_quad(g, &quad) {
             squares.push(Square { corners });
         }
     }
@@ -333,15 +363,44 @@ pub fn find_squares(frame: &Frame) -> Vec<Square> {
 fn quad_from_hull(hull: &[(i32, i32)]) -> Option<[[f64; 2]; 4]> {
     let p: Vec<[f64; 2]> = hull.iter().map(|&(x, y)| [x as f64, y as f64]).collect();
     let d2 = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
-    let cx = p.iter().map(|q| q[0]).sum::<f64>() / p.len() as f64;
-    let cy = p.iter().map(|q| q[1]).sum::<f64>() / p.len() as f64;
-    let i0 = (0..p.len()).max_by(|&a, &b| d2(p[a], [cx, cy]).total_cmp(&d2(p[b], [cx, cy])))?;
-    let i2 = (0..p.len()).max_by(|&a, &b| d2(p[a], p[i0]).total_cmp(&d2(p[b], p[i0])))?;
-    let side = |q: [f64; 2]| {
-        (p[i2][0] - p[i0][0]) * (q[1] - p[i0][1]) - (p[i2][1] - p[i0][1]) * (q[0] - p[i0][0])
+    // The largest quadrilateral on the hull's vertices: for each diagonal
+    // (i, k), the farthest vertex on either side. (The farthest pair of
+    // points is not always a diagonal: a steeply tilted marker's long side
+    // may outreach both diagonals.) Long hulls are thinned to 96 vertices,
+    // enough for the corners.
+    let step = p.len().div_ceil(96);
+    let q: Vec<[f64; 2]> = p.iter().step_by(step).copied().collect();
+    let n = q.len();
+    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
     };
-    let i1 = (0..p.len()).max_by(|&a, &b| side(p[a]).total_cmp(&side(p[b])))?;
-    let i3 = (0..p.len()).min_by(|&a, &b| side(p[a]).total_cmp(&side(p[b])))?;
+    let mut best = (0.0, [0usize; 4]);
+    for i in 0..n {
+        for k in i + 2..n {
+            let (mut j, mut jd) = (i + 1, 0.0);
+            for (t, v) in q.iter().enumerate().take(k).skip(i + 1) {
+                let d = cross(q[i], q[k], *v).abs();
+                if d > jd {
+                    (j, jd) = (t, d);
+                }
+            }
+            let (mut l, mut ld) = (usize::MAX, 0.0);
+            for t in (k + 1..n).chain(0..i) {
+                let d = cross(q[i], q[k], q[t]).abs();
+                if d > ld {
+                    (l, ld) = (t, d);
+                }
+            }
+            if l != usize::MAX && jd + ld > best.0 {
+                best = (jd + ld, [i, j, k, l]);
+            }
+        }
+    }
+    if best.0 <= 0.0 {
+        return None;
+    }
+    let [i0, i1, i2, i3] = best.1;
+    let p = q;
     let quad = [p[i0], p[i1], p[i2], p[i3]];
     // Area of the quad against the hull: a square's hull is the quad.
     let area = |poly: &[[f64; 2]]| {
@@ -355,7 +414,8 @@ fn quad_from_hull(hull: &[(i32, i32)]) -> Option<[[f64; 2]; 4]> {
             / 2.0
     };
     let (aq, ah) = (area(&quad), area(&p));
-    if ah < 150.0 || aq < 0.93 * ah {
+    // Blur rounds the corners: the quad then misses a sliver at each.
+    if ah < 150.0 || aq < 0.9 * ah {
         return None;
     }
     // Sides of comparable length (not a sliver).
@@ -366,7 +426,7 @@ fn quad_from_hull(hull: &[(i32, i32)]) -> Option<[[f64; 2]; 4]> {
         sides.iter().cloned().fold(f64::MAX, f64::min),
         sides.iter().cloned().fold(0.0, f64::max),
     );
-    if smin < 0.25 * smax {
+    if smin < 0.15 * smax {
         return None;
     }
     // Clockwise in image coordinates (y down) from quad[0].
@@ -458,14 +518,23 @@ fn refine_quad(g: &GrayF, q: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
 /// 16x16 RGB, row 0 along corners[0] -> corners[1].
 pub fn sample_pattern(frame: &Frame, corners: &[[f64; 2]; 4]) -> Vec<f32> {
     let (w, h) = (frame.width as usize, frame.height as usize);
-    let px = |x: f64, y: f64, c: usize| -> f32 {
-        let x = x.round().clamp(0.0, w as f64 - 1.0) as usize;
-        let y = y.round().clamp(0.0, h as f64 - 1.0) as usize;
-        frame.rgba[(y * w + x) * 4 + c] as f32
+    // Bilinear, so a cell smaller than a few pixels is averaged over its
+    // area rather than over a few picked pixels.
+    let px = |x: f64, y: f64| -> [f32; 3] {
+        let x = x.clamp(0.0, w as f64 - 1.001);
+        let y = y.clamp(0.0, h as f64 - 1.001);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let at = |xx: usize, yy: usize, c: usize| frame.rgba[(yy * w + xx) * 4 + c] as f32;
+        std::array::from_fn(|c| {
+            let a = at(x0, y0, c) + (at(x0 + 1, y0, c) - at(x0, y0, c)) * fx;
+            let b = at(x0, y0 + 1, c) + (at(x0 + 1, y0 + 1, c) - at(x0, y0 + 1, c)) * fx;
+            a + (b - a) * fy
+        })
     };
     let hmat = super_square(corners);
     let mut out = vec![0.0; N];
-    const SUB: usize = 3;
+    const SUB: usize = 4;
     for y in 0..PATT_SIZE {
         for x in 0..PATT_SIZE {
             let mut acc = [0.0f32; 3];
@@ -476,8 +545,9 @@ pub fn sample_pattern(frame: &Frame, corners: &[[f64; 2]; 4]) -> Vec<f32> {
                     let v =
                         0.25 + 0.5 * (y as f64 + (sy as f64 + 0.5) / SUB as f64) / PATT_SIZE as f64;
                     let (ix, iy) = hmat(u, v);
-                    for (c, a) in acc.iter_mut().enumerate() {
-                        *a += px(ix, iy, c);
+                    let c = px(ix, iy);
+                    for k in 0..3 {
+                        acc[k] += c[k];
                     }
                 }
             }
@@ -501,14 +571,37 @@ fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
     }
 }
 
+/// The correlation a match needs. Measured by `bench --templates` (200
+/// frames, 400 marker-free with distractors): no square of a marker-free
+/// frame passed 0.45; true markers under 40 px, blurred or steeply tilted
+/// reach 0.5-0.8 (ARToolKit's own cut-off is 0.5).
+pub const DEFAULT_THRESHOLD: f32 = 0.6;
+
+/// How much more a match against the blurred patterns needs.
+const BLURRED_MARGIN: f32 = 0.1;
+
 /// Template-marker detector over a set of trained patterns.
 pub struct TemplateDetector {
     pub patterns: Vec<Pattern>,
-    /// Minimum correlation for a match (false positives stay near zero above 0.8).
+    /// Minimum correlation for a match (DEFAULT_THRESHOLD).
     pub threshold: f32,
+    /// Each pattern's orientations blurred by about a cell (blur_cells).
+    blurred: Vec<[Vec<f32>; 4]>,
 }
 
 impl TemplateDetector {
+    pub fn new(patterns: Vec<Pattern>) -> TemplateDetector {
+        let blurred = patterns
+            .iter()
+            .map(|p| std::array::from_fn(|k| blur_cells(&p.orientations[k])))
+            .collect();
+        TemplateDetector {
+            patterns,
+            threshold: DEFAULT_THRESHOLD,
+            blurred,
+        }
+    }
+
     /// The best (correlation, pattern, orientation) for a sample.
     pub fn best_match(&self, sample: &[f32]) -> (f32, usize, usize) {
         let mut best = (0.0f32, 0usize, 0usize);
@@ -523,11 +616,44 @@ impl TemplateDetector {
         best
     }
 
+    /// As best_match, against the patterns blurred by a Gaussian of one
+    /// cell: what a marker whose cells span a pixel or two looks like.
+    pub fn best_match_blurred(&self, sample: &[f32]) -> (f32, usize, usize) {
+        let mut best = (0.0f32, 0usize, 0usize);
+        for (pi, p) in self.blurred.iter().enumerate() {
+            for (k, o) in p.iter().enumerate() {
+                let c = correlation(sample, o);
+                if c > best.0 {
+                    best = (c, pi, k);
+                }
+            }
+        }
+        best
+    }
+
     pub fn detect(&self, frame: &Frame) -> Vec<Detection> {
         let mut out = Vec::new();
         for sq in find_squares(frame) {
             let sample = sample_pattern(frame, &sq.corners);
-            let best = self.best_match(&sample);
+            let mut best = self.best_match(&sample);
+            // Cells under 2.5 pixels (a marker under 80 px) are blurred by
+            // the camera and the sampling; compare like with like.
+            let side = (0..4)
+                .map(|i| {
+                    let (a, b) = (sq.corners[i], sq.corners[(i + 1) % 4]);
+                    (a[0] - b[0]).hypot(a[1] - b[1])
+                })
+                .sum::<f64>()
+                / 4.0;
+            if best.0 < self.threshold && side < 80.0 {
+                // Blurred patterns match marker-free squares better too
+                // (measured up to 0.58 on 1000 marker-free frames): a
+                // higher bar, 0.7.
+                let b = self.best_match_blurred(&sample);
+                if b.0 >= self.threshold + BLURRED_MARGIN {
+                    best = b;
+                }
+            }
             if best.0 >= self.threshold {
                 let (_, pi, k) = best;
                 // Sampled = canonical turned k quarter turns clockwise, so the
@@ -612,6 +738,37 @@ pub fn train_inner(frame: &Frame, name: &str) -> Result<Pattern, TrackingError> 
         }
     }
     Ok(Pattern::from_sample(name, rgb))
+}
+
+/// A hiro-style pattern made here: black letters "NP" and a bar on white,
+/// asymmetric under every quarter turn.
+pub fn letters_pattern() -> Pattern {
+    const ROWS: [&str; PATT_SIZE] = [
+        "................",
+        "................",
+        "..#...#..####...",
+        "..##..#..#...#..",
+        "..#.#.#..#...#..",
+        "..#..##..####...",
+        "..#...#..#......",
+        "..#...#..#......",
+        "................",
+        "................",
+        "..###########...",
+        "..###########...",
+        "................",
+        "...........##...",
+        "...........##...",
+        "................",
+    ];
+    let mut rgb = Vec::with_capacity(PATT_SIZE * PATT_SIZE * 3);
+    for row in ROWS {
+        for c in row.bytes() {
+            let v = if c == b'#' { 0.0 } else { 255.0 };
+            rgb.extend([v, v, v]);
+        }
+    }
+    Pattern::from_sample("letters", rgb)
 }
 
 /// An ARToolKit-style marker image: black border (25% each side) around the
