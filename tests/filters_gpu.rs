@@ -34,20 +34,34 @@ fn gpu_run(
 /// Compares every path with the reference; `max_diff` per channel, and at
 /// most `max_fraction` of pixels may differ at all.
 fn check(name: &str, toml: &str, input: &Frame, max_diff: u8, max_fraction: f64) {
+    let allowed = format!("allowed max {max_diff}, fraction {max_fraction}");
+    check_by(name, toml, input, &allowed, |d| {
+        d.max <= max_diff && d.differing_pixels as f64 <= max_fraction * d.pixels as f64
+    });
+}
+
+/// Every path against the reference, accepted by `ok` (described by
+/// `allowed` in the failure).
+fn check_by(
+    name: &str,
+    toml: &str,
+    input: &Frame,
+    allowed: &str,
+    ok: impl Fn(&common::Diff) -> bool,
+) {
     let ctx = validating_context();
     let s = steps(toml);
     let expected = reference::run(input, &s);
     for path in PATHS {
         let actual = gpu_run(&ctx, &s, path, input);
         let d = diff(&actual, &expected);
-        let fraction = d.differing_pixels as f64 / d.pixels as f64;
-        if d.max > max_diff || fraction > max_fraction {
+        if !ok(&d) {
             dump_failure(&format!("{name}-{path:?}"), &actual, &expected);
-            panic!("{name} on {path:?}: {d:?} (allowed max {max_diff}, fraction {max_fraction})");
+            panic!("{name} on {path:?}: {d:?} ({allowed})");
         }
         eprintln!(
-            "{name} {path:?}: max diff {} on {} of {} pixels",
-            d.max, d.differing_pixels, d.pixels
+            "{name} {path:?}: max diff {} on {} of {} pixels, {} beyond one",
+            d.max, d.differing_pixels, d.pixels, d.beyond_one
         );
     }
     finish(ctx);
@@ -332,24 +346,13 @@ fn kuwahara_matches_reference() {
 // Measured on 640x480: 0.01% (hatching) and 0.06% (xdog, tau 20 amplifies)
 // of pixels beyond one step, the rest within one.
 fn check_flow(name: &str, toml: &str, input: &Frame) {
-    let ctx = validating_context();
-    let s = steps(toml);
-    let expected = reference::run(input, &s);
-    for path in PATHS {
-        let actual = gpu_run(&ctx, &s, path, input);
-        let d = diff(&actual, &expected);
-        let any = d.differing_pixels as f64 / d.pixels as f64;
-        let beyond = d.beyond_one as f64 / d.pixels as f64;
-        if any > 0.01 || beyond > 0.001 {
-            dump_failure(&format!("{name}-{path:?}"), &actual, &expected);
-            panic!("{name} on {path:?}: {d:?} (allowed 1% differing, 0.1% beyond one)");
-        }
-        eprintln!(
-            "{name} {path:?}: {} of {} pixels differ, {} beyond one (max {})",
-            d.differing_pixels, d.pixels, d.beyond_one, d.max
-        );
-    }
-    finish(ctx);
+    check_by(
+        name,
+        toml,
+        input,
+        "allowed 1% differing, 0.1% beyond one",
+        |d| d.differing_pixels * 100 <= d.pixels && d.beyond_one * 1000 <= d.pixels,
+    );
 }
 
 #[test]

@@ -613,22 +613,9 @@ fn measure_tracking(o: &BenchOptions) -> Result<()> {
         (0, Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut truth = Vec::new();
     if let Some(dir) = &o.export {
-        let truth = std::path::Path::new(dir).join("truth.json");
-        if truth.exists() && !o.force {
-            bail!(
-                "{dir} already holds an export ({} exists; use --force to replace it)",
-                truth.display()
-            );
-        }
-        std::fs::create_dir_all(std::path::Path::new(dir).join("free"))
-            .with_context(|| format!("creating {dir}"))?;
+        prepare_export(dir, o.force)?;
     }
-    let save = |path: std::path::PathBuf, f: &Frame| -> Result<()> {
-        image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone())
-            .expect("frame size")
-            .save(&path)
-            .with_context(|| format!("writing {}", path.display()))
-    };
+    let save = save_png;
     for seed in 0..n {
         let s = synth::random_frame(
             &k,
@@ -742,4 +729,25 @@ fn filter_toml(spec: &str, iterations: u32) -> String {
         }
     }
     toml
+}
+
+/// An export folder for synthetic frames: refuses to mix with an earlier
+/// export unless forced; makes `DIR/free` for the marker-free frames.
+fn prepare_export(dir: &str, force: bool) -> Result<()> {
+    let truth = std::path::Path::new(dir).join("truth.json");
+    if truth.exists() && !force {
+        bail!(
+            "{dir} already holds an export ({} exists; use --force to replace it)",
+            truth.display()
+        );
+    }
+    std::fs::create_dir_all(std::path::Path::new(dir).join("free"))
+        .with_context(|| format!("creating {dir}"))
+}
+
+fn save_png(path: std::path::PathBuf, f: &Frame) -> Result<()> {
+    image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone())
+        .expect("frame size")
+        .save(&path)
+        .with_context(|| format!("writing {}", path.display()))
 }

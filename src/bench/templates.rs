@@ -5,11 +5,10 @@
 #![forbid(unsafe_code)]
 
 use super::percentile;
-use crate::frame::Frame;
 use crate::tracking::intrinsics::Intrinsics;
 use crate::tracking::synth;
 use crate::tracking::template::{self, TemplateDetector};
-use anyhow::{bail, Context as _, Result};
+use anyhow::{Context as _, Result};
 use std::path::Path;
 use std::time::Instant;
 
@@ -22,24 +21,11 @@ pub fn measure(frames: u32, export: Option<&str>, force: bool) -> Result<()> {
     let pattern = template::letters_pattern();
     let det = TemplateDetector::new(vec![pattern.clone()]);
     if let Some(dir) = export {
-        let truth = Path::new(dir).join("truth.json");
-        if truth.exists() && !force {
-            bail!(
-                "{dir} already holds an export ({} exists; use --force to replace it)",
-                truth.display()
-            );
-        }
-        std::fs::create_dir_all(Path::new(dir).join("free"))
-            .with_context(|| format!("creating {dir}"))?;
+        super::prepare_export(dir, force)?;
         std::fs::write(Path::new(dir).join("letters.patt"), pattern.to_patt())
             .with_context(|| format!("writing {dir}/letters.patt"))?;
     }
-    let save = |path: std::path::PathBuf, f: &Frame| -> Result<()> {
-        image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone())
-            .expect("frame size")
-            .save(&path)
-            .with_context(|| format!("writing {}", path.display()))
-    };
+    let save = super::save_png;
     let img = template::marker_image(&pattern, 160, 40);
     let n = frames.max(1) as u64;
     let mut by_bucket = [(0u32, 0u32); BUCKETS.len()];
