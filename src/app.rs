@@ -388,6 +388,10 @@ pub struct TrackOptions {
     /// ARToolKit/AR.js template pattern(s) to find as well (repeatable).
     #[arg(long)]
     pub patt: Vec<String>,
+    /// A board file (`markers generate --board`): also one pose per frame
+    /// from every visible tag of the board (`"board"` in the JSON).
+    #[arg(long)]
+    pub board: Option<String>,
     /// Side of the marker's black square, metres.
     #[arg(long, default_value_t = 0.08)]
     pub marker_size: f64,
@@ -434,8 +438,17 @@ pub fn track(o: &TrackOptions) -> Result<String> {
     };
     let filter_config = o.filter_config()?;
     check_marker_size(o.marker_size)?;
-    let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
+    let board = o
+        .board
+        .as_ref()
+        .map(|p| crate::tracking::board::Board::load(std::path::Path::new(p)))
+        .transpose()?;
+    let mut families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
+    if let Some(b) = &board {
+        families.push(&b.family);
+    }
     let mut detector = AprilTagDetector::new(&families)?;
+    let mut board_track: Option<(pose::MarkerPose, filter::PoseFilter, usize)> = None;
     if let Some(p) = &o.intrinsics {
         // Checked now; loaded again at each frame size.
         Intrinsics::load(std::path::Path::new(p), 640, 480)?;
@@ -484,12 +497,51 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         if !templates.patterns.is_empty() {
             found.extend(templates.detect(&frame));
         }
+        let board_json = match &board {
+            Some(b) => {
+                let (object, image) = b.points(&found);
+                let prev = board_track
+                    .as_ref()
+                    .filter(|p| p.2 + 1 == index)
+                    .map(|p| p.0);
+                match pose::solve_plane(&k, &object, &image, prev.as_ref()) {
+                    Some(raw) => {
+                        let entry = board_track.get_or_insert_with(|| {
+                            (
+                                raw,
+                                filter::PoseFilter::new(filter_config, !o.no_filter),
+                                index,
+                            )
+                        });
+                        if entry.2 + 1 != index {
+                            entry.1.reset();
+                        }
+                        let smooth = entry.1.update(&raw, dt);
+                        entry.0 = raw;
+                        entry.2 = index;
+                        serde_json::json!({
+                            "tags": object.len() / 4,
+                            "rotation": rows_of(&smooth.rotation),
+                            "translation": smooth.translation.to_array(),
+                            "reprojection_error_px": raw.reprojection_error_px,
+                        })
+                    }
+                    None => serde_json::Value::Null,
+                }
+            }
+            None => serde_json::Value::Null,
+        };
         let mut markers = Vec::new();
         for d in found {
             let key = (d.family.clone(), d.id);
             // Undistorted corners for the pose, reported corners as detected.
             let prev = previous.get(&key).filter(|p| p.2 + 1 == index).map(|p| p.0);
-            let Some(raw) = pose::solve(&k, o.marker_size, &d.corners, prev.as_ref()) else {
+            // A board's tags have the board's size.
+            let size = match &board {
+                Some(b) if b.family == d.family && b.cell(d.id as usize).is_some() => b.tag_size,
+                _ => o.marker_size,
+            };
+            let Some(raw) = pose::solve(&k, size, &d.corners, prev.as_ref()) else {
                 continue;
             };
             let entry = previous.entry(key).or_insert_with(|| {
@@ -505,14 +557,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
             let smooth = entry.1.update(&raw, dt);
             entry.0 = raw;
             entry.2 = index;
-            // Row-major: the columns of the transpose are the rows.
-            let r = smooth.rotation.transpose();
-            let rows: Vec<f64> = [
-                r.x_axis.to_array(),
-                r.y_axis.to_array(),
-                r.z_axis.to_array(),
-            ]
-            .concat();
+            let rows = rows_of(&smooth.rotation);
             markers.push(serde_json::json!({
                 "id": d.id,
                 "family": d.family,
@@ -525,7 +570,11 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         }
         times.push(t0.elapsed().as_secs_f64() * 1e3);
         seen += (!markers.is_empty()) as usize;
-        frames.push(serde_json::json!({ "frame": index, "markers": markers }));
+        let mut entry = serde_json::json!({ "frame": index, "markers": markers });
+        if board.is_some() {
+            entry["board"] = board_json;
+        }
+        frames.push(entry);
         index += 1;
     }
     if index == 0 {
@@ -542,6 +591,18 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         Some(out) => out.write_whole(text.as_bytes())?,
     }
     Ok(summary)
+}
+
+/// A rotation's nine entries, row-major (the columns of the transpose are
+/// the rows).
+fn rows_of(r: &glam::DMat3) -> Vec<f64> {
+    let t = r.transpose();
+    [
+        t.x_axis.to_array(),
+        t.y_axis.to_array(),
+        t.z_axis.to_array(),
+    ]
+    .concat()
 }
 
 /// The side of a marker's black square, metres: from 1 mm to 100 m.
@@ -569,6 +630,21 @@ pub struct MarkerSheetOptions {
     /// PNG resolution.
     #[arg(long, default_value_t = 300.0)]
     pub dpi: f64,
+    /// A grid board of COLUMNSxROWS AprilTags (e.g. 6x4) on one page, ids
+    /// row-major from --first-id, for `calibrate` and `--board`; its board
+    /// file is written beside the sheet (see --board-file).
+    #[arg(long, value_name = "COLSxROWS")]
+    pub board: Option<String>,
+    /// Gap between the board's black squares, mm (default: a quarter of
+    /// --size-mm, the least that keeps each tag's white ring).
+    #[arg(long)]
+    pub spacing_mm: Option<f64>,
+    /// The board's first id.
+    #[arg(long, default_value_t = 0)]
+    pub first_id: usize,
+    /// Where to write the board file (default: the sheet's name with .toml).
+    #[arg(long)]
+    pub board_file: Option<String>,
     #[arg(long)]
     pub force: bool,
 }
@@ -631,6 +707,9 @@ pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
     let Some(kind) = ext.filter(|e| ["pdf", "svg", "png"].contains(&e.as_str())) else {
         bail!("{}: expected a .pdf, .svg or .png output", o.output);
     };
+    if let Some(grid) = &o.board {
+        return board_sheet(o, grid, &kind);
+    }
     let out = io::OutputFile::create(&o.output, o.force)?;
     let markers = if o.patt.is_empty() {
         apriltag_sheet(o)?
@@ -638,6 +717,79 @@ pub fn marker_sheet(o: &MarkerSheetOptions) -> Result<String> {
         template_sheet(&o.patt)?
     };
     write_sheet(o, &kind, out, &markers)
+}
+
+/// `markers generate --board`: the board's sheet and its board file.
+fn board_sheet(o: &MarkerSheetOptions, grid: &str, kind: &str) -> Result<String> {
+    use crate::tracking::{apriltag, board::Board, print};
+    if !o.patt.is_empty() {
+        bail!("--board prints AprilTags; it does not take --patt");
+    }
+    let (columns, rows) = Board::parse_grid(grid).map_err(anyhow::Error::msg)?;
+    let fam = apriltag::family(&o.family)?;
+    let spacing_mm = o
+        .spacing_mm
+        .unwrap_or(o.size_mm * 2.0 / fam.width_at_border as f64);
+    let board = Board {
+        family: apriltag::canonical_name(&o.family).to_string(),
+        columns,
+        rows,
+        first_id: o.first_id,
+        tag_size: o.size_mm / 1e3,
+        spacing: spacing_mm / 1e3,
+    };
+    board
+        .check(fam.width_at_border, fam.code_data.len())
+        .map_err(|m| anyhow::anyhow!("--board {grid}: {m}"))?;
+    let board_path = o.board_file.clone().unwrap_or_else(|| {
+        std::path::Path::new(&o.output)
+            .with_extension("toml")
+            .display()
+            .to_string()
+    });
+    // Both names are claimed before either is written.
+    let out = io::OutputFile::create(&o.output, o.force)?;
+    let board_out = io::OutputFile::create(&board_path, o.force)?;
+    let markers = board
+        .ids()
+        .map(|id| {
+            Ok(print::PrintMarker::from_modules(
+                &apriltag::tag_modules(&fam, id)?,
+                fam.total_width,
+                fam.width_at_border,
+                format!("{} id {id}", board.family),
+            ))
+        })
+        .collect::<Result<Vec<_>, crate::tracking::TrackingError>>()?;
+    let sheet = print::board_sheet(&board, &markers)?;
+    let bytes = match kind {
+        "pdf" => print::pdf_sheet(&markers, &sheet),
+        "svg" => print::svg_sheet(&markers, &sheet).into_bytes(),
+        _ => {
+            let (w, h) = print::png_sheet_size(&sheet, o.dpi);
+            crate::frame::check_size(w, h).map_err(|m| {
+                anyhow::anyhow!(
+                    "{}: the board at {} dpi: {m}; lower --dpi, or write a .pdf",
+                    o.output,
+                    o.dpi
+                )
+            })?;
+            let (w, h, rgba) = print::png_sheet(&markers, &sheet, o.dpi);
+            io::encode_png(w, h, &rgba, Some(o.dpi))?
+        }
+    };
+    out.write_whole(&bytes)?;
+    board_out.write_whole(board.to_toml().as_bytes())?;
+    Ok(format!(
+        "board {columns}x{rows} of {} (ids {}-{}), {} mm tags {spacing_mm} mm apart, page {:.0}x{:.0} mm -> {} and {board_path}",
+        board.family,
+        board.first_id,
+        board.ids().end - 1,
+        o.size_mm,
+        sheet.page_mm.0,
+        sheet.page_mm.1,
+        o.output
+    ))
 }
 
 fn template_sheet(files: &[String]) -> Result<Vec<crate::tracking::print::PrintMarker>> {
@@ -660,10 +812,7 @@ fn template_sheet(files: &[String]) -> Result<Vec<crate::tracking::print::PrintM
 fn apriltag_sheet(o: &MarkerSheetOptions) -> Result<Vec<crate::tracking::print::PrintMarker>> {
     use crate::tracking::{apriltag, print};
     let fam = apriltag::family(&o.family)?;
-    let name = apriltag::FAMILIES
-        .iter()
-        .find(|(n, k)| n.eq_ignore_ascii_case(&o.family) || k.eq_ignore_ascii_case(&o.family))
-        .map_or(o.family.as_str(), |f| f.0);
+    let name = apriltag::canonical_name(&o.family);
     let markers = parse_ids(&o.ids)?
         .into_iter()
         .map(|id| {

@@ -35,6 +35,9 @@ enum Command {
     Render(app::RenderOptions),
     /// Find markers and camera poses in images, sequences or Y4M video; JSON out.
     Track(app::TrackOptions),
+    /// Camera intrinsics and lens distortion from views of a printed board
+    /// (`markers generate --board`), written as OpenCV YAML for --intrinsics.
+    Calibrate(npr_ar::calibrate::CalibrateOptions),
     /// Printable markers.
     Markers {
         #[command(subcommand)]
@@ -67,7 +70,8 @@ struct StylesOptions {
 
 #[derive(Subcommand)]
 enum MarkersCommand {
-    /// A sheet of AprilTags (or template markers) at exact physical size (PDF, SVG or PNG).
+    /// A sheet of AprilTags (or template markers, or with --board a grid
+    /// board and its board file) at exact physical size (PDF, SVG or PNG).
     Generate(app::MarkerSheetOptions),
     /// Make an ARToolKit .patt (ARToolKit's and AR.js's block order) from an
     /// image showing the marker (black border of 25% of its side around the
@@ -120,6 +124,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Track(o) => {
             let summary = app::track(&o)?;
             eprintln!("npr-ar: {summary}");
+            Ok(())
+        }
+        Command::Calibrate(o) => {
+            eprintln!("npr-ar: {}", npr_ar::calibrate::run(&o)?);
             Ok(())
         }
         Command::Markers {

@@ -555,3 +555,92 @@ fn a_missing_or_wrong_camera_device_is_a_clear_error() {
         assert_eq!(errors, 1, "{}", o.stderr);
     }
 }
+
+/// `--board`: the object stands on the board's centre, posed from all of
+/// its visible tags (headless, a still picture of the board as the source).
+#[test]
+fn a_board_carries_the_object_on_its_centre() {
+    use npr_ar::bench::calibration::{bench_board, bench_camera};
+    let (b, k) = (bench_board(), bench_camera());
+    let (view, r, t) = npr_ar::tracking::synth::board_view(&k, &b, 1.0, 123).unwrap();
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-board");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (pic, board, cam, style, shot) = (
+        dir.join("board.png"),
+        dir.join("board.toml"),
+        dir.join("cam.json"),
+        dir.join("magenta.toml"),
+        dir.join("shot.png"),
+    );
+    image::RgbaImage::from_raw(640, 480, view.rgba.clone())
+        .unwrap()
+        .save(&pic)
+        .unwrap();
+    std::fs::write(&board, b.to_toml()).unwrap();
+    std::fs::write(&style, TEST_STYLE).unwrap();
+    let json = serde_json::json!({
+        "camera_matrix": [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+        "distortion_coefficients": k.distortion,
+        "image_width": 640, "image_height": 480,
+    });
+    std::fs::write(&cam, json.to_string()).unwrap();
+    let o = npr(
+        None,
+        &[
+            "--validate",
+            "live",
+            "--headless",
+            "--source",
+            pic.to_str().unwrap(),
+            "--board",
+            board.to_str().unwrap(),
+            "--intrinsics",
+            cam.to_str().unwrap(),
+            "--style",
+            style.to_str().unwrap(),
+            "--model",
+            "icosphere",
+            "--model-size",
+            "0.3",
+            "--frames",
+            "8",
+            "--screenshot-at",
+            "8",
+            shot.to_str().unwrap(),
+        ],
+    );
+    assert_clean(&o);
+    let img = image::open(&shot).unwrap().to_rgba8();
+    // The sphere stands on the centre: its pixels gather around the image
+    // of a point half its height above the board.
+    let h = 0.3 * b.extent().1 / 2.0;
+    let c = k.project(r * glam::DVec3::new(0.0, 0.0, h) + t);
+    let (mut n, mut sx, mut sy, mut far) = (0.0, 0.0, 0.0, 0);
+    for (x, y, p) in img.enumerate_pixels() {
+        // The scene has a purple ball of its own: only new object pixels count.
+        let i = (y as usize * 640 + x as usize) * 4;
+        if is_object_colour(&p.0) && !is_object_colour(&view.rgba[i..i + 4]) {
+            if (x as f64 - c[0]).hypot(y as f64 - c[1]) > 100.0 {
+                far += 1;
+                continue;
+            }
+            n += 1.0;
+            sx += x as f64;
+            sy += y as f64;
+        }
+    }
+    assert!(n > 300.0, "object pixels: {n}");
+    assert!(
+        far < 300,
+        "{far} object-coloured pixels far from the board's centre"
+    );
+    let (mx, my) = (sx / n, sy / n);
+    let off = ((mx - c[0]).powi(2) + (my - c[1]).powi(2)).sqrt();
+    assert!(
+        off < 12.0,
+        "object centre ({mx:.0}, {my:.0}) vs board centre ({:.0}, {:.0})",
+        c[0],
+        c[1]
+    );
+}

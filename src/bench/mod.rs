@@ -3,6 +3,7 @@
 //! frame rates.
 #![forbid(unsafe_code)]
 
+pub mod calibration;
 pub mod pyramid;
 mod templates;
 
@@ -69,6 +70,11 @@ pub struct BenchOptions {
     /// scripts/compare-artoolkit.py.
     #[arg(long)]
     pub templates: bool,
+    /// Measure camera calibration on synthetic board views with a known
+    /// lens (--frames views), and board against single-tag poses; --export
+    /// writes the views for scripts/compare-opencv-calibration.py.
+    #[arg(long)]
+    pub calibration: bool,
     /// Measure the live frame loop without a window at 1, 2 and 3 frames
     /// in flight (frame time, GPU and CPU ms, submits, bytes per frame);
     /// --sizes applies (default there: 640x480), --frames (at least 30).
@@ -180,6 +186,9 @@ pub fn run(gpu: &ContextOptions, o: &BenchOptions) -> Result<()> {
     }
     if o.templates {
         return templates::measure(o.frames, o.export.as_deref(), o.force);
+    }
+    if o.calibration {
+        return calibration::measure(o.frames, o.export.as_deref(), o.force);
     }
     if let Some(i) = o.iterations.iter().find(|i| **i > 1000) {
         bail!("--iterations {i}: expected 0 to 1000");

@@ -40,6 +40,10 @@ pub trait FrameSource: Send {
         "frame".into()
     }
     fn next_frame(&mut self) -> Result<Option<Frame>, IoError>;
+    /// The file frame `index` came from, where frames are files.
+    fn frame_path(&self, _index: usize) -> Option<&Path> {
+        None
+    }
     /// The Y4M chroma to keep when writing Y4M.
     fn chroma(&self) -> y4m::Chroma {
         y4m::Chroma::C420
@@ -185,6 +189,9 @@ impl FrameSource for Files {
         };
         self.next += 1;
         decode_image(p).map(Some)
+    }
+    fn frame_path(&self, index: usize) -> Option<&Path> {
+        self.paths.get(index).map(|p| p.as_path())
     }
 }
 
@@ -410,6 +417,9 @@ impl FrameSource for Prefetched {
     }
     fn chroma(&self) -> y4m::Chroma {
         self.inner.chroma()
+    }
+    fn frame_path(&self, index: usize) -> Option<&Path> {
+        self.inner.frame_path(index)
     }
     fn next_frame(&mut self) -> Result<Option<Frame>, IoError> {
         match self.first.take() {

@@ -76,6 +76,11 @@ pub struct LiveOptions {
     /// Side of the marker's black square, metres.
     #[arg(long, default_value_t = 0.08)]
     pub marker_size: f64,
+    /// A board file (`markers generate --board`): the object stands on the
+    /// board's centre, posed from every visible tag of it, sized by the
+    /// board's shorter side.
+    #[arg(long)]
+    pub board: Option<String>,
     /// Frames the object stays after the marker is lost.
     #[arg(long, default_value_t = 5)]
     pub hold_frames: u32,
@@ -184,6 +189,7 @@ impl LiveOptions {
             families: vec!["tag36h11".into()],
             marker_id: None,
             marker_size: 0.08,
+            board: None,
             hold_frames: 5,
             present_mode: PresentMode::Fifo,
             frames: None,
@@ -283,6 +289,7 @@ struct App<'o> {
     source_intrinsics: Option<Intrinsics>,
     intrinsics: Option<Intrinsics>,
     tracker: Option<Tracker>,
+    board: Option<crate::tracking::board::Board>,
     look: Look,
     style_silhouette: f32,
     pre: Option<FilterChain>,
@@ -370,6 +377,11 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     // Bad tracking settings fail now, not at the first frame.
     let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
     crate::tracking::apriltag::AprilTagDetector::new(&families)?;
+    let board = o
+        .board
+        .as_ref()
+        .map(|p| crate::tracking::board::Board::load(std::path::Path::new(p)))
+        .transpose()?;
     if let Some(p) = &o.intrinsics {
         let (w, h) = o.camera_size;
         Intrinsics::load(std::path::Path::new(p), w, h)?;
@@ -478,6 +490,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         source_intrinsics,
         intrinsics: None,
         tracker: None,
+        board,
         look: {
             let mut l = Look::new(style);
             l.chains_changed = false; // built above
@@ -601,7 +614,11 @@ impl App<'_> {
 
     fn params(&self, pose: &MarkerPose, k: &Intrinsics) -> DrawParams {
         let s = &self.look.style;
-        let scale = (self.o.marker_size as f32) * self.o.model_size;
+        let unit = match &self.board {
+            Some(b) => b.extent().0.min(b.extent().1),
+            None => self.o.marker_size,
+        };
+        let scale = (unit as f32) * self.o.model_size;
         // Turned about the marker's normal: the object stays on the table.
         let model =
             Mat4::from_rotation_z(self.spin.to_radians()) * Mat4::from_scale(Vec3::splat(scale));
@@ -634,12 +651,17 @@ impl App<'_> {
             _ => Intrinsics::from_fov(w, h, crate::tracking::intrinsics::DEFAULT_HFOV_DEG),
         };
         // A new size means a new camera model: restart tracking with it.
+        let mut families = self.o.families.clone();
+        if let Some(b) = &self.board {
+            families = vec![b.family.clone()];
+        }
         self.tracker = Some(Tracker::start(TrackerConfig {
-            families: self.o.families.clone(),
+            families,
             marker_id: self.o.marker_id,
             marker_size: self.o.marker_size,
             intrinsics: k.clone(),
             smoothing: true,
+            board: self.board.clone(),
         })?);
         self.pose = None;
         self.intrinsics = Some(k.clone());

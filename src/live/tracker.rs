@@ -22,6 +22,9 @@ pub struct TrackerConfig {
     pub marker_size: f64,
     pub intrinsics: Intrinsics,
     pub smoothing: bool,
+    /// One pose from every visible tag of this board (then `marker_id` and
+    /// `marker_size` do not apply).
+    pub board: Option<crate::tracking::board::Board>,
 }
 
 /// The pose found in one frame.
@@ -95,10 +98,6 @@ impl Tracker {
                             Vec::new()
                         }
                     };
-                    let chosen = found
-                        .iter()
-                        .filter(|d| config.marker_id.is_none_or(|id| d.id == id))
-                        .min_by_key(|d| d.id);
                     let k = &config.intrinsics;
                     let mut out = Tracked {
                         sequence: job.sequence,
@@ -108,30 +107,53 @@ impl Tracker {
                         started,
                         finished: started,
                     };
-                    if let Some(d) = chosen {
-                        // The previous pose disambiguates IPPE's two solutions
-                        // while the marker stays in view.
-                        let prev = last
-                            .filter(|l| job.sequence.saturating_sub(l.1) <= 3)
-                            .map(|l| l.0);
-                        if let Some(raw) =
-                            pose::solve(k, config.marker_size, &d.corners, prev.as_ref())
-                        {
-                            let dt = match last {
-                                Some((_, s, t)) if job.sequence.saturating_sub(s) <= 3 => {
-                                    job.captured.duration_since(t).as_secs_f64().max(1e-3)
-                                }
-                                _ => {
-                                    filter.reset();
-                                    1.0 / 30.0
-                                }
-                            };
-                            let smooth = filter.update(&raw, dt);
-                            last = Some((raw, job.sequence, job.captured));
-                            out.pose = Some(smooth);
-                            out.corners = Some(d.corners);
-                            out.id = Some(d.id);
+                    // The previous pose disambiguates IPPE's two solutions
+                    // while the marker stays in view.
+                    let prev = last
+                        .filter(|l| job.sequence.saturating_sub(l.1) <= 3)
+                        .map(|l| l.0);
+                    let raw = match &config.board {
+                        Some(b) => {
+                            let (object, image) = b.points(&found);
+                            pose::solve_plane(k, &object, &image, prev.as_ref()).map(|p| {
+                                // The overlay outlines the whole board.
+                                let (w, h) = b.extent();
+                                let c = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)].map(
+                                    |(x, y)| {
+                                        k.project(
+                                            p.rotation
+                                                * glam::DVec3::new(x * w / 2.0, y * h / 2.0, 0.0)
+                                                + p.translation,
+                                        )
+                                    },
+                                );
+                                (p, c, b.first_id as u32)
+                            })
                         }
+                        None => found
+                            .iter()
+                            .filter(|d| config.marker_id.is_none_or(|id| d.id == id))
+                            .min_by_key(|d| d.id)
+                            .and_then(|d| {
+                                pose::solve(k, config.marker_size, &d.corners, prev.as_ref())
+                                    .map(|p| (p, d.corners, d.id))
+                            }),
+                    };
+                    if let Some((raw, corners, id)) = raw {
+                        let dt = match last {
+                            Some((_, s, t)) if job.sequence.saturating_sub(s) <= 3 => {
+                                job.captured.duration_since(t).as_secs_f64().max(1e-3)
+                            }
+                            _ => {
+                                filter.reset();
+                                1.0 / 30.0
+                            }
+                        };
+                        let smooth = filter.update(&raw, dt);
+                        last = Some((raw, job.sequence, job.captured));
+                        out.pose = Some(smooth);
+                        out.corners = Some(corners);
+                        out.id = Some(id);
                     }
                     out.finished = Instant::now();
                     *sh.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);

@@ -37,6 +37,14 @@ pub fn family_kind(name: &str) -> Result<TagFamilyKind, TrackingError> {
         })
 }
 
+/// The family's name as listed in [`FAMILIES`] (`name` itself if unknown).
+pub fn canonical_name(name: &str) -> &str {
+    FAMILIES
+        .iter()
+        .find(|(n, k)| n.eq_ignore_ascii_case(name) || k.eq_ignore_ascii_case(name))
+        .map_or(name, |f| f.0)
+}
+
 pub fn family(name: &str) -> Result<TagFamily, TrackingError> {
     TagFamily::try_from(family_kind(name)?).map_err(|e| TrackingError::Detector(e.to_string()))
 }
@@ -63,10 +71,7 @@ impl AprilTagDetector {
         let (mut kinds, mut names) = (Vec::new(), Vec::<String>::new());
         for f in families {
             let kind = family_kind(f)?;
-            let name = FAMILIES
-                .iter()
-                .find(|(n, k)| n.eq_ignore_ascii_case(f) || k.eq_ignore_ascii_case(f))
-                .map_or(*f, |x| x.0);
+            let name = canonical_name(f);
             if !names.iter().any(|n| n == name) {
                 kinds.push(kind);
                 names.push(name.to_string());

@@ -14,8 +14,11 @@
 #![forbid(unsafe_code)]
 
 pub mod apriltag;
+pub mod board;
+pub mod calib;
 pub mod filter;
 pub mod intrinsics;
+pub mod linalg;
 pub mod pose;
 pub mod print;
 pub mod synth;

@@ -177,15 +177,15 @@ fn reprojection_rms(
     k: &Intrinsics,
     r: &DMat3,
     t: DVec3,
-    model: &[DVec3; 4],
-    pixels: &[[f64; 2]; 4],
+    model: &[DVec3],
+    pixels: &[[f64; 2]],
 ) -> f64 {
     let mut s = 0.0;
-    for i in 0..4 {
-        let p = k.project(*r * model[i] + t);
-        s += (p[0] - pixels[i][0]).powi(2) + (p[1] - pixels[i][1]).powi(2);
+    for (x, u) in model.iter().zip(pixels) {
+        let p = k.project(*r * *x + t);
+        s += (p[0] - u[0]).powi(2) + (p[1] - u[1]).powi(2);
     }
-    (s / 4.0).sqrt()
+    (s / model.len().max(1) as f64).sqrt()
 }
 
 /// Gauss-Newton (Levenberg-Marquardt damped) refinement of a pose on the
@@ -194,15 +194,15 @@ fn refine(
     k: &Intrinsics,
     mut r: DMat3,
     mut t: DVec3,
-    model: &[DVec3; 4],
-    pixels: &[[f64; 2]; 4],
+    model: &[DVec3],
+    pixels: &[[f64; 2]],
 ) -> (DMat3, DVec3) {
-    let residuals = |r: &DMat3, t: DVec3| -> [f64; 8] {
-        let mut out = [0.0; 8];
-        for i in 0..4 {
-            let p = k.project(*r * model[i] + t);
-            out[2 * i] = p[0] - pixels[i][0];
-            out[2 * i + 1] = p[1] - pixels[i][1];
+    let residuals = |r: &DMat3, t: DVec3| -> Vec<f64> {
+        let mut out = Vec::with_capacity(2 * model.len());
+        for (x, u) in model.iter().zip(pixels) {
+            let p = k.project(*r * *x + t);
+            out.push(p[0] - u[0]);
+            out.push(p[1] - u[1]);
         }
         out
     };
@@ -219,7 +219,7 @@ fn refine(
     let mut res = residuals(&r, t);
     let mut cost: f64 = res.iter().map(|x| x * x).sum();
     for _ in 0..20 {
-        let mut jac = [[0.0f64; 6]; 8];
+        let mut jac = vec![[0.0f64; 6]; res.len()];
         for p in 0..6 {
             let mut d = [0.0; 6];
             let step = if p < 3 {
@@ -230,8 +230,8 @@ fn refine(
             d[p] = step;
             let (r2, t2) = apply(&r, t, &d);
             let res2 = residuals(&r2, t2);
-            for i in 0..8 {
-                jac[i][p] = (res2[i] - res[i]) / step;
+            for (row, (a, b)) in jac.iter_mut().zip(res2.iter().zip(&res)) {
+                row[p] = (a - b) / step;
             }
         }
         let mut jtj = [[0.0f64; 6]; 6];
@@ -350,4 +350,85 @@ pub fn view_matrix(pose: &MarkerPose) -> DMat4 {
         pose.translation.extend(1.0),
     );
     flip * m
+}
+
+/// One pose from many points of one plane (a board's visible tags: all
+/// their corners in one refinement). Starts from the plane's homography
+/// and from both IPPE solutions of the largest tag (`quads` indexes the
+/// points four at a time), keeps the best refined one, and where two
+/// explain the points about equally well, the one nearer `previous`.
+pub fn solve_plane(
+    k: &Intrinsics,
+    model: &[DVec3],
+    pixels: &[[f64; 2]],
+    previous: Option<&MarkerPose>,
+) -> Option<MarkerPose> {
+    if model.len() < 4 || model.len() != pixels.len() || !model.len().is_multiple_of(4) {
+        return None;
+    }
+    let image: Vec<DVec2> = pixels
+        .iter()
+        .map(|p| {
+            let (x, y) = k.undistort_pixel(p[0], p[1]);
+            DVec2::new(x, y)
+        })
+        .collect();
+    let mut starts = Vec::new();
+    let plane: Vec<DVec2> = model.iter().map(|p| p.truncate()).collect();
+    if let Some(h) = super::linalg::homography(&plane, &image) {
+        // Normalized image: K = I, so the columns are (r1, r2, t) up to scale.
+        let (a, b, c) = (h.x_axis, h.y_axis, h.z_axis);
+        let mut s = 2.0 / (a.length() + b.length());
+        if c.z * s < 0.0 {
+            s = -s;
+        }
+        let r =
+            super::linalg::nearest_rotation(DMat3::from_cols(a * s, b * s, (a * s).cross(b * s)));
+        starts.push((r, c * s));
+    }
+    let area = |q: usize| {
+        let p = &pixels[4 * q..4 * q + 4];
+        0.5 * (0..4)
+            .map(|i| p[i][0] * p[(i + 1) % 4][1] - p[(i + 1) % 4][0] * p[i][1])
+            .sum::<f64>()
+            .abs()
+    };
+    if let Some(big) = (0..model.len() / 4).max_by(|&a, &b| area(a).total_cmp(&area(b))) {
+        let m: [DVec3; 4] = std::array::from_fn(|i| model[4 * big + i]);
+        let im: [DVec2; 4] = std::array::from_fn(|i| image[4 * big + i]);
+        // IPPE wants the tag's own frame: shift to its centre.
+        let o = m.iter().copied().sum::<DVec3>() / 4.0;
+        let local = m.map(|p| p - o);
+        if let Some(sols) = ippe(&local, &im) {
+            starts.extend(sols.map(|(r, t)| (r, t - r * o)));
+        }
+    }
+    let mut sols: Vec<MarkerPose> = starts
+        .into_iter()
+        .map(|(r, t)| {
+            let (r, t) = refine(k, r, t, model, pixels);
+            MarkerPose {
+                rotation: r,
+                translation: t,
+                reprojection_error_px: reprojection_rms(k, &r, t, model, pixels),
+            }
+        })
+        .filter(|p| p.translation.is_finite() && p.translation.z > 0.0)
+        .collect();
+    sols.sort_by(|a, b| a.reprojection_error_px.total_cmp(&b.reprojection_error_px));
+    let best = *sols.first()?;
+    // A different solution (not the same one reached twice) as good as the best.
+    let rival = sols.iter().find(|p| {
+        rotation_angle(&p.rotation, &best.rotation) > 0.05
+            && p.reprojection_error_px < 1.5 * best.reprojection_error_px + 0.2
+    });
+    match (previous, rival) {
+        (Some(prev), Some(other))
+            if rotation_angle(&prev.rotation, &other.rotation)
+                < rotation_angle(&prev.rotation, &best.rotation) =>
+        {
+            Some(*other)
+        }
+        _ => Some(best),
+    }
 }

@@ -18,13 +18,19 @@ pub struct PrintMarker {
 const A4: (f64, f64) = (210.0, 297.0);
 const MARGIN_MM: f64 = 12.0;
 
-struct Placed {
-    page: usize,
-    x_mm: f64,
-    y_mm: f64, // top-left of the marker's module grid, from the page's top-left
+/// Where markers and labels go on the pages (millimetres from a page's
+/// top-left); what the SVG, PDF and board PNG writers draw.
+pub struct Sheet {
+    pub page_mm: (f64, f64),
+    pub pages: usize,
+    pub module_mm: f64,
+    /// (marker index, page, x, y): top-left of the marker's module grid.
+    pub items: Vec<(usize, usize, f64, f64)>,
+    /// (page, x, baseline y, text).
+    pub labels: Vec<(usize, f64, f64, String)>,
 }
 
-fn layout(markers: &[PrintMarker], size_mm: f64) -> Result<(Vec<Placed>, f64), TrackingError> {
+fn layout(markers: &[PrintMarker], size_mm: f64) -> Result<Sheet, TrackingError> {
     let module = size_mm / markers[0].black_modules as f64;
     let cell_w = module * (markers[0].n as f64 + 2.0); // one quiet module each side
     let cell_h = cell_w + 8.0; // room for the label
@@ -35,18 +41,80 @@ fn layout(markers: &[PrintMarker], size_mm: f64) -> Result<(Vec<Placed>, f64), T
             "a {size_mm} mm marker does not fit on an A4 page"
         )));
     }
-    let placed = (0..markers.len())
+    let mut sheet = Sheet {
+        page_mm: A4,
+        pages: markers.len().div_ceil(cols * rows).max(1),
+        module_mm: module,
+        items: Vec::new(),
+        labels: Vec::new(),
+    };
+    for (i, m) in markers.iter().enumerate() {
+        let (page, slot) = (i / (cols * rows), i % (cols * rows));
+        let (c, r) = (slot % cols, slot / cols);
+        let (x, y) = (
+            MARGIN_MM + c as f64 * cell_w + module,
+            MARGIN_MM + r as f64 * cell_h + module,
+        );
+        sheet.items.push((i, page, x, y));
+        sheet.labels.push((
+            page,
+            x,
+            y + (m.n as f64 + 1.0) * module + 4.0,
+            format!("{} ({size_mm} mm)", m.label),
+        ));
+    }
+    Ok(sheet)
+}
+
+/// One page with the board's tags at their pitch and its description
+/// below: A4 (portrait or landscape) where it fits, else a page of the
+/// board's own size (for a plotter or a print shop).
+pub fn board_sheet(
+    board: &super::board::Board,
+    markers: &[PrintMarker],
+) -> Result<Sheet, TrackingError> {
+    let module = board.tag_size * 1e3 / markers[0].black_modules as f64;
+    let (w, h) = board.extent();
+    let (w, h) = (w * 1e3, h * 1e3);
+    let need = (w + 2.0 * MARGIN_MM, h + 2.0 * MARGIN_MM + 10.0);
+    let page = if need.0 <= A4.0 && need.1 <= A4.1 {
+        A4
+    } else if need.0 <= A4.1 && need.1 <= A4.0 {
+        (A4.1, A4.0)
+    } else {
+        need
+    };
+    let (ox, oy) = ((page.0 - w) / 2.0, (page.1 - h - 10.0) / 2.0);
+    let start = (markers[0].n - markers[0].black_modules) as f64 / 2.0;
+    let pitch = board.pitch() * 1e3;
+    let items = (0..markers.len())
         .map(|i| {
-            let (page, slot) = (i / (cols * rows), i % (cols * rows));
-            let (c, r) = (slot % cols, slot / cols);
-            Placed {
-                page,
-                x_mm: MARGIN_MM + c as f64 * cell_w + module,
-                y_mm: MARGIN_MM + r as f64 * cell_h + module,
-            }
+            let (c, r) = (i % board.columns, i / board.columns);
+            (
+                i,
+                0,
+                ox + c as f64 * pitch - start * module,
+                oy + r as f64 * pitch - start * module,
+            )
         })
         .collect();
-    Ok((placed, module))
+    let label = format!(
+        "npr-ar board: {} {}x{}, ids {}-{}, tag {} mm, spacing {} mm - print at 100%",
+        board.family,
+        board.columns,
+        board.rows,
+        board.first_id,
+        board.ids().end - 1,
+        board.tag_size * 1e3,
+        board.spacing * 1e3
+    );
+    Ok(Sheet {
+        page_mm: page,
+        pages: 1,
+        module_mm: module,
+        items,
+        labels: vec![(0, ox, oy + h + 8.0, label)],
+    })
 }
 
 impl PrintMarker {
@@ -93,19 +161,23 @@ fn runs(m: &PrintMarker) -> Vec<(usize, usize, usize, [u8; 3])> {
 }
 
 pub fn svg(markers: &[PrintMarker], size_mm: f64) -> Result<String, TrackingError> {
-    let (placed, module) = layout(markers, size_mm)?;
-    let pages = placed.last().map_or(1, |p| p.page + 1);
-    let height = A4.1 * pages as f64;
+    Ok(svg_sheet(markers, &layout(markers, size_mm)?))
+}
+
+/// The sheet's pages one below the other in one SVG (millimetres).
+pub fn svg_sheet(markers: &[PrintMarker], sheet: &Sheet) -> String {
+    let (pw, ph) = sheet.page_mm;
+    let module = sheet.module_mm;
+    let height = ph * sheet.pages as f64;
     let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}mm\" height=\"{height}mm\" viewBox=\"0 0 {} {height}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
-        A4.0, A4.0
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{pw}mm\" height=\"{height}mm\" viewBox=\"0 0 {pw} {height}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
-    for (m, p) in markers.iter().zip(&placed) {
-        let oy = p.y_mm + p.page as f64 * A4.1;
-        for (x, y, w, c) in runs(m) {
+    for &(i, page, x_mm, y_mm) in &sheet.items {
+        let oy = y_mm + page as f64 * ph;
+        for (x, y, w, c) in runs(&markers[i]) {
             s += &format!(
                 "<rect x=\"{:.4}\" y=\"{:.4}\" width=\"{:.4}\" height=\"{:.4}\" fill=\"#{:02x}{:02x}{:02x}\"/>\n",
-                p.x_mm + x as f64 * module,
+                x_mm + x as f64 * module,
                 oy + y as f64 * module,
                 w as f64 * module,
                 module,
@@ -114,28 +186,35 @@ pub fn svg(markers: &[PrintMarker], size_mm: f64) -> Result<String, TrackingErro
                 c[2]
             );
         }
+    }
+    for (page, x, y, text) in &sheet.labels {
+        let text = text.replace('&', "&amp;").replace('<', "&lt;");
         s += &format!(
-            "<text x=\"{:.3}\" y=\"{:.3}\" font-family=\"Helvetica, Arial, sans-serif\" font-size=\"3.5\">{} ({size_mm} mm)</text>\n",
-            p.x_mm,
-            oy + (m.n as f64 + 1.0) * module + 4.0,
-            m.label
+            "<text x=\"{x:.3}\" y=\"{:.3}\" font-family=\"Helvetica, Arial, sans-serif\" font-size=\"3.5\">{text}</text>\n",
+            y + *page as f64 * ph
         );
     }
     s += "</svg>\n";
-    Ok(s)
+    s
 }
 
 pub fn pdf(markers: &[PrintMarker], size_mm: f64) -> Result<Vec<u8>, TrackingError> {
-    let (placed, module) = layout(markers, size_mm)?;
-    let pages = placed.last().map_or(1, |p| p.page + 1);
+    Ok(pdf_sheet(markers, &layout(markers, size_mm)?))
+}
+
+/// The sheet as a PDF, one page per sheet page, at exact size.
+pub fn pdf_sheet(markers: &[PrintMarker], sheet: &Sheet) -> Vec<u8> {
+    let (page_w, page_h) = sheet.page_mm;
+    let module = sheet.module_mm;
+    let pages = sheet.pages;
     let pt = 72.0 / 25.4;
     let mut contents = vec![String::new(); pages];
-    for (m, p) in markers.iter().zip(&placed) {
-        let c = &mut contents[p.page];
+    for &(i, page, x_mm, y_mm) in &sheet.items {
+        let c = &mut contents[page];
         // PDF's origin is the bottom-left.
-        for (x, y, w, col) in runs(m) {
-            let x0 = (p.x_mm + x as f64 * module) * pt;
-            let y0 = (A4.1 - (p.y_mm + (y + 1) as f64 * module)) * pt;
+        for (x, y, w, col) in runs(&markers[i]) {
+            let x0 = (x_mm + x as f64 * module) * pt;
+            let y0 = (page_h - (y_mm + (y + 1) as f64 * module)) * pt;
             let [r, g, b] = col.map(|v| v as f64 / 255.0);
             c.push_str(&format!(
                 "{r:.3} {g:.3} {b:.3} rg {x0:.3} {y0:.3} {:.3} {:.3} re f\n",
@@ -143,15 +222,18 @@ pub fn pdf(markers: &[PrintMarker], size_mm: f64) -> Result<Vec<u8>, TrackingErr
                 module * pt
             ));
         }
+    }
+    for (page, x, y, text) in &sheet.labels {
+        let c = &mut contents[*page];
         c.push_str("0 0 0 rg\n");
-        let ty = (A4.1 - (p.y_mm + (m.n as f64 + 1.0) * module + 4.0)) * pt;
-        let label = format!("{} ({size_mm} mm)", m.label)
+        let label = text
             .replace('\\', "\\\\")
             .replace('(', "\\(")
             .replace(')', "\\)");
         c.push_str(&format!(
-            "BT /F1 10 Tf {:.3} {ty:.3} Td ({label}) Tj ET\n",
-            p.x_mm * pt
+            "BT /F1 10 Tf {:.3} {:.3} Td ({label}) Tj ET\n",
+            x * pt,
+            (page_h - y) * pt
         ));
     }
     // Objects: 1 catalog, 2 pages, 3 font, then (page, content) pairs.
@@ -166,8 +248,8 @@ pub fn pdf(markers: &[PrintMarker], size_mm: f64) -> Result<Vec<u8>, TrackingErr
     for (i, c) in contents.iter().enumerate() {
         objects.push(format!(
             "<< /Type /Page /Parent 2 0 R /MediaBox [0 0 {:.3} {:.3}] /Resources << /Font << /F1 3 0 R >> >> /Contents {} 0 R >>",
-            A4.0 * pt,
-            A4.1 * pt,
+            page_w * pt,
+            page_h * pt,
             5 + 2 * i
         ));
         objects.push(format!("<< /Length {} >>\nstream\n{c}endstream", c.len()));
@@ -192,7 +274,7 @@ pub fn pdf(markers: &[PrintMarker], size_mm: f64) -> Result<Vec<u8>, TrackingErr
         )
         .as_bytes(),
     );
-    Ok(out)
+    out
 }
 
 /// Pixels per module, the marker cell's side and the label strip's height.
@@ -287,4 +369,68 @@ fn draw_digits(rgba: &mut [u8], w: usize, x: usize, y: usize, height: usize, dig
             }
         }
     }
+}
+
+/// The size in pixels of a sheet's PNG (its pages one below the other), to
+/// check before [`png_sheet`] allocates.
+pub fn png_sheet_size(sheet: &Sheet, dpi: f64) -> (u64, u64) {
+    let px = |mm: f64| (mm / 25.4 * dpi).round() as u64;
+    (
+        px(sheet.page_mm.0),
+        px(sheet.page_mm.1) * sheet.pages as u64,
+    )
+}
+
+/// A sheet rasterised at `dpi` (modules snapped to whole pixels at their
+/// exact positions), labels in an 8x8 bitmap font.
+pub fn png_sheet(markers: &[PrintMarker], sheet: &Sheet, dpi: f64) -> (u32, u32, Vec<u8>) {
+    let (w, h) = png_sheet_size(sheet, dpi);
+    let (w, h) = (w as usize, h as usize);
+    let px = |mm: f64| (mm / 25.4 * dpi).round() as i64;
+    let page_px = px(sheet.page_mm.1);
+    let mut rgba = vec![255u8; w * h * 4];
+    let mut fill = |x0: i64, y0: i64, x1: i64, y1: i64, c: [u8; 3]| {
+        for y in y0.max(0)..y1.min(h as i64) {
+            for x in x0.max(0)..x1.min(w as i64) {
+                let o = (y as usize * w + x as usize) * 4;
+                rgba[o..o + 3].copy_from_slice(&c);
+            }
+        }
+    };
+    let module = sheet.module_mm;
+    for &(i, page, x_mm, y_mm) in &sheet.items {
+        let oy = page as i64 * page_px;
+        for (x, y, run, c) in runs(&markers[i]) {
+            let (a, b) = (x_mm + x as f64 * module, y_mm + y as f64 * module);
+            fill(
+                px(a),
+                oy + px(b),
+                px(a + run as f64 * module),
+                oy + px(b + module),
+                c,
+            );
+        }
+    }
+    for (page, x, y, text) in &sheet.labels {
+        // 2.4 mm glyph cells: the square bitmap font runs wider than
+        // Helvetica, so the label fits the page as in the PDF.
+        let s = ((2.4 / 25.4 * dpi) / 8.0).round().max(1.0) as i64;
+        let (x0, base) = (px(*x), *page as i64 * page_px + px(*y));
+        for (k, ch) in text.chars().enumerate() {
+            let g = font8x8::legacy::BASIC_LEGACY
+                .get(ch as usize)
+                .copied()
+                .unwrap_or([0; 8]);
+            for (row, bits) in g.iter().enumerate() {
+                for col in 0..8 {
+                    if bits & (1 << col) != 0 {
+                        let gx = x0 + (k as i64 * 8 + col) * s;
+                        let gy = base - (8 - row as i64) * s;
+                        fill(gx, gy, gx + s, gy + s, [0, 0, 0]);
+                    }
+                }
+            }
+        }
+    }
+    (w as u32, h as u32, rgba)
 }

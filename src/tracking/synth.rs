@@ -397,3 +397,183 @@ pub fn template_frame(k: &Intrinsics, marker: &Frame, seed: u64) -> Option<Synth
         tilt_deg: tilt,
     })
 }
+
+/// Grey level of the printed board at board point (x, y) (metres, board
+/// frame), white paper around the tags.
+fn board_ink(
+    board: &super::board::Board,
+    modules: &[Vec<bool>],
+    fam: &TagFamily,
+    x: f64,
+    y: f64,
+) -> f64 {
+    let (w, h) = board.extent();
+    let (gx, gy) = (
+        x + w / 2.0 + board.spacing / 2.0,
+        h / 2.0 + board.spacing / 2.0 - y,
+    );
+    let (c, r) = ((gx / board.pitch()).floor(), (gy / board.pitch()).floor());
+    if c < 0.0 || r < 0.0 || c >= board.columns as f64 || r >= board.rows as f64 {
+        return 1.0;
+    }
+    let module = board.tag_size / fam.width_at_border as f64;
+    let start = (fam.total_width - fam.width_at_border) / 2;
+    let mx = (gx - c * board.pitch() - board.spacing / 2.0) / module + start as f64;
+    let my = (gy - r * board.pitch() - board.spacing / 2.0) / module + start as f64;
+    let tw = fam.total_width as f64;
+    if mx < 0.0 || my < 0.0 || mx >= tw || my >= tw {
+        return 1.0;
+    }
+    let m = &modules[r as usize * board.columns + c as usize];
+    if m[my as usize * fam.total_width + mx as usize] {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// Draws `board` seen by camera `k` (lens distortion included) at board
+/// to camera pose (`r`, `t`) into `frame`: every pixel is traced back
+/// through the distortion to the board plane, 3x3 samples a pixel.
+pub fn draw_board(
+    frame: &mut Frame,
+    k: &Intrinsics,
+    board: &super::board::Board,
+    r: DMat3,
+    t: DVec3,
+) -> Result<(), super::TrackingError> {
+    let fam = super::apriltag::family(&board.family)?;
+    let modules = board
+        .ids()
+        .map(|id| super::apriltag::tag_modules(&fam, id))
+        .collect::<Result<Vec<_>, _>>()?;
+    // Paper: one pitch beyond the tags.
+    let (w, h) = board.extent();
+    let pad = board.pitch();
+    let (pw, ph) = (w / 2.0 + pad, h / 2.0 + pad);
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for i in 0..=16 {
+        for (bx, by) in [
+            (-pw + 2.0 * pw * i as f64 / 16.0, ph),
+            (-pw + 2.0 * pw * i as f64 / 16.0, -ph),
+            (pw, -ph + 2.0 * ph * i as f64 / 16.0),
+            (-pw, -ph + 2.0 * ph * i as f64 / 16.0),
+        ] {
+            let p = r * DVec3::new(bx, by, 0.0) + t;
+            if p.z <= 0.0 {
+                continue;
+            }
+            let q = k.project(p);
+            x0 = x0.min(q[0]);
+            y0 = y0.min(q[1]);
+            x1 = x1.max(q[0]);
+            y1 = y1.max(q[1]);
+        }
+    }
+    let rt = r.transpose();
+    let origin = rt * -t; // camera centre in the board frame
+    const S: usize = 3;
+    let xs =
+        (x0.floor().max(0.0) as u32)..(x1.ceil().min(frame.width as f64 - 1.0).max(0.0) as u32 + 1);
+    let ys = (y0.floor().max(0.0) as u32)
+        ..(y1.ceil().min(frame.height as f64 - 1.0).max(0.0) as u32 + 1);
+    for py in ys {
+        for px in xs.clone() {
+            let (mut cover, mut acc) = (0usize, 0.0);
+            for sy in 0..S {
+                for sx in 0..S {
+                    let u = px as f64 + (sx as f64 + 0.5) / S as f64 - 0.5;
+                    let v = py as f64 + (sy as f64 + 0.5) / S as f64 - 0.5;
+                    let (nx, ny) = k.undistort_pixel(u, v);
+                    let d = rt * DVec3::new(nx, ny, 1.0);
+                    if d.z.abs() < 1e-12 {
+                        continue;
+                    }
+                    let lambda = -origin.z / d.z;
+                    if lambda <= 0.0 {
+                        continue;
+                    }
+                    let b = origin + d * lambda;
+                    if b.x.abs() > pw || b.y.abs() > ph {
+                        continue;
+                    }
+                    cover += 1;
+                    acc += 20.0 + 215.0 * board_ink(board, &modules, &fam, b.x, b.y);
+                }
+            }
+            if cover == 0 {
+                continue;
+            }
+            let n = (S * S) as f64;
+            let keep = 1.0 - cover as f64 / n;
+            let i = (py as usize * frame.width as usize + px as usize) * 4;
+            for dst in &mut frame.rgba[i..i + 3] {
+                *dst = (*dst as f64 * keep + acc / n).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A random calibration view's pose: the board spanning 40-70% of the
+/// frame's width, tilted 10-45 degrees about a random axis, turned up to
+/// 30 degrees, wholly inside the frame (distortion included).
+pub fn random_board_pose(
+    k: &Intrinsics,
+    board: &super::board::Board,
+    rng: &mut Rng,
+) -> Option<(DMat3, DVec3)> {
+    let (w, h) = board.extent();
+    for _ in 0..500 {
+        let frac = 0.4 + 0.3 * rng.unit() as f64;
+        let z = k.fx * w / (frac * k.width as f64);
+        let tilt = (10.0 + 35.0 * rng.unit() as f64).to_radians();
+        let axis = rng.unit() as f64 * std::f64::consts::TAU;
+        let spin = ((rng.unit() as f64 - 0.5) * 60.0).to_radians();
+        let facing = DMat3::from_rotation_x(std::f64::consts::PI);
+        let r = DMat3::from_axis_angle(DVec3::new(axis.cos(), axis.sin(), 0.0), tilt)
+            * facing
+            * DMat3::from_rotation_z(spin);
+        let (sx, sy) = (rng.unit() as f64 - 0.5, rng.unit() as f64 - 0.5);
+        let t = DVec3::new(
+            sx * 0.5 * z * k.width as f64 / k.fx,
+            sy * 0.5 * z * k.height as f64 / k.fy,
+            z,
+        );
+        let margin = board.pitch();
+        let inside = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)]
+            .iter()
+            .all(|(a, b)| {
+                let p = r * DVec3::new(a * (w / 2.0 + margin), b * (h / 2.0 + margin), 0.0) + t;
+                let q = k.project(p);
+                p.z > 0.0
+                    && q[0] > 4.0
+                    && q[1] > 4.0
+                    && q[0] < k.width as f64 - 5.0
+                    && q[1] < k.height as f64 - 5.0
+            });
+        if inside {
+            return Some((r, t));
+        }
+    }
+    None
+}
+
+/// A calibration view of `board` through camera `k` (with its
+/// distortion) over the demo scene, with sensor noise of
+/// `noise_sd` steps. Seeded.
+pub fn board_view(
+    k: &Intrinsics,
+    board: &super::board::Board,
+    noise_sd: f32,
+    seed: u64,
+) -> Result<(Frame, DMat3, DVec3), super::TrackingError> {
+    let mut rng = Rng::new(seed);
+    let (r, t) = random_board_pose(k, board, &mut rng).ok_or_else(|| {
+        super::TrackingError::Invalid("the board does not fit in the frame".into())
+    })?;
+    let mut f = crate::demo::scene(k.width, k.height, (seed % 1000) as f32 * 0.37, seed);
+    draw_board(&mut f, k, board, r, t)?;
+    noise_and_light(&mut f, noise_sd, 0.1 * rng.unit(), &mut rng);
+    Ok((f, r, t))
+}

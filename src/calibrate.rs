@@ -1,0 +1,203 @@
+//! `npr-ar calibrate`: camera intrinsics and distortion from pictures or
+//! video of a printed board, written as OpenCV YAML.
+#![forbid(unsafe_code)]
+
+use crate::io;
+use crate::tracking::apriltag::AprilTagDetector;
+use crate::tracking::board::Board;
+use crate::tracking::calib::{self, View};
+use crate::tracking::{Gray, MarkerDetector};
+use anyhow::{bail, Context, Result};
+
+#[derive(Clone, Debug, clap::Args)]
+pub struct CalibrateOptions {
+    /// Images, directories, numbered patterns (`views/%03d.png`) or .y4m
+    /// videos showing the board; each frame is a view.
+    #[arg(required = true)]
+    pub inputs: Vec<String>,
+    /// The board file `markers generate --board` wrote.
+    #[arg(long)]
+    pub board: String,
+    /// The OpenCV YAML to write (never overwritten without --force).
+    #[arg(short, long)]
+    pub output: String,
+    /// Views used at the most, spread evenly over the frames where the
+    /// board was found (a video has many near-identical frames).
+    #[arg(long, default_value_t = 40)]
+    pub max_views: usize,
+    /// Also write the detected board points of every used view as JSON
+    /// (`scripts/compare-opencv-calibration.py` feeds them to OpenCV).
+    #[arg(long)]
+    pub points: Option<String>,
+    #[arg(long)]
+    pub force: bool,
+    /// A numbered input sequence may skip frames.
+    #[arg(long)]
+    pub allow_gaps: bool,
+}
+
+/// Finds the board in every frame of the inputs: the views (board found
+/// or not, so refusals can name them) and the frame size.
+pub fn detect_views(
+    board: &Board,
+    inputs: &[String],
+    allow_gaps: bool,
+) -> Result<(Vec<View>, (u32, u32))> {
+    let mut det = AprilTagDetector::new(&[board.family.as_str()])?;
+    let (mut views, mut size) = (Vec::new(), None);
+    for input in inputs {
+        let mut src = io::open_input(input, allow_gaps)?;
+        let mut index = 0;
+        while let Some(f) = src.next_frame()? {
+            match size {
+                None => size = Some((f.width, f.height)),
+                Some(s) if s != (f.width, f.height) => bail!(
+                    "{input}: frame {index} is {}x{}, the first view was {}x{}: calibrate one camera mode at a time",
+                    f.width,
+                    f.height,
+                    s.0,
+                    s.1
+                ),
+                _ => {}
+            }
+            let g = Gray::from_rgba(f.width as usize, f.height as usize, &f.rgba);
+            let (object, image) = board.points(&det.detect(&g)?);
+            // Named by file where frames are files, else by frame number.
+            let name = match src.frame_path(index) {
+                Some(p) => p.display().to_string(),
+                None => format!("{input}#{index}"),
+            };
+            views.push(View {
+                name,
+                object,
+                image,
+            });
+            index += 1;
+        }
+    }
+    let size = size.context("no frames in the inputs")?;
+    Ok((views, size))
+}
+
+/// Up to `max` of the views where the board was found, evenly spread.
+fn pick(views: Vec<View>, max: usize) -> Vec<View> {
+    let found: Vec<View> = views
+        .into_iter()
+        .filter(|v| v.object.len() >= calib::MIN_POINTS)
+        .collect();
+    if found.len() <= max {
+        return found;
+    }
+    let step = found.len() as f64 / max as f64;
+    let keep: Vec<usize> = (0..max).map(|i| (i as f64 * step) as usize).collect();
+    found
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| keep.contains(i))
+        .map(|(_, v)| v)
+        .collect()
+}
+
+pub fn run(o: &CalibrateOptions) -> Result<String> {
+    if !(calib::MIN_VIEWS..=calib::MAX_VIEWS).contains(&o.max_views) {
+        bail!(
+            "--max-views {}: expected {} to {}",
+            o.max_views,
+            calib::MIN_VIEWS,
+            calib::MAX_VIEWS
+        );
+    }
+    let board = Board::load(std::path::Path::new(&o.board))?;
+    let out = io::OutputFile::create(&o.output, o.force)?;
+    let points_out = match &o.points {
+        Some(p) => Some(io::OutputFile::create(p, o.force)?),
+        None => None,
+    };
+    let t0 = std::time::Instant::now();
+    let (views, (w, h)) = detect_views(&board, &o.inputs, o.allow_gaps)?;
+    let detect_s = t0.elapsed().as_secs_f64();
+    let total = views.len();
+    let enough = views
+        .iter()
+        .filter(|v| v.object.len() >= calib::MIN_POINTS)
+        .count();
+    let used = if enough >= calib::MIN_VIEWS {
+        pick(views, o.max_views)
+    } else {
+        views // all of them: the refusal names those without the board
+    };
+    let t1 = std::time::Instant::now();
+    let c = calib::calibrate(&used, w, h)?;
+    let solve_ms = t1.elapsed().as_secs_f64() * 1e3;
+    let k = &c.intrinsics;
+    let s = &c.std_dev;
+    eprintln!(
+        "npr-ar: board found in {enough} of {total} frames; {} views used ({} points)",
+        used.len(),
+        used.iter().map(|v| v.object.len()).sum::<usize>()
+    );
+    eprintln!(
+        "  fx {:.2} +- {:.2}  fy {:.2} +- {:.2}  cx {:.2} +- {:.2}  cy {:.2} +- {:.2} px",
+        k.fx, s[0], k.fy, s[1], k.cx, s[2], k.cy, s[3]
+    );
+    eprintln!(
+        "  k1 {:.5}  k2 {:.5}  p1 {:.5}  p2 {:.5}  k3 {:.5}",
+        k.distortion[0], k.distortion[1], k.distortion[2], k.distortion[3], k.distortion[4]
+    );
+    let mut sorted = c.per_view_rms_px.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let median = sorted[sorted.len() / 2];
+    for (v, e) in used.iter().zip(&c.per_view_rms_px) {
+        let flag = if *e > 3.0 * median.max(0.05) {
+            "  <- much worse than the others: blurred, or the board bent?"
+        } else {
+            ""
+        };
+        eprintln!(
+            "  {:40} {:3} points  RMS {e:.3} px{flag}",
+            v.name,
+            v.object.len()
+        );
+    }
+    let note = format!(
+        "npr-ar calibrate: board {} {}x{} ({} mm tags), {} views, RMS {:.4} px",
+        board.family,
+        board.columns,
+        board.rows,
+        board.tag_size * 1e3,
+        used.len(),
+        c.rms_px
+    );
+    out.write_whole(c.to_opencv_yaml(&note).as_bytes())?;
+    if let Some(p) = points_out {
+        let views: Vec<serde_json::Value> = used
+            .iter()
+            .map(|v| {
+                serde_json::json!({
+                    "name": v.name,
+                    "object": v.object.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+                    "image": v.image,
+                })
+            })
+            .collect();
+        let json = serde_json::json!({
+            "image_width": w,
+            "image_height": h,
+            "views": views,
+            "npr_ar": {
+                "camera_matrix": [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+                "distortion_coefficients": k.distortion,
+                "rms_px": c.rms_px,
+                "solve_ms": solve_ms,
+            }
+        });
+        p.write_whole(serde_json::to_string(&json)?.as_bytes())?;
+    }
+    Ok(format!(
+        "calibrated {w}x{h}: RMS {:.3} px over {} views ({} iterations, {solve_ms:.0} ms; detection {detect_s:.1} s) -> {}",
+        c.rms_px,
+        used.len(),
+        c.iterations,
+        o.output
+    ))
+}
