@@ -36,15 +36,39 @@ pub struct CalibrateOptions {
     pub allow_gaps: bool,
 }
 
-/// Finds the board in every frame of the inputs: the views (board found
-/// or not, so refusals can name them) and the frame size.
+/// What the board search over the inputs found.
+pub struct Found {
+    /// Views with the board, evenly spread over the frames (thinned as it
+    /// goes, so an hour of video holds no more than a few hundred).
+    pub views: Vec<View>,
+    /// Frames read, frames with the board.
+    pub frames: usize,
+    pub with_board: usize,
+    /// The first few frames without the board, for messages.
+    pub without: Vec<String>,
+    pub size: (u32, u32),
+}
+
+/// Finds the board in every frame of the inputs, keeping at most about
+/// `4 * keep` views.
 pub fn detect_views(
     board: &Board,
     inputs: &[String],
     allow_gaps: bool,
-) -> Result<(Vec<View>, (u32, u32))> {
+    keep: usize,
+) -> Result<Found> {
     let mut det = AprilTagDetector::new(&[board.family.as_str()])?;
-    let (mut views, mut size) = (Vec::new(), None);
+    let mut found = Found {
+        views: Vec::new(),
+        frames: 0,
+        with_board: 0,
+        without: Vec::new(),
+        size: (0, 0),
+    };
+    let mut size = None;
+    // Every `stride`-th frame with the board is kept; doubled (and every
+    // other kept view dropped) whenever too many are held.
+    let mut stride = 1;
     for input in inputs {
         let mut src = io::open_input(input, allow_gaps)?;
         let mut index = 0;
@@ -67,24 +91,41 @@ pub fn detect_views(
                 Some(p) => p.display().to_string(),
                 None => format!("{input}#{index}"),
             };
-            views.push(View {
+            found.frames += 1;
+            index += 1;
+            if object.len() < calib::MIN_POINTS {
+                if found.without.len() < 8 {
+                    found
+                        .without
+                        .push(format!("{name} ({} points)", object.len()));
+                }
+                continue;
+            }
+            found.with_board += 1;
+            if !(found.with_board - 1).is_multiple_of(stride) {
+                continue;
+            }
+            found.views.push(View {
                 name,
                 object,
                 image,
             });
-            index += 1;
+            if found.views.len() >= 4 * keep.max(1) {
+                let mut i = 0;
+                found.views.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                stride *= 2;
+            }
         }
     }
-    let size = size.context("no frames in the inputs")?;
-    Ok((views, size))
+    found.size = size.context("no frames in the inputs")?;
+    Ok(found)
 }
 
-/// Up to `max` of the views where the board was found, evenly spread.
-fn pick(views: Vec<View>, max: usize) -> Vec<View> {
-    let found: Vec<View> = views
-        .into_iter()
-        .filter(|v| v.object.len() >= calib::MIN_POINTS)
-        .collect();
+/// Up to `max` views, evenly spread.
+fn pick(found: Vec<View>, max: usize) -> Vec<View> {
     if found.len() <= max {
         return found;
     }
@@ -114,18 +155,22 @@ pub fn run(o: &CalibrateOptions) -> Result<String> {
         None => None,
     };
     let t0 = std::time::Instant::now();
-    let (views, (w, h)) = detect_views(&board, &o.inputs, o.allow_gaps)?;
+    let found = detect_views(&board, &o.inputs, o.allow_gaps, o.max_views)?;
+    let (w, h) = found.size;
     let detect_s = t0.elapsed().as_secs_f64();
-    let total = views.len();
-    let enough = views
-        .iter()
-        .filter(|v| v.object.len() >= calib::MIN_POINTS)
-        .count();
-    let used = if enough >= calib::MIN_VIEWS {
-        pick(views, o.max_views)
-    } else {
-        views // all of them: the refusal names those without the board
-    };
+    let (total, enough) = (found.frames, found.with_board);
+    if enough < calib::MIN_VIEWS {
+        bail!(
+            "too few views: the board was found in {enough} of {total} frames (at least {} views of two or more of its tags are needed; more, at several tilts, give a better calibration){}",
+            calib::MIN_VIEWS,
+            if found.without.is_empty() {
+                String::new()
+            } else {
+                format!("; not enough of the board in {}", found.without.join(", "))
+            }
+        );
+    }
+    let used = pick(found.views, o.max_views);
     let t1 = std::time::Instant::now();
     let c = calib::calibrate(&used, w, h)?;
     let solve_ms = t1.elapsed().as_secs_f64() * 1e3;

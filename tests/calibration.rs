@@ -211,13 +211,44 @@ fn generate_a_board_calibrate_from_its_views_and_track_it() {
     // Views with the bench's known lens.
     let views = d.join("views");
     std::fs::create_dir_all(&views).unwrap();
+    let mut y4m = b"YUV4MPEG2 W640 H480 F30:1 Ip A1:1 C444\n".to_vec();
     for s in 0..8u64 {
         let (f, _, _) = synth::board_view(&truth(), &board(), 2.0, 500 + s).unwrap();
+        y4m.extend_from_slice(b"FRAME\n");
+        y4m.extend(npr_ar::io::y4m::from_rgba(
+            &f,
+            npr_ar::io::y4m::Chroma::C444,
+        ));
         image::RgbaImage::from_raw(f.width, f.height, f.rgba)
             .unwrap()
             .save(views.join(format!("{s}.png")))
             .unwrap();
     }
+    // A video works too, thinned to --max-views.
+    let video = d.join("views.y4m");
+    std::fs::write(&video, &y4m).unwrap();
+    let yv = d.join("from-video.yaml");
+    let o = npr(
+        &[
+            "calibrate",
+            "--board",
+            d.join("board.toml").to_str().unwrap(),
+            video.to_str().unwrap(),
+            "--max-views",
+            "5",
+            "-o",
+            yv.to_str().unwrap(),
+        ],
+        None,
+    );
+    ok(&o);
+    assert!(
+        o.stderr
+            .contains("board found in 8 of 8 frames; 5 views used"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("views.y4m#"), "{}", o.stderr);
     let blank = d.join("blank");
     std::fs::create_dir_all(&blank).unwrap();
     let f = npr_ar::demo::scene(640, 480, 0.0, 1);

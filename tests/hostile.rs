@@ -305,6 +305,9 @@ fn read_y4m(bytes: &[u8]) -> usize {
     n
 }
 
+const BOARD_TOML: &str = "family = \"tag36h11\"\ncolumns = 6\nrows = 4\nfirst_id = 0\ntag_size_mm = 30\nspacing_mm = 7.5\n";
+const SCENE_TOML: &str = "[[object]]\nmarker = 0\nmodel = \"teapot\"\nsize = 1.2\nrotation = [0, 0, 90]\n\n[[object]]\nmarker = 3\nmarker_size = 0.05\nmodel = \"torus-knot\"\noffset = [0.0, 0.0, 0.01]\nshading = \"gooch\"\n";
+
 proptest! {
     #![proptest_config(config())]
 
@@ -341,6 +344,22 @@ proptest! {
             if let Ok(k) = npr_ar::tracking::intrinsics::Intrinsics::parse(&String::from_utf8_lossy(b), "fuzz", 640, 480) {
                 assert!(k.fx.is_finite() && k.fx > 0.0 && k.fy.is_finite() && k.fy > 0.0, "{k:?}");
             }
+        });
+    }
+
+    #[test]
+    fn board_and_scene_files_survive_mutation(
+        input in prop::sample::select(vec![BOARD_TOML.as_bytes().to_vec(), SCENE_TOML.as_bytes().to_vec()])
+            .prop_flat_map(mutated)
+    ) {
+        bounded("board/scene", &input, |b| {
+            let text = String::from_utf8_lossy(b);
+            if let Ok(board) = npr_ar::tracking::board::Board::parse(&text, "fuzz.toml") {
+                // What is accepted is small enough to print and track.
+                assert!(board.columns * board.rows <= 32 * 32 && board.tag_size > 0.0, "{board:?}");
+            }
+            // A scene may only name files inside its own (empty) folder.
+            let _ = npr_ar::scene::layout::Scene::parse(&text, "fuzz.toml", std::path::Path::new("/nonexistent-npr-scene"));
         });
     }
 

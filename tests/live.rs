@@ -644,3 +644,113 @@ fn a_board_carries_the_object_on_its_centre() {
         c[1]
     );
 }
+
+/// Object-coloured pixels of `shot` (not already so in `bg`) within 60 px
+/// of `at`.
+fn object_pixels_near(shot: &image::RgbaImage, bg: &[u8], at: [f64; 2]) -> usize {
+    shot.enumerate_pixels()
+        .filter(|(x, y, p)| {
+            let i = (*y as usize * shot.width() as usize + *x as usize) * 4;
+            (*x as f64 - at[0]).hypot(*y as f64 - at[1]) < 60.0
+                && is_object_colour(&p.0)
+                && !is_object_colour(&bg[i..i + 4])
+        })
+        .count()
+}
+
+/// `--scene`: an object per marker, each shown only where its own marker
+/// is; a bad scene names its line.
+#[test]
+fn a_scene_puts_an_object_on_each_marker() {
+    use npr_ar::tracking::{apriltag::family, synth};
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-scene");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fam = family("tag36h11").unwrap();
+    let quad = |x: f64, y: f64, s: f64| [[x, y], [x + s, y], [x + s, y + s], [x, y + s]];
+    let (left, right) = (quad(90.0, 200.0, 110.0), quad(420.0, 190.0, 110.0));
+    let centre = |q: &[[f64; 2]; 4]| [q[0][0] + 55.0, q[0][1] + 55.0];
+    let mut both = npr_ar::demo::scene(640, 480, 0.0, 3);
+    synth::warp_tag(&mut both, &fam, 0, &left, 1.0).unwrap();
+    let mut only_right = npr_ar::demo::scene(640, 480, 0.0, 3);
+    synth::warp_tag(&mut both, &fam, 5, &right, 1.0).unwrap();
+    synth::warp_tag(&mut only_right, &fam, 5, &right, 1.0).unwrap();
+    let style = dir.join("magenta.toml");
+    std::fs::write(&style, TEST_STYLE).unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        "[[object]]\nmarker = 0\nmodel = \"icosphere\"\nsize = 0.6\n\n\
+         [[object]]\nmarker = 5\nmodel = \"torus-knot\"\nsize = 0.8\nrotation = [90, 0, 0]\n",
+    )
+    .unwrap();
+    let run = |name: &str, pic: &npr_ar::frame::Frame| -> image::RgbaImage {
+        let (src, shot) = (
+            dir.join(format!("{name}.png")),
+            dir.join(format!("{name}-shot.png")),
+        );
+        image::RgbaImage::from_raw(640, 480, pic.rgba.clone())
+            .unwrap()
+            .save(&src)
+            .unwrap();
+        let o = npr(
+            None,
+            &[
+                "--validate",
+                "live",
+                "--headless",
+                "--source",
+                src.to_str().unwrap(),
+                "--scene",
+                scene.to_str().unwrap(),
+                "--style",
+                style.to_str().unwrap(),
+                "--frames",
+                "8",
+                "--screenshot-at",
+                "8",
+                shot.to_str().unwrap(),
+            ],
+        );
+        assert_clean(&o);
+        image::open(&shot).unwrap().to_rgba8()
+    };
+    let shot = run("both", &both);
+    let (l, r) = (
+        object_pixels_near(&shot, &both.rgba, centre(&left)),
+        object_pixels_near(&shot, &both.rgba, centre(&right)),
+    );
+    assert!(l > 200 && r > 200, "object pixels at the markers: {l}, {r}");
+    let shot = run("right", &only_right);
+    let (l, r) = (
+        object_pixels_near(&shot, &only_right.rgba, centre(&left)),
+        object_pixels_near(&shot, &only_right.rgba, centre(&right)),
+    );
+    assert!(l < 20 && r > 200, "only marker 5's object: {l}, {r}");
+
+    // Errors name the scene file's line.
+    std::fs::write(
+        &scene,
+        "[[object]]\nmarker = 0\nmodel = \"teapot\"\n[[object]]\nmarker = 0\nmodel = \"teapot\"\n",
+    )
+    .unwrap();
+    let o = npr(
+        None,
+        &[
+            "live",
+            "--headless",
+            "--frames",
+            "1",
+            "--source",
+            "demo",
+            "--scene",
+            scene.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("scene.toml:5:") && o.stderr.contains("already carries"),
+        "{}",
+        o.stderr
+    );
+}

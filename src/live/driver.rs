@@ -224,13 +224,13 @@ impl App<'_> {
         if std::mem::take(&mut self.want_shot) {
             shots.push(Shot::Key);
         }
-        let draw = match self.pose.as_ref().and_then(|t| t.pose) {
-            Some(pose) => {
-                let i = self.object()?;
-                Some((i, self.params(&pose, &k)))
+        let mut draw = Vec::new();
+        for i in 0..self.entries.len() {
+            if let Some(t) = self.entries[i].held {
+                let o = self.object(i)?;
+                draw.push((o, self.params(&self.entries[i], &t.pose, &k)));
             }
-            None => None,
-        };
+        }
         self.render_frame(Source::Camera(&pixels), draw, shots, Some(cf.captured))?;
         self.timing.span("frame", "render", t_frame);
         Ok(())
@@ -243,7 +243,7 @@ impl App<'_> {
         } else {
             Vec::new()
         };
-        self.render_frame(Source::Again, None, shots, None)
+        self.render_frame(Source::Again, Vec::new(), shots, None)
     }
 
     /// The newest tracking result: held for `hold_frames` misses.
@@ -261,17 +261,27 @@ impl App<'_> {
         self.last_tracking_ms = (tr.finished - tr.started).as_secs_f64() * 1e3;
         self.timing
             .span_between("detect + pose", "tracking", tr.started, tr.finished);
-        match tr.pose {
-            Some(_) => {
-                self.pose = Some(tr);
-                self.misses = 0;
-            }
-            None => {
-                self.misses += 1;
-                if self.misses > self.o.hold_frames {
-                    self.pose = None;
+        // Each object is held on its own: one marker's loss hides only
+        // its object.
+        let hold = self.o.hold_frames;
+        for (e, t) in self.entries.iter_mut().zip(&tr.targets) {
+            match t {
+                Some(t) => {
+                    e.held = Some(*t);
+                    e.misses = 0;
+                }
+                None => {
+                    e.misses += 1;
+                    if e.misses > hold {
+                        e.held = None;
+                    }
                 }
             }
+        }
+        if tr.first().is_some() {
+            self.pose = Some(tr);
+        } else if self.entries.iter().all(|e| e.held.is_none()) {
+            self.pose = None;
         }
     }
 
@@ -279,7 +289,7 @@ impl App<'_> {
     fn render_frame(
         &mut self,
         source: Source<'_>,
-        draw: Option<(usize, DrawParams)>,
+        draw: Vec<(usize, DrawParams)>,
         shots: Vec<Shot>,
         captured: Option<Instant>,
     ) -> Result<()> {
@@ -389,7 +399,7 @@ impl App<'_> {
                 if let Some(c) = pre {
                     c.record(ctx, fr, picture, "pre")?;
                 }
-                if let Some((i, params)) = &draw {
+                for (i, params) in &draw {
                     objects[*i].renderer.record(ctx, fr, picture, params)?;
                 }
                 if let Some(c) = post {

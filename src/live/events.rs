@@ -29,10 +29,15 @@ impl App<'_> {
                 self.marker_on = !self.marker_on;
                 if !self.marker_on {
                     self.pose = None;
+                    for e in &mut self.entries {
+                        e.held = None;
+                    }
                 }
             }
             Action::NextObject => {
-                self.object_index = (self.object_index + 1) % self.object_names.len()
+                let i = self.focus();
+                let e = &mut self.entries[i];
+                e.model = (e.model + 1) % self.object_names.len();
             }
             Action::ToggleInfo => self.show_info = !self.show_info,
             Action::ToggleHelp => self.show_help = !self.show_help,

@@ -34,7 +34,7 @@ use look::Look;
 use report::PassTotals;
 use std::time::{Duration, Instant};
 use timing::Timing;
-use tracker::{Tracked, Tracker, TrackerConfig};
+use tracker::{Target, TargetPose, Tracked, Tracker, TrackerConfig};
 use winit::event_loop::EventLoop;
 use winit::raw_window_handle::HasDisplayHandle;
 use winit::window::Window;
@@ -81,6 +81,11 @@ pub struct LiveOptions {
     /// board's shorter side.
     #[arg(long)]
     pub board: Option<String>,
+    /// A scene file: an object per marker or board (model, size, offset,
+    /// rotation, shading); each is hidden on its own marker's loss, `l`
+    /// cycles the model of the one nearest the frame's centre.
+    #[arg(long, conflicts_with_all = ["board", "marker_id"])]
+    pub scene: Option<String>,
     /// Frames the object stays after the marker is lost.
     #[arg(long, default_value_t = 5)]
     pub hold_frames: u32,
@@ -190,6 +195,7 @@ impl LiveOptions {
             marker_id: None,
             marker_size: 0.08,
             board: None,
+            scene: None,
             hold_frames: 5,
             present_mode: PresentMode::Fifo,
             frames: None,
@@ -267,6 +273,90 @@ fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsic
     })
 }
 
+/// One object of the scene: what it stands on, where and how it is drawn,
+/// and its pose while held.
+struct Entry {
+    target: Target,
+    /// The object's size unit, metres: the marker's side, a board's shorter side.
+    unit: f64,
+    /// Largest side in units.
+    size: f32,
+    offset: Vec3,
+    rotation: [f32; 3],
+    shading: Option<crate::style::Shading>,
+    silhouette: Option<f32>,
+    model_name: String,
+    /// Index into the app's `object_names`.
+    model: usize,
+    held: Option<TargetPose>,
+    misses: u32,
+}
+
+/// The scene's objects: from --scene, else the one object of --model on
+/// --board, --marker-id or the lowest id seen.
+fn entries(o: &LiveOptions) -> Result<Vec<Entry>> {
+    use crate::scene::layout::{Anchor, Scene};
+    use crate::tracking::board::Board;
+    let entry = |target: Target, unit: f64| Entry {
+        target,
+        unit,
+        size: o.model_size,
+        offset: Vec3::ZERO,
+        rotation: [0.0; 3],
+        shading: None,
+        silhouette: None,
+        model_name: o.model.clone(),
+        model: 0,
+        held: None,
+        misses: 0,
+    };
+    let short = |b: &Board| b.extent().0.min(b.extent().1);
+    let Some(path) = &o.scene else {
+        return Ok(vec![match (&o.board, o.marker_id) {
+            (Some(p), _) => {
+                let b = Board::load(std::path::Path::new(p))?;
+                let u = short(&b);
+                entry(Target::Board(b), u)
+            }
+            (None, Some(id)) => entry(
+                Target::Marker {
+                    family: None,
+                    id,
+                    size: o.marker_size,
+                },
+                o.marker_size,
+            ),
+            (None, None) => entry(Target::Lowest, o.marker_size),
+        }]);
+    };
+    let scene = Scene::load(std::path::Path::new(path))?;
+    Ok(scene
+        .objects
+        .into_iter()
+        .map(|so| {
+            let (target, unit) = match so.anchor {
+                Anchor::Marker { family, id, size } => {
+                    let size = size.unwrap_or(o.marker_size);
+                    (Target::Marker { family, id, size }, size)
+                }
+                Anchor::Board(b) => {
+                    let u = short(&b);
+                    (Target::Board(b), u)
+                }
+            };
+            Entry {
+                size: so.size.unwrap_or(o.model_size),
+                offset: Vec3::from(so.offset),
+                rotation: so.rotation,
+                shading: so.shading,
+                silhouette: so.silhouette,
+                model_name: so.model,
+                ..entry(target, unit)
+            }
+        })
+        .collect())
+}
+
 /// The object renderer and the model it holds.
 struct Object {
     name: String,
@@ -289,19 +379,18 @@ struct App<'o> {
     source_intrinsics: Option<Intrinsics>,
     intrinsics: Option<Intrinsics>,
     tracker: Option<Tracker>,
-    board: Option<crate::tracking::board::Board>,
+    /// The scene's objects (one without --scene), parallel to `objects`.
+    entries: Vec<Entry>,
     look: Look,
     style_silhouette: f32,
     pre: Option<FilterChain>,
     post: Option<FilterChain>,
     objects: Vec<Object>,
     object_names: Vec<String>,
-    object_index: usize,
     marker_on: bool,
-    /// The newest tracking result with a pose, while it is held.
+    /// The newest tracking result with any pose, while it is held.
     pose: Option<Tracked>,
     last_tracked_seq: u64,
-    misses: u32,
     light: (f32, f32),
     /// Object rotation about the marker normal (mouse drag), degrees.
     spin: f32,
@@ -377,20 +466,30 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     // Bad tracking settings fail now, not at the first frame.
     let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
     crate::tracking::apriltag::AprilTagDetector::new(&families)?;
-    let board = o
-        .board
-        .as_ref()
-        .map(|p| crate::tracking::board::Board::load(std::path::Path::new(p)))
-        .transpose()?;
+    let mut entries = entries(o)?;
     if let Some(p) = &o.intrinsics {
         let (w, h) = o.camera_size;
         Intrinsics::load(std::path::Path::new(p), w, h)?;
     }
     let style = crate::style::Style::load(&o.style)?;
     // Fail on a bad model before any window opens.
-    let first = crate::scene::models::load(&o.model, 1.0)?;
-    for w in &first.warnings {
-        eprintln!("npr-ar: warning: {}: {w}", o.model);
+    let mut names: Vec<String> = Vec::new();
+    let mut meshes = Vec::new();
+    for e in &mut entries {
+        let name = e.model_name.clone();
+        let i = match names.iter().position(|n| *n == name) {
+            Some(i) => i,
+            None => {
+                let m = crate::scene::models::load(&name, 1.0)?;
+                for w in &m.warnings {
+                    eprintln!("npr-ar: warning: {name}: {w}");
+                }
+                names.push(name);
+                meshes.push(m.mesh);
+                names.len() - 1
+            }
+        };
+        e.model = i;
     }
     if o.headless && o.frames.is_none() {
         bail!("--headless needs --frames N (there is no window to close)");
@@ -439,10 +538,12 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
             style.precision,
             o.path,
         )?);
-        gpu_parts.2.push(Object {
-            name: o.model.clone(),
-            renderer: ObjectRenderer::new(&ctx, &first.mesh)?,
-        });
+        for e in &entries {
+            gpu_parts.2.push(Object {
+                name: names[e.model].clone(),
+                renderer: ObjectRenderer::new(&ctx, &meshes[e.model])?,
+            });
+        }
         gpu_parts.3 = Some(FrameGpu::new(&ctx, o.frames_in_flight)?);
         Ok(())
     })();
@@ -473,13 +574,13 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     };
     let retry = Duration::from_millis(if o.unplug_after.is_some() { 250 } else { 1000 });
     let capture = CaptureThread::start_opened(source, 3, retry);
-    let mut names = vec![o.model.clone()];
-    names.extend(
-        crate::scene::models::NAMES
-            .iter()
-            .map(|s| s.to_string())
-            .filter(|n| *n != o.model),
-    );
+    // `l` cycles through the scene's models, then the bundled ones.
+    let bundled: Vec<String> = crate::scene::models::NAMES
+        .iter()
+        .map(|s| s.to_string())
+        .filter(|n| !names.contains(n))
+        .collect();
+    names.extend(bundled);
     let style_silhouette = style.object.silhouette;
     let mut app = App {
         o,
@@ -490,7 +591,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         source_intrinsics,
         intrinsics: None,
         tracker: None,
-        board,
+        entries,
         look: {
             let mut l = Look::new(style);
             l.chains_changed = false; // built above
@@ -501,11 +602,9 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         post,
         objects,
         object_names: names,
-        object_index: 0,
         marker_on: true,
         pose: None,
         last_tracked_seq: 0,
-        misses: 0,
         light: (-35.0, 35.0),
         spin: 0.0,
         drag: None,
@@ -580,17 +679,40 @@ impl App<'_> {
         Ok(())
     }
 
-    /// The renderer, holding the current model (switching swaps the mesh).
-    fn object(&mut self) -> Result<usize> {
-        let name = self.object_names[self.object_index].clone();
-        if self.objects[0].name != name {
+    /// The object `l` acts on: the shown one whose marker is nearest the
+    /// frame's centre, else the first.
+    fn focus(&self) -> usize {
+        let (w, h) = self
+            .intrinsics
+            .as_ref()
+            .map_or((640.0, 480.0), |k| (k.width as f64, k.height as f64));
+        let dist = |t: &TargetPose| {
+            let c = t
+                .corners
+                .iter()
+                .fold([0.0, 0.0], |a, p| [a[0] + p[0] / 4.0, a[1] + p[1] / 4.0]);
+            (c[0] - w / 2.0).hypot(c[1] - h / 2.0)
+        };
+        self.entries
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| e.held.as_ref().map(|t| (i, dist(t))))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |x| x.0)
+    }
+
+    /// Entry `i`'s renderer holding the entry's current model (`l`
+    /// switching it swaps the mesh).
+    fn object(&mut self, i: usize) -> Result<usize> {
+        let name = self.object_names[self.entries[i].model].clone();
+        if self.objects[i].name != name {
             let loaded = crate::scene::models::load(&name, 1.0)?;
-            self.objects[0]
+            self.objects[i]
                 .renderer
                 .replace_mesh(&self.ctx, &loaded.mesh)?;
-            self.objects[0].name = name;
+            self.objects[i].name = name;
         }
-        Ok(0)
+        Ok(i)
     }
 
     /// Next free `screenshots/npr-ar-NNNN.png`; never overwrites (written
@@ -612,20 +734,22 @@ impl App<'_> {
         }
     }
 
-    fn params(&self, pose: &MarkerPose, k: &Intrinsics) -> DrawParams {
+    fn params(&self, e: &Entry, pose: &MarkerPose, k: &Intrinsics) -> DrawParams {
         let s = &self.look.style;
-        let unit = match &self.board {
-            Some(b) => b.extent().0.min(b.extent().1),
-            None => self.o.marker_size,
-        };
-        let scale = (unit as f32) * self.o.model_size;
-        // Turned about the marker's normal: the object stays on the table.
-        let model =
-            Mat4::from_rotation_z(self.spin.to_radians()) * Mat4::from_scale(Vec3::splat(scale));
+        let scale = (e.unit as f32) * e.size;
+        let [rx, ry, rz] = e.rotation.map(f32::to_radians);
+        // Placed, then turned about the marker's normal by the mouse (the
+        // object stays on the table).
+        let model = Mat4::from_rotation_z(self.spin.to_radians())
+            * Mat4::from_translation(e.offset)
+            * Mat4::from_rotation_z(rz)
+            * Mat4::from_rotation_y(ry)
+            * Mat4::from_rotation_x(rx)
+            * Mat4::from_scale(Vec3::splat(scale));
         let view = pose::view_matrix(pose).as_mat4() * model;
         DrawParams {
-            shading: s.object.shading,
-            silhouette: s.object.silhouette,
+            shading: e.shading.unwrap_or(s.object.shading),
+            silhouette: e.silhouette.unwrap_or(s.object.silhouette),
             force_fallback: false,
             view,
             proj: k.projection(0.01, 20.0).as_mat4(),
@@ -651,18 +775,30 @@ impl App<'_> {
             _ => Intrinsics::from_fov(w, h, crate::tracking::intrinsics::DEFAULT_HFOV_DEG),
         };
         // A new size means a new camera model: restart tracking with it.
+        // Every family the scene's markers and boards use is searched.
         let mut families = self.o.families.clone();
-        if let Some(b) = &self.board {
-            families = vec![b.family.clone()];
+        for e in &self.entries {
+            let f = match &e.target {
+                Target::Marker {
+                    family: Some(f), ..
+                } => f,
+                Target::Board(b) => &b.family,
+                _ => continue,
+            };
+            if !families.contains(f) {
+                families.push(f.clone());
+            }
         }
         self.tracker = Some(Tracker::start(TrackerConfig {
             families,
-            marker_id: self.o.marker_id,
             marker_size: self.o.marker_size,
+            targets: self.entries.iter().map(|e| e.target.clone()).collect(),
             intrinsics: k.clone(),
             smoothing: true,
-            board: self.board.clone(),
         })?);
+        for e in &mut self.entries {
+            e.held = None;
+        }
         self.pose = None;
         self.intrinsics = Some(k.clone());
         Ok(k)

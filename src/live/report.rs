@@ -60,7 +60,6 @@ impl App<'_> {
             shot_at,
             outputs,
             error,
-            o,
             intrinsics,
             ..
         } = self;
@@ -132,18 +131,23 @@ impl App<'_> {
         {
             let shot = screenshot.as_ref().map(|s| {
                 let t = s.tracked.as_ref();
-                let corners = t.and_then(|t| t.pose).and_then(|p| {
-                    intrinsics.as_ref().map(|k| {
-                        pose::marker_corners(o.marker_size)
-                            .map(|c| k.project(p.rotation * c + p.translation))
+                let first = t.and_then(|t| t.first());
+                // Where the filtered pose puts the marker's corners (a
+                // board's: its outline as tracked).
+                let corners = first.and_then(|f| {
+                    intrinsics.as_ref().map(|k| match f.square {
+                        Some(side) => pose::marker_corners(side)
+                            .map(|c| k.project(f.pose.rotation * c + f.pose.translation)),
+                        None => f.corners,
                     })
                 });
                 serde_json::json!({
                     "path": s.path, "frame": s.frame, "sequence": s.sequence,
                     "tracked_sequence": t.map(|t| t.sequence),
-                    "marker_id": t.and_then(|t| t.id),
-                    "detected_corners": t.and_then(|t| t.corners),
+                    "marker_id": first.map(|f| f.id),
+                    "detected_corners": first.map(|f| f.corners),
                     "pose_corners": corners,
+                    "objects_tracked": t.map(|t| t.targets.iter().filter(|x| x.is_some()).count()),
                 })
             });
             let v = serde_json::json!({
@@ -190,20 +194,31 @@ impl App<'_> {
         for (label, ms) in &self.last_gpu {
             v.push(format!("  {label:<22} {ms:6.2} ms"));
         }
-        let marker = match (&self.pose, self.marker_on) {
+        let first = self.pose.as_ref().and_then(|t| t.first());
+        let marker = match (first, self.marker_on) {
             (_, false) => "marker detection off".to_string(),
             (Some(t), _) => format!(
                 "marker {} at {:.2} m, tracking {:.1} ms",
-                t.id.unwrap_or(0),
-                t.pose.map_or(0.0, |p| p.translation.length()),
+                t.id,
+                t.pose.translation.length(),
                 self.last_tracking_ms
             ),
             (None, _) => format!("no marker, tracking {:.1} ms", self.last_tracking_ms),
         };
+        let objects = if self.entries.len() == 1 {
+            format!("object {}", self.object_names[self.entries[0].model])
+        } else {
+            format!(
+                "{} of {} objects shown, l: {}",
+                self.entries.iter().filter(|e| e.held.is_some()).count(),
+                self.entries.len(),
+                self.object_names[self.entries[self.focus()].model]
+            )
+        };
         v.push(format!(
-            "{}  object {}  {}",
+            "{}  {}  {}",
             marker,
-            self.object_names[self.object_index],
+            objects,
             self.presenter
                 .as_ref()
                 .map(|p| p.mode_name())

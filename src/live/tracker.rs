@@ -15,29 +15,57 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-pub struct TrackerConfig {
-    pub families: Vec<String>,
-    /// Only this marker id (`None`: the lowest id seen).
-    pub marker_id: Option<u32>,
-    pub marker_size: f64,
-    pub intrinsics: Intrinsics,
-    pub smoothing: bool,
-    /// One pose from every visible tag of this board (then `marker_id` and
-    /// `marker_size` do not apply).
-    pub board: Option<crate::tracking::board::Board>,
+/// What one scene object stands on, as the tracker looks for it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Target {
+    /// The lowest id seen of any searched family.
+    Lowest,
+    /// One tag (`family` None: any searched family), side `size` metres.
+    Marker {
+        family: Option<String>,
+        id: u32,
+        size: f64,
+    },
+    /// Every visible tag of a board, one pose.
+    Board(crate::tracking::board::Board),
 }
 
-/// The pose found in one frame.
+pub struct TrackerConfig {
+    pub families: Vec<String>,
+    /// Side of the marker's black square for [`Target::Lowest`], metres.
+    pub marker_size: f64,
+    pub targets: Vec<Target>,
+    pub intrinsics: Intrinsics,
+    pub smoothing: bool,
+}
+
+/// One target's pose in a frame.
+#[derive(Clone, Copy, Debug)]
+pub struct TargetPose {
+    pub pose: MarkerPose,
+    /// The marker's corners, or a board's outline, in pixels.
+    pub corners: [[f64; 2]; 4],
+    pub id: u32,
+    /// The side of the square `corners` outline (None: a board).
+    pub square: Option<f64>,
+}
+
+/// The poses found in one frame.
 #[derive(Clone, Debug)]
 pub struct Tracked {
     /// Sequence number of the frame it was found in.
     pub sequence: u64,
-    /// `None`: no marker in that frame.
-    pub pose: Option<MarkerPose>,
-    pub corners: Option<[[f64; 2]; 4]>,
-    pub id: Option<u32>,
+    /// Per target of the config, in its order (None: not seen).
+    pub targets: Vec<Option<TargetPose>>,
     pub started: Instant,
     pub finished: Instant,
+}
+
+impl Tracked {
+    /// The first target seen.
+    pub fn first(&self) -> Option<&TargetPose> {
+        self.targets.iter().flatten().next()
+    }
 }
 
 struct Job {
@@ -71,8 +99,11 @@ impl Tracker {
         let handle = std::thread::Builder::new()
             .name("tracking".into())
             .spawn(move || {
-                let mut filter = PoseFilter::new(OneEuroConfig::default(), config.smoothing);
-                let mut last: Option<(MarkerPose, u64, Instant)> = None;
+                let n = config.targets.len();
+                let mut filters: Vec<PoseFilter> = (0..n)
+                    .map(|_| PoseFilter::new(OneEuroConfig::default(), config.smoothing))
+                    .collect();
+                let mut last: Vec<Option<(MarkerPose, u64, Instant)>> = vec![None; n];
                 while !st.load(Ordering::Relaxed) {
                     let job = {
                         let mut slot = sh.job.lock().unwrap_or_else(|e| e.into_inner());
@@ -101,59 +132,36 @@ impl Tracker {
                     let k = &config.intrinsics;
                     let mut out = Tracked {
                         sequence: job.sequence,
-                        pose: None,
-                        corners: None,
-                        id: None,
+                        targets: vec![None; n],
                         started,
                         finished: started,
                     };
-                    // The previous pose disambiguates IPPE's two solutions
-                    // while the marker stays in view.
-                    let prev = last
-                        .filter(|l| job.sequence.saturating_sub(l.1) <= 3)
-                        .map(|l| l.0);
-                    let raw = match &config.board {
-                        Some(b) => {
-                            let (object, image) = b.points(&found);
-                            pose::solve_plane(k, &object, &image, prev.as_ref()).map(|p| {
-                                // The overlay outlines the whole board.
-                                let (w, h) = b.extent();
-                                let c = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)].map(
-                                    |(x, y)| {
-                                        k.project(
-                                            p.rotation
-                                                * glam::DVec3::new(x * w / 2.0, y * h / 2.0, 0.0)
-                                                + p.translation,
-                                        )
-                                    },
-                                );
-                                (p, c, b.first_id as u32)
-                            })
-                        }
-                        None => found
-                            .iter()
-                            .filter(|d| config.marker_id.is_none_or(|id| d.id == id))
-                            .min_by_key(|d| d.id)
-                            .and_then(|d| {
-                                pose::solve(k, config.marker_size, &d.corners, prev.as_ref())
-                                    .map(|p| (p, d.corners, d.id))
-                            }),
-                    };
-                    if let Some((raw, corners, id)) = raw {
-                        let dt = match last {
+                    for (ti, target) in config.targets.iter().enumerate() {
+                        // The previous pose disambiguates IPPE's two
+                        // solutions while the target stays in view.
+                        let prev = last[ti]
+                            .filter(|l| job.sequence.saturating_sub(l.1) <= 3)
+                            .map(|l| l.0);
+                        let Some(raw) =
+                            locate(k, target, config.marker_size, &found, prev.as_ref())
+                        else {
+                            continue;
+                        };
+                        let dt = match last[ti] {
                             Some((_, s, t)) if job.sequence.saturating_sub(s) <= 3 => {
                                 job.captured.duration_since(t).as_secs_f64().max(1e-3)
                             }
                             _ => {
-                                filter.reset();
+                                filters[ti].reset();
                                 1.0 / 30.0
                             }
                         };
-                        let smooth = filter.update(&raw, dt);
-                        last = Some((raw, job.sequence, job.captured));
-                        out.pose = Some(smooth);
-                        out.corners = Some(corners);
-                        out.id = Some(id);
+                        let smooth = filters[ti].update(&raw.pose, dt);
+                        last[ti] = Some((raw.pose, job.sequence, job.captured));
+                        out.targets[ti] = Some(TargetPose {
+                            pose: smooth,
+                            ..raw
+                        });
                     }
                     out.finished = Instant::now();
                     *sh.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
@@ -207,6 +215,53 @@ impl Tracker {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .clone()
+    }
+}
+
+/// The raw pose of `target` among the frame's detections.
+fn locate(
+    k: &Intrinsics,
+    target: &Target,
+    lowest_size: f64,
+    found: &[crate::tracking::Detection],
+    prev: Option<&MarkerPose>,
+) -> Option<TargetPose> {
+    let tag = |d: &crate::tracking::Detection, size: f64| {
+        pose::solve(k, size, &d.corners, prev).map(|p| TargetPose {
+            pose: p,
+            corners: d.corners,
+            id: d.id,
+            square: Some(size),
+        })
+    };
+    match target {
+        Target::Lowest => found
+            .iter()
+            .min_by_key(|d| d.id)
+            .and_then(|d| tag(d, lowest_size)),
+        Target::Marker { family, id, size } => found
+            .iter()
+            .find(|d| d.id == *id && family.as_ref().is_none_or(|f| *f == d.family))
+            .and_then(|d| tag(d, *size)),
+        Target::Board(b) => {
+            let (object, image) = b.points(found);
+            pose::solve_plane(k, &object, &image, prev).map(|p| {
+                // The overlay outlines the whole board.
+                let (w, h) = b.extent();
+                let corners = [(-1.0, 1.0), (1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)].map(|(x, y)| {
+                    k.project(
+                        p.rotation * glam::DVec3::new(x * w / 2.0, y * h / 2.0, 0.0)
+                            + p.translation,
+                    )
+                });
+                TargetPose {
+                    pose: p,
+                    corners,
+                    id: b.first_id as u32,
+                    square: None,
+                }
+            })
+        }
     }
 }
 

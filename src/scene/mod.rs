@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod gltf_io;
+pub mod layout;
 pub mod mesh;
 pub mod models;
 pub mod renderer;
