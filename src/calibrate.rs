@@ -13,8 +13,36 @@ use anyhow::{bail, Context, Result};
 pub struct CalibrateOptions {
     /// Images, directories, numbered patterns (`views/%03d.png`) or .y4m
     /// videos showing the board; each frame is a view.
-    #[arg(required = true)]
+    #[arg(required_unless_present = "live")]
     pub inputs: Vec<String>,
+    /// Take the views from a live camera in a window instead: Space takes
+    /// a view (when the board is found), the overlay shows how much of the
+    /// frame the views cover, Enter calibrates, Esc cancels.
+    #[arg(long, conflicts_with = "inputs")]
+    pub live: bool,
+    /// With --live: auto (the first camera), camera, or a file (as `live --source`).
+    #[arg(long, default_value = "auto")]
+    pub source: String,
+    /// With --live: the V4L2 device (default: the first capture device).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// With --live: the camera mode to calibrate, WxH.
+    #[arg(long, default_value = "640x480", value_parser = crate::frame::parse_size)]
+    pub camera_size: (u32, u32),
+    /// With --live: the camera's frame rate.
+    #[arg(long, default_value_t = 30)]
+    pub camera_fps: u32,
+    /// Test aids for --live: no window, stop after N frames (counts as
+    /// Enter), take a view every N frames.
+    #[arg(long, hide = true)]
+    pub headless: bool,
+    #[arg(long, hide = true)]
+    pub frames: Option<u64>,
+    #[arg(long, hide = true)]
+    pub take_every: Option<u64>,
+    /// Test aid for --live: save frame N (with its overlay) as FILE.
+    #[arg(long, hide = true, num_args = 2, value_names = ["N", "FILE"])]
+    pub screenshot_at: Vec<String>,
     /// The board file `markers generate --board` wrote.
     #[arg(long)]
     pub board: String,
@@ -139,7 +167,49 @@ fn pick(found: Vec<View>, max: usize) -> Vec<View> {
         .collect()
 }
 
-pub fn run(o: &CalibrateOptions) -> Result<String> {
+/// Views from `live` with the calibration overlay.
+fn live_views(
+    gpu: &crate::gpu::ContextOptions,
+    o: &CalibrateOptions,
+    board: &Board,
+) -> Result<Found> {
+    let mut lo = crate::live::LiveOptions::demo();
+    lo.source = o.source.clone();
+    lo.camera = o.camera.clone();
+    lo.camera_size = o.camera_size;
+    lo.camera_fps = o.camera_fps;
+    lo.headless = o.headless;
+    lo.frames = o.frames;
+    lo.calibration = Some(board.clone());
+    lo.calibration_every = o.take_every;
+    if let [n, file] = o.screenshot_at.as_slice() {
+        lo.screenshot_at = Some(vec![
+            crate::live::ScreenshotArg::Frame(n.parse().context("--screenshot-at N FILE")?),
+            crate::live::ScreenshotArg::File(file.clone()),
+        ]);
+    }
+    let summary = crate::live::run(gpu, &lo)?;
+    eprintln!("npr-ar: {}", summary.text);
+    let Some(crate::live::calibration::Taken { done, views, size }) = summary.calibration else {
+        bail!("the live loop returned no calibration");
+    };
+    if !done {
+        bail!(
+            "calibration cancelled (Esc): {} views taken, {} not written",
+            views.len(),
+            o.output
+        );
+    }
+    Ok(Found {
+        frames: views.len(),
+        with_board: views.len(),
+        views,
+        without: Vec::new(),
+        size: size.unwrap_or(o.camera_size),
+    })
+}
+
+pub fn run(gpu: &crate::gpu::ContextOptions, o: &CalibrateOptions) -> Result<String> {
     if !(calib::MIN_VIEWS..=calib::MAX_VIEWS).contains(&o.max_views) {
         bail!(
             "--max-views {}: expected {} to {}",
@@ -155,10 +225,20 @@ pub fn run(o: &CalibrateOptions) -> Result<String> {
         None => None,
     };
     let t0 = std::time::Instant::now();
-    let found = detect_views(&board, &o.inputs, o.allow_gaps, o.max_views)?;
+    let found = if o.live {
+        live_views(gpu, o, &board)?
+    } else {
+        detect_views(&board, &o.inputs, o.allow_gaps, o.max_views)?
+    };
     let (w, h) = found.size;
     let detect_s = t0.elapsed().as_secs_f64();
     let (total, enough) = (found.frames, found.with_board);
+    if o.live && enough < calib::MIN_VIEWS {
+        bail!(
+            "too few views: {enough} taken, at least {} are needed (10-20, tilted about different axes and reaching the frame's corners, give a good calibration)",
+            calib::MIN_VIEWS
+        );
+    }
     if enough < calib::MIN_VIEWS {
         bail!(
             "too few views: the board was found in {enough} of {total} frames (at least {} views of two or more of its tags are needed; more, at several tilts, give a better calibration){}",

@@ -45,7 +45,7 @@ enum Command {
     },
     /// The live AR loop in a window: camera (or demo scene, or a file), stylized,
     /// with a virtual object on the marker; F1 in the window lists the keys.
-    Live(npr_ar::live::LiveOptions),
+    Live(Box<npr_ar::live::LiveOptions>),
     /// List the bundled models.
     Models,
     /// List the built-in styles; with --sheet, render each on the demo frame
@@ -127,7 +127,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Calibrate(o) => {
-            eprintln!("npr-ar: {}", npr_ar::calibrate::run(&o)?);
+            eprintln!("npr-ar: {}", npr_ar::calibrate::run(&gpu, &o)?);
             Ok(())
         }
         Command::Markers {

@@ -249,6 +249,59 @@ fn generate_a_board_calibrate_from_its_views_and_track_it() {
         o.stderr
     );
     assert!(o.stderr.contains("views.y4m#"), "{}", o.stderr);
+
+    // The live path (the window's loop, headless here, Vulkan validated):
+    // the video looped as a camera, a view taken every other frame.
+    let yl = d.join("live.yaml");
+    let o = npr(
+        &[
+            "--validate",
+            "calibrate",
+            "--live",
+            "--source",
+            video.to_str().unwrap(),
+            "--headless",
+            "--frames",
+            "16",
+            "--take-every",
+            "2",
+            "--board",
+            d.join("board.toml").to_str().unwrap(),
+            "-o",
+            yl.to_str().unwrap(),
+        ],
+        None,
+    );
+    ok(&o);
+    assert!(
+        o.stderr.contains("validation: 0 errors, 0 warnings"),
+        "{}",
+        o.stderr
+    );
+    let k = Intrinsics::load(&yl, 640, 480).unwrap();
+    assert!((k.fx - truth().fx).abs() / truth().fx < 0.01, "{k:?}");
+    // Too few views taken: nothing written.
+    let yl2 = d.join("live2.yaml");
+    let o = npr(
+        &[
+            "calibrate",
+            "--live",
+            "--source",
+            video.to_str().unwrap(),
+            "--headless",
+            "--frames",
+            "4",
+            "--take-every",
+            "2",
+            "--board",
+            d.join("board.toml").to_str().unwrap(),
+            "-o",
+            yl2.to_str().unwrap(),
+        ],
+        None,
+    );
+    fails_with(&o, "too few views: 2 taken");
+    assert!(!yl2.exists());
     let blank = d.join("blank");
     std::fs::create_dir_all(&blank).unwrap();
     let f = npr_ar::demo::scene(640, 480, 0.0, 1);
@@ -331,4 +384,45 @@ fn generate_a_board_calibrate_from_its_views_and_track_it() {
         None,
     );
     fails_with(&o, "bad.toml:5:");
+}
+
+#[test]
+fn the_calibration_overlay_counts_views_and_maps_coverage() {
+    use npr_ar::live::calibration::Session;
+    let (b, k) = (board(), truth());
+    let mut s = Session::new(b.clone()).unwrap();
+    assert!(s.lines()[0].contains("0 views") && s.lines()[0].contains("at least 3"));
+    let blank = npr_ar::demo::scene(640, 480, 0.0, 2);
+    s.take(&blank, "blank".into());
+    assert!(
+        s.lines()[2].contains("board not found (0 of its tags seen)"),
+        "{:?}",
+        s.lines()
+    );
+    let mut last = blank;
+    for i in 0..3 {
+        let (f, _, _) = synth::board_view(&k, &b, 1.0, 40 + i).unwrap();
+        s.take(&f, format!("v{i}"));
+        last = f;
+    }
+    let lines = s.lines();
+    assert!(
+        lines[0].contains("3 views") && lines[0].contains("Enter: calibrate"),
+        "{lines:?}"
+    );
+    assert!(lines[2].contains("view 3 taken (24 tags)"), "{lines:?}");
+    assert!(lines.iter().all(|l| l.len() <= 80), "{lines:?}");
+    // The map: 9 rows of 16 cells (two characters each), some covered, not all.
+    assert_eq!(lines.len(), 4 + 9);
+    let map: String = lines[4..].concat();
+    assert_eq!(map.len(), 2 * 16 * 9);
+    assert!(map.contains('#') && map.contains('.'), "{map}");
+    assert!(s.covered() > 0.1 && s.covered() < 0.9, "{}", s.covered());
+    // As the window shows it (for a look).
+    npr_ar::live::overlay::draw_box(&mut last, &lines, true);
+    let d = common::bin::tmp_dir("calibration", "overlay");
+    image::RgbaImage::from_raw(640, 480, last.rgba)
+        .unwrap()
+        .save(d.join("overlay.png"))
+        .unwrap();
 }

@@ -194,7 +194,17 @@ impl App<'_> {
         let (w, h) = cf.pixels.size();
         let k = self.intrinsics_for(w, h)?;
         let pixels = Arc::new(cf.pixels);
-        if self.marker_on {
+        if let Some(c) = &mut self.calib {
+            let n = self.frames + 1;
+            let every = self
+                .o
+                .calibration_every
+                .is_some_and(|e| e > 0 && n.is_multiple_of(e));
+            if std::mem::take(&mut c.want) || every {
+                c.take(&pixels.to_rgba(), format!("frame {n}"));
+            }
+        }
+        if self.marker_on && self.calib.is_none() {
             if let Some(t) = &self.tracker {
                 t.submit(pixels.clone(), cf.sequence, cf.captured);
             }
@@ -225,7 +235,13 @@ impl App<'_> {
             shots.push(Shot::Key);
         }
         let mut draw = Vec::new();
-        for i in 0..self.entries.len() {
+        // While calibrating, nothing is drawn over the camera.
+        let shown = if self.calib.is_some() {
+            0
+        } else {
+            self.entries.len()
+        };
+        for i in 0..shown {
             if let Some(t) = self.entries[i].held {
                 let o = self.object(i)?;
                 draw.push((o, self.params(&self.entries[i], &t.pose, &k)));

@@ -49,6 +49,17 @@ impl App<'_> {
                 self.light.1 = (self.light.1 + de).clamp(-85.0, 85.0);
             }
             Action::Quit => el.exit(),
+            Action::TakeView => {
+                if let Some(c) = &mut self.calib {
+                    c.want = true;
+                }
+            }
+            Action::Finish => {
+                if let Some(c) = &mut self.calib {
+                    c.finished = true;
+                    el.exit();
+                }
+            }
         }
         if let Some(w) = &self.window {
             w.set_title(&format!("npr-ar - {}", self.look.style.name));

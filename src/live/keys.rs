@@ -13,6 +13,9 @@ pub enum Action {
     ToggleInfo,
     ToggleHelp,
     Screenshot,
+    /// `calibrate --live`: take a view, calibrate.
+    TakeView,
+    Finish,
     /// Light azimuth / elevation change, degrees.
     Light(f32, f32),
     Quit,
@@ -54,6 +57,8 @@ pub fn action_for(key: &Key) -> Option<Action> {
             NamedKey::ArrowUp => Action::Light(0.0, 10.0),
             NamedKey::ArrowDown => Action::Light(0.0, -10.0),
             NamedKey::Escape => Action::Quit,
+            NamedKey::Space => Action::TakeView,
+            NamedKey::Enter => Action::Finish,
             _ => return None,
         },
         _ => return None,
@@ -72,6 +77,7 @@ pub const HELP: &[&str] = &[
     "i  frame-rate and GPU-time overlay",
     "arrows  rotate the light   mouse drag  rotate the object",
     "F12 / Print  screenshot   Esc / q  quit",
+    "calibrate --live: Space  take a view   Enter  calibrate",
 ];
 
 #[cfg(test)]

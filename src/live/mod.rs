@@ -7,6 +7,7 @@
 //! loop; Vulkan is used from the render thread only.
 #![forbid(unsafe_code)]
 
+pub mod calibration;
 mod driver;
 mod events;
 pub mod keys;
@@ -116,6 +117,13 @@ pub struct LiveOptions {
     /// Test aid: switch to the next built-in style (Tab) every 7 frames.
     #[arg(long, hide = true)]
     pub style_storm: bool,
+    /// `calibrate --live`: take views of this board (Space) instead of
+    /// drawing objects.
+    #[arg(skip)]
+    pub calibration: Option<crate::tracking::board::Board>,
+    /// Test aid for `calibrate --live`: take a view every N frames.
+    #[arg(skip)]
+    pub calibration_every: Option<u64>,
     /// No window: the same frame loop without presenting (servers,
     /// benchmarks); needs --frames.
     #[arg(long)]
@@ -196,6 +204,8 @@ impl LiveOptions {
             marker_size: 0.08,
             board: None,
             scene: None,
+            calibration: None,
+            calibration_every: None,
             hold_frames: 5,
             present_mode: PresentMode::Fifo,
             frames: None,
@@ -381,6 +391,8 @@ struct App<'o> {
     tracker: Option<Tracker>,
     /// The scene's objects (one without --scene), parallel to `objects`.
     entries: Vec<Entry>,
+    /// `calibrate --live`'s views so far.
+    calib: Option<calibration::Session>,
     look: Look,
     style_silhouette: f32,
     pre: Option<FilterChain>,
@@ -432,6 +444,9 @@ struct Outputs {
 pub struct LiveSummary {
     pub text: String,
     pub json: serde_json::Value,
+    /// `calibrate --live`: whether Enter (or the frame limit) ended the
+    /// session rather than Esc, the views taken and their frame size.
+    pub calibration: Option<calibration::Taken>,
 }
 
 /// Runs `live`; returns the exit summary.
@@ -467,11 +482,20 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     let families: Vec<&str> = o.families.iter().map(|s| s.as_str()).collect();
     crate::tracking::apriltag::AprilTagDetector::new(&families)?;
     let mut entries = entries(o)?;
+    let calib = o
+        .calibration
+        .clone()
+        .map(calibration::Session::new)
+        .transpose()?;
     if let Some(p) = &o.intrinsics {
         let (w, h) = o.camera_size;
         Intrinsics::load(std::path::Path::new(p), w, h)?;
     }
-    let style = crate::style::Style::load(&o.style)?;
+    // Calibration shows the camera as it is.
+    let style = match &o.calibration {
+        Some(_) => crate::style::Style::parse("name = \"camera\"\n", "calibration")?,
+        None => crate::style::Style::load(&o.style)?,
+    };
     // Fail on a bad model before any window opens.
     let mut names: Vec<String> = Vec::new();
     let mut meshes = Vec::new();
@@ -592,6 +616,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         intrinsics: None,
         tracker: None,
         entries,
+        calib,
         look: {
             let mut l = Look::new(style);
             l.chains_changed = false; // built above

@@ -34,6 +34,9 @@ impl App<'_> {
         mut self,
         loop_error: Option<anyhow::Error>,
     ) -> Result<super::LiveSummary> {
+        // The frame limit ends a calibration as Enter does (test runs).
+        let limit_reached = self.o.frames.is_some_and(|n| self.frames >= n);
+        let calibration = self.calib.take().map(|c| c.end(limit_reached));
         // A screenshot of the last frames is still in flight.
         let collected = match (&self.error, &loop_error) {
             (None, None) => self.collect_all(),
@@ -172,7 +175,11 @@ impl App<'_> {
             if let Some(out) = outputs.summary {
                 out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
             }
-            Ok(super::LiveSummary { text, json: v })
+            Ok(super::LiveSummary {
+                text,
+                json: v,
+                calibration,
+            })
         }
     }
 
@@ -236,10 +243,13 @@ impl App<'_> {
         } else {
             Vec::new()
         };
-        let bottom = match &self.last_status {
+        let mut bottom = match &self.last_status {
             CaptureStatus::Lost(m) => vec![format!("{m} - reconnecting...")],
             _ => Vec::new(),
         };
+        if let Some(c) = &self.calib {
+            bottom.extend(c.lines());
+        }
         (top, bottom)
     }
 }
