@@ -577,8 +577,10 @@ fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
 /// reach 0.5-0.8 (ARToolKit's own cut-off is 0.5).
 pub const DEFAULT_THRESHOLD: f32 = 0.6;
 
-/// How much more a match against the blurred patterns needs.
-const BLURRED_MARGIN: f32 = 0.1;
+/// How much more a match against the blurred patterns needs: their best
+/// on 2000 marker-free frames with distractors was 0.581, true markers of
+/// 20-75 px that a bar of 0.7 missed read 0.63-0.66.
+const BLURRED_MARGIN: f32 = 0.02;
 
 /// Template-marker detector over a set of trained patterns.
 pub struct TemplateDetector {
@@ -647,8 +649,8 @@ impl TemplateDetector {
                 / 4.0;
             if best.0 < self.threshold && side < 80.0 {
                 // Blurred patterns match marker-free squares better too
-                // (measured up to 0.58 on 1000 marker-free frames): a
-                // higher bar, 0.7.
+                // (measured up to 0.581 on 2000 marker-free frames): a
+                // higher bar, 0.62.
                 let b = self.best_match_blurred(&sample);
                 if b.0 >= self.threshold + BLURRED_MARGIN {
                     best = b;
