@@ -55,8 +55,10 @@ function cameraParam() {
   return new Uint8Array(b);
 }
 (async () => {
-  const all = fs.readFileSync(process.argv[3] + '/all.rgba');
-  const count = all.length / (W * H * 4);
+  // Frame by frame: a 1000-frame run's file is past node's 2 GiB read limit.
+  const fd = fs.openSync(process.argv[3] + '/all.rgba', 'r');
+  const count = fs.fstatSync(fd).size / (W * H * 4);
+  const frame = Buffer.alloc(W * H * 4);
   const patt = fs.readFileSync(process.argv[3] + '/letters.patt', 'utf8');
   const result = {};
   for (const [label, mode] of [['fixed', 0], ['otsu', 2]]) {
@@ -65,7 +67,8 @@ function cameraParam() {
     ctl.setThresholdMode(mode);
     const rows = [];
     for (let i = 0; i < count; i++) {
-      const data = new Uint8ClampedArray(all.buffer, all.byteOffset + i * W * H * 4, W * H * 4);
+      fs.readSync(fd, frame, 0, W * H * 4, i * W * H * 4);
+      const data = new Uint8ClampedArray(frame.buffer, frame.byteOffset, W * H * 4);
       const t0 = process.hrtime.bigint();
       ctl.detectMarker({ data });
       let best = null;

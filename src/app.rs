@@ -448,7 +448,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         families.push(&b.family);
     }
     let mut detector = AprilTagDetector::new(&families)?;
-    let mut board_track: Option<(pose::MarkerPose, filter::PoseFilter, usize)> = None;
+    let mut board_track: Option<Followed> = None;
     if let Some(p) = &o.intrinsics {
         // Checked now; loaded again at each frame size.
         Intrinsics::load(std::path::Path::new(p), 640, 480)?;
@@ -467,10 +467,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
     let fps = source.fps();
     let dt = fps.1 as f64 / fps.0 as f64;
     let mut intrinsics: Option<Intrinsics> = None;
-    let mut previous: std::collections::HashMap<
-        (String, u32),
-        (pose::MarkerPose, filter::PoseFilter, usize),
-    > = Default::default();
+    let mut previous: std::collections::HashMap<(String, u32), Followed> = Default::default();
     let mut frames = Vec::new();
     let (mut index, mut seen, mut times) = (0usize, 0usize, Vec::new());
     while let Some(frame) = source.next_frame()? {
@@ -513,12 +510,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
                                 index,
                             )
                         });
-                        if entry.2 + 1 != index {
-                            entry.1.reset();
-                        }
-                        let smooth = entry.1.update(&raw, dt);
-                        entry.0 = raw;
-                        entry.2 = index;
+                        let smooth = follow(entry, raw, index, dt);
                         serde_json::json!({
                             "tags": object.len() / 4,
                             "rotation": rows_of(&smooth.rotation),
@@ -551,12 +543,7 @@ pub fn track(o: &TrackOptions) -> Result<String> {
                     index,
                 )
             });
-            if entry.2 + 1 != index {
-                entry.1.reset();
-            }
-            let smooth = entry.1.update(&raw, dt);
-            entry.0 = raw;
-            entry.2 = index;
+            let smooth = follow(entry, raw, index, dt);
             let rows = rows_of(&smooth.rotation);
             markers.push(serde_json::json!({
                 "id": d.id,
@@ -591,6 +578,30 @@ pub fn track(o: &TrackOptions) -> Result<String> {
         Some(out) => out.write_whole(text.as_bytes())?,
     }
     Ok(summary)
+}
+
+/// A pose followed across frames: its last raw pose, its filter, its frame.
+type Followed = (
+    crate::tracking::pose::MarkerPose,
+    crate::tracking::filter::PoseFilter,
+    usize,
+);
+
+/// The filtered pose for `raw` found in frame `index` (the filter starts
+/// again after a frame without it).
+fn follow(
+    entry: &mut Followed,
+    raw: crate::tracking::pose::MarkerPose,
+    index: usize,
+    dt: f64,
+) -> crate::tracking::pose::MarkerPose {
+    if entry.2 + 1 != index {
+        entry.1.reset();
+    }
+    let smooth = entry.1.update(&raw, dt);
+    entry.0 = raw;
+    entry.2 = index;
+    smooth
 }
 
 /// A rotation's nine entries, row-major (the columns of the transpose are

@@ -312,45 +312,20 @@ fn generate_a_board_calibrate_from_its_views_and_track_it() {
     let yaml = d.join("camera.yaml");
     let board_file = d.join("board.toml");
     let (bf, yf) = (board_file.to_str().unwrap(), yaml.to_str().unwrap());
-    let o = npr(
-        &[
-            "calibrate",
-            "--board",
-            bf,
-            blank.to_str().unwrap(),
-            "-o",
-            yf,
-        ],
-        None,
-    );
+    let cal = |args: &[&str]| {
+        let mut a = vec!["calibrate", "--board", bf];
+        a.extend_from_slice(args);
+        npr(&a, None)
+    };
+    let o = cal(&[blank.to_str().unwrap(), "-o", yf]);
     fails_with(&o, "too few views");
     assert!(!yaml.exists());
-    let o = npr(
-        &[
-            "calibrate",
-            "--board",
-            bf,
-            views.to_str().unwrap(),
-            "-o",
-            yf,
-        ],
-        None,
-    );
+    let o = cal(&[views.to_str().unwrap(), "-o", yf]);
     ok(&o);
     assert!(o.stderr.contains("RMS"), "{}", o.stderr);
     let k = Intrinsics::load(&yaml, 640, 480).unwrap();
     assert!((k.fx - truth().fx).abs() / truth().fx < 0.01, "{k:?}");
-    let o = npr(
-        &[
-            "calibrate",
-            "--board",
-            bf,
-            views.to_str().unwrap(),
-            "-o",
-            yf,
-        ],
-        None,
-    );
+    let o = cal(&[views.to_str().unwrap(), "-o", yf]);
     fails_with(&o, "already exists");
 
     // track --board --intrinsics: one board pose per frame.
