@@ -571,16 +571,16 @@ fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
     }
 }
 
-/// The correlation a match needs. Measured by `bench --templates` (200
-/// frames, 400 marker-free with distractors): no square of a marker-free
-/// frame passed 0.45; true markers under 40 px, blurred or steeply tilted
-/// reach 0.5-0.8 (ARToolKit's own cut-off is 0.5).
-pub const DEFAULT_THRESHOLD: f32 = 0.6;
+/// The correlation a match needs: ARToolKit's own cut-off. Measured by
+/// `bench --templates --frames 1000` (2000 marker-free frames with
+/// distractors): no marker-free square passed 0.393; true markers under
+/// 75 px, blurred or steeply tilted, read 0.5-0.8.
+pub const DEFAULT_THRESHOLD: f32 = 0.5;
 
-/// How much more a match against the blurred patterns needs: their best
-/// on 2000 marker-free frames with distractors was 0.581, true markers of
-/// 20-75 px that a bar of 0.7 missed read 0.63-0.66.
-const BLURRED_MARGIN: f32 = 0.02;
+/// How much more a match against the blurred patterns needs (a bar of
+/// 0.62): their best on the 2000 marker-free frames was 0.581; true
+/// markers of 20-75 px that a bar of 0.7 missed read 0.63-0.66.
+const BLURRED_MARGIN: f32 = 0.12;
 
 /// Template-marker detector over a set of trained patterns.
 pub struct TemplateDetector {
