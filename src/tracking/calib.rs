@@ -259,15 +259,7 @@ fn extrinsics(k: &Intrinsics, h: &DMat3) -> (DMat3, DVec3) {
         DVec3::new(k.cx, k.cy, 1.0),
     )
     .inverse();
-    let (a, b, c) = (ki * h.col(0), ki * h.col(1), ki * h.col(2));
-    let mut s = 2.0 / (a.length() + b.length());
-    // The board is in front of the camera.
-    if c.z * s < 0.0 {
-        s = -s;
-    }
-    let (r1, r2) = (a * s, b * s);
-    let r = linalg::nearest_rotation(DMat3::from_cols(r1, r2, r1.cross(r2)));
-    (r, c * s)
+    linalg::pose_from_homography(&(ki * *h))
 }
 
 fn camera_of(p: &[f64], width: u32, height: u32) -> Intrinsics {

@@ -172,6 +172,22 @@ pub fn nearest_rotation(m: DMat3) -> DMat3 {
     r
 }
 
+/// The plane-to-camera pose of a homography from plane coordinates to
+/// normalized image coordinates (K = I): its columns are r1, r2 and t up to
+/// one scale, the sign putting the plane in front of the camera.
+pub fn pose_from_homography(h: &DMat3) -> (DMat3, DVec3) {
+    let (a, b, c) = (h.x_axis, h.y_axis, h.z_axis);
+    let mut s = 2.0 / (a.length() + b.length());
+    if c.z * s < 0.0 {
+        s = -s;
+    }
+    let (r1, r2) = (a * s, b * s);
+    (
+        nearest_rotation(DMat3::from_cols(r1, r2, r1.cross(r2))),
+        c * s,
+    )
+}
+
 /// Rotation of the axis-angle vector `w` (Rodrigues).
 pub fn rotation_from_vector(w: DVec3) -> DMat3 {
     let a = w.length();

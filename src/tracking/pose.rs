@@ -376,15 +376,7 @@ pub fn solve_plane(
     let mut starts = Vec::new();
     let plane: Vec<DVec2> = model.iter().map(|p| p.truncate()).collect();
     if let Some(h) = super::linalg::homography(&plane, &image) {
-        // Normalized image: K = I, so the columns are (r1, r2, t) up to scale.
-        let (a, b, c) = (h.x_axis, h.y_axis, h.z_axis);
-        let mut s = 2.0 / (a.length() + b.length());
-        if c.z * s < 0.0 {
-            s = -s;
-        }
-        let r =
-            super::linalg::nearest_rotation(DMat3::from_cols(a * s, b * s, (a * s).cross(b * s)));
-        starts.push((r, c * s));
+        starts.push(super::linalg::pose_from_homography(&h));
     }
     let area = |q: usize| {
         let p = &pixels[4 * q..4 * q + 4];
