@@ -13,6 +13,7 @@ pub mod gpu;
 pub mod io;
 pub mod limits;
 pub mod live;
+pub mod outputs;
 pub mod scene;
 pub mod shaders;
 pub mod style;

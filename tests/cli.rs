@@ -291,7 +291,8 @@ fn bad_y4m_fails_cleanly_and_leaves_no_output() {
         (
             "truncated",
             {
-                let mut v = y4m_bytes(64, 48, 2, "420");
+                // Inside the first frame: no whole frame to read.
+                let mut v = y4m_bytes(64, 48, 1, "420");
                 v.truncate(v.len() - 100);
                 v
             },
@@ -334,6 +335,40 @@ fn bad_y4m_fails_cleanly_and_leaves_no_output() {
             !d.join(".out.y4m.partial").exists(),
             "{name}: partial output left behind"
         );
+    }
+}
+
+#[test]
+fn a_y4m_cut_short_reads_its_whole_frames_and_says_so() {
+    // What a killed recording leaves: whole frames, then part of one (or
+    // part of a FRAME marker).
+    let d = tmp("cut-y4m");
+    let frame = 6 + 64 * 48 * 3 / 2;
+    // The last frame loses 100 bytes, or all but "FRA".
+    for (name, cut) in [("inside-frame", 100), ("inside-marker", frame - 3)] {
+        let mut v = y4m_bytes(64, 48, 3, "420");
+        v.truncate(v.len() - cut);
+        let input = d.join(format!("{name}.y4m"));
+        std::fs::write(&input, v).unwrap();
+        let out = d.join(format!("{name}-out.y4m"));
+        let o = npr(
+            &[
+                "--validate",
+                "stylize",
+                input.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            None,
+        );
+        ok(&o);
+        let err = &o.stderr;
+        assert!(
+            err.contains("ends inside frame 3") && err.contains("read its 2 whole frames"),
+            "{name}: {err}"
+        );
+        let bytes = std::fs::read(&out).unwrap();
+        assert_eq!(bytes.windows(6).filter(|w| w == b"FRAME\n").count(), 2);
     }
 }
 

@@ -41,6 +41,8 @@ pub struct Y4mReader<R: BufRead> {
     origin: String,
     index: usize,
     buf: Vec<u8>,
+    /// Set when the stream ended inside a frame (after whole ones).
+    pub cut: Option<String>,
 }
 
 fn read_line<R: BufRead>(r: &mut R, limit: usize) -> std::io::Result<Option<Vec<u8>>> {
@@ -136,6 +138,7 @@ impl<R: BufRead> Y4mReader<R> {
             origin: origin.into(),
             index: 0,
             buf,
+            cut: None,
         })
     }
 
@@ -147,6 +150,12 @@ impl<R: BufRead> Y4mReader<R> {
         else {
             return Ok(None);
         };
+        // A recording cut short (a killed run) ends in part of a frame:
+        // after whole frames that is the end of the stream, said aloud.
+        if self.index > 0 && !line.ends_with(b"\n") && b"FRAME\n".starts_with(&line) {
+            self.cut_short(0);
+            return Ok(None);
+        }
         if !line.starts_with(b"FRAME") || !line.ends_with(b"\n") {
             return Err(bad(format!(
                 "frame {}: expected a FRAME marker",
@@ -160,6 +169,10 @@ impl<R: BufRead> Y4mReader<R> {
             .read_to_end(&mut self.buf)
             .map_err(|e| IoError::Read(origin.clone(), e))?;
         let got = self.buf.len();
+        if got < want && self.index > 0 {
+            self.cut_short(got);
+            return Ok(None);
+        }
         if got < want {
             return Err(bad(format!(
                 "frame {} is truncated: {got} of {want} bytes",
@@ -168,6 +181,20 @@ impl<R: BufRead> Y4mReader<R> {
         }
         self.index += 1;
         Ok(Some(to_rgba(&self.header, &self.buf)))
+    }
+}
+
+impl<R: BufRead> Y4mReader<R> {
+    fn cut_short(&mut self, got: usize) {
+        let m = format!(
+            "{}: the stream ends inside frame {} ({got} of {} bytes; a recording cut short?): read its {} whole frames",
+            self.origin,
+            self.index + 1,
+            self.header.frame_bytes(),
+            self.index
+        );
+        eprintln!("npr-ar: warning: {m}");
+        self.cut = Some(m);
     }
 }
 
@@ -222,12 +249,12 @@ pub fn from_rgba(f: &Frame, chroma: Chroma) -> Vec<u8> {
     let mut yp = vec![0u8; w * h];
     let mut up = vec![0f32; w * h];
     let mut vp = vec![0f32; w * h];
+    // The live outputs' conversion (one definition, one set of constants).
     for (i, p) in f.rgba.chunks_exact(4).enumerate() {
-        let (r, g, b) = (p[0] as f32, p[1] as f32, p[2] as f32);
-        let y = 0.299 * r + 0.587 * g + 0.114 * b;
-        yp[i] = (16.0 + y * 219.0 / 255.0).round().clamp(0.0, 255.0) as u8;
-        up[i] = (b - y) / 1.772 * 224.0 / 255.0 + 128.0;
-        vp[i] = (r - y) / 1.402 * 224.0 / 255.0 + 128.0;
+        let (y, u, v) = crate::outputs::yuv(p);
+        yp[i] = y.round().clamp(0.0, 255.0) as u8;
+        up[i] = u;
+        vp[i] = v;
     }
     let q = |x: f32| x.round().clamp(0.0, 255.0) as u8;
     let mut out = yp;
@@ -251,7 +278,8 @@ pub fn from_rgba(f: &Frame, chroma: Chroma) -> Vec<u8> {
                                 n += 1.0;
                             }
                         }
-                        out.push(q(s / n));
+                        // 1/n is exact for n = 1, 2, 4: the same as s / n.
+                        out.push(q(s * (1.0 / n)));
                     }
                 }
             }
