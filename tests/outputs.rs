@@ -27,7 +27,9 @@ fn gpu_conversion_matches_the_cpu_reference_exactly() {
     let ctx = validating_context();
     let conv = VideoConvert::new(&ctx).unwrap();
     for format in [VideoFormat::Yuyv, VideoFormat::Yu12] {
-        for (k, (w, h)) in [(640, 480), (2, 2), (6, 4), (18, 10), (1282, 722)]
+        // Widths of whole 8-pixel blocks take the block path, the others
+        // the word path: both against the same reference.
+        for (k, (w, h)) in [(640, 480), (16, 6), (2, 2), (6, 4), (18, 10), (1282, 722)]
             .into_iter()
             .enumerate()
         {
@@ -45,6 +47,12 @@ fn gpu_conversion_matches_the_cpu_reference_exactly() {
             .to_string();
         assert!(e.contains("even frame width"), "{e}");
     }
+    // YUYV takes odd heights (the word path).
+    let f = noise_frame(8, 3, 5);
+    assert_eq!(
+        conv.convert(&ctx, &f, VideoFormat::Yuyv).unwrap(),
+        outputs::from_rgba(&f, VideoFormat::Yuyv)
+    );
     let e = conv
         .convert(&ctx, &noise_frame(4, 5, 1), VideoFormat::Yu12)
         .unwrap_err()

@@ -23,7 +23,7 @@ pub struct Header {
 }
 
 impl Header {
-    fn frame_bytes(&self) -> usize {
+    pub fn frame_bytes(&self) -> usize {
         let luma = self.width as usize * self.height as usize;
         let cw = (self.width as usize).div_ceil(2);
         let ch = (self.height as usize).div_ceil(2);

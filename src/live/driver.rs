@@ -11,11 +11,13 @@ use super::overlay::OverlayPass;
 use super::{App, ScreenshotInfo};
 use crate::capture::source::{CapturedFrame, Pixels};
 use crate::filters::camera::{CameraConvert, CameraFormat, ConvertBuffers};
+use crate::filters::video_out::{VideoBuffer, VideoConvert, VideoSource};
 use crate::frame::Frame;
 use crate::gpu::{
     vk, Access, Acquired, Buffer, Context, FrameLoop, Image, MemoryLocation, PresentOutcome,
     PICTURE_USAGE,
 };
+use crate::outputs::VideoFormat;
 use crate::scene::renderer::DrawParams;
 use anyhow::{Context as _, Result};
 use std::sync::Arc;
@@ -45,12 +47,19 @@ struct SlotIo {
     readback: Option<Buffer>,
     /// Readbacks recorded in the slot's frame, collected when it comes round.
     pending: Vec<Shot>,
+    /// The picture packed for the YUV conversions, and one buffer per
+    /// format in use.
+    yuv_source: Option<VideoSource>,
+    yuv: Vec<VideoBuffer>,
+    /// The formats the slot's frame converted (collected with `pending`).
+    pending_yuv: Vec<VideoFormat>,
 }
 
 /// The GPU side of the live loop.
 pub(super) struct FrameGpu {
     pub frames: FrameLoop,
     convert: CameraConvert,
+    video: VideoConvert,
     overlay: OverlayPass,
     slots: Vec<SlotIo>,
     /// The slot whose picture holds the newest frame.
@@ -84,10 +93,12 @@ impl FrameGpu {
     pub fn new(ctx: &Context, in_flight: usize) -> Result<FrameGpu> {
         let frames = ctx.create_frame_loop("live frame", in_flight)?;
         let convert = CameraConvert::new(ctx)?;
+        let video = VideoConvert::new(ctx)?;
         let overlay = OverlayPass::new(ctx)?;
         Ok(FrameGpu {
             frames,
             convert,
+            video,
             overlay,
             slots: (0..in_flight).map(|_| SlotIo::default()).collect(),
             last: None,
@@ -176,6 +187,57 @@ impl FrameGpu {
             rgba: b.mapped().expect("host-readable")[..bytes].to_vec(),
         };
         Some((frame, std::mem::take(&mut io.pending)))
+    }
+
+    /// Makes the slot hold a YUV buffer per format for its picture; a
+    /// format the size does not suit is left out (its outputs are stopped
+    /// by the caller).
+    fn prepare_yuv(
+        &mut self,
+        ctx: &Context,
+        slot: usize,
+        formats: &[VideoFormat],
+    ) -> Result<Vec<(VideoFormat, String)>> {
+        let io = &mut self.slots[slot];
+        let picture = io.picture.as_ref().expect("sized");
+        let mut refused = Vec::new();
+        let fits: Vec<VideoFormat> = formats
+            .iter()
+            .copied()
+            .filter(|f| match f.check_size(picture.width, picture.height) {
+                Ok(()) => true,
+                Err(e) => {
+                    refused.push((*f, e));
+                    false
+                }
+            })
+            .collect();
+        if fits.is_empty() {
+            return Ok(refused);
+        }
+        if !io.yuv_source.as_ref().is_some_and(|s| s.serves(picture)) {
+            io.yuv.clear();
+            io.yuv_source = None;
+            io.yuv_source = Some(self.video.source(ctx, picture)?);
+        }
+        let source = io.yuv_source.as_ref().expect("made");
+        for f in fits {
+            if !io.yuv.iter().any(|b| b.format == f && b.fed_by(source)) {
+                io.yuv.push(self.video.buffer(ctx, source, f)?);
+            }
+        }
+        Ok(refused)
+    }
+
+    /// The YUV frames the slot's finished frame converted.
+    fn take_yuv(&mut self, slot: usize) -> Vec<(VideoFormat, u32, u32, Vec<u8>)> {
+        let io = &mut self.slots[slot];
+        let formats = std::mem::take(&mut io.pending_yuv);
+        formats
+            .into_iter()
+            .filter_map(|f| io.yuv.iter().find(|b| b.format == f))
+            .map(|b| (b.format, b.width, b.height, b.read()))
+            .collect()
     }
 
     /// The newest picture's size.
@@ -335,6 +397,17 @@ impl App<'_> {
         if !shots.is_empty() {
             self.gpu.prepare_readback(&self.ctx, slot, w, h)?;
         }
+        // Camera frames go out; a repeated picture (the camera is gone) does not.
+        let mut formats = match &source {
+            Source::Camera(_) => self.streams.formats(),
+            Source::Again => Vec::new(),
+        };
+        if !formats.is_empty() {
+            for (f, why) in self.gpu.prepare_yuv(&self.ctx, slot, &formats)? {
+                self.streams.refuse(f, &why);
+                formats.retain(|x| *x != f);
+            }
+        }
         let t_acquire = Instant::now();
         let acquired = match &mut self.presenter {
             Some(p) => self.ctx.acquire(p, slot)?,
@@ -353,6 +426,7 @@ impl App<'_> {
         let FrameGpu {
             frames,
             convert,
+            video,
             overlay,
             slots,
             last,
@@ -422,6 +496,15 @@ impl App<'_> {
                     c.record(ctx, fr, picture, "post")?;
                 }
             }
+            if let (false, Some(src)) = (formats.is_empty(), &io.yuv_source) {
+                let bufs: Vec<&VideoBuffer> = io
+                    .yuv
+                    .iter()
+                    .filter(|b| formats.contains(&b.format))
+                    .collect();
+                video.record(fr, picture, src, &bufs);
+                fr.mark("output yuv", 0);
+            }
             if want_readback {
                 let rb = io.readback.as_ref().expect("prepared");
                 fr.image(picture, Access::TransferRead);
@@ -453,6 +536,7 @@ impl App<'_> {
         };
         frames.submit(ctx, slot, &waits, &signals)?;
         io.pending = shots;
+        io.pending_yuv = formats;
         *last = Some(slot);
         let cpu = t_cpu.elapsed().saturating_sub(acquire_wait);
         gpu.cpu_ms.push(cpu.as_secs_f64() * 1e3);
@@ -491,6 +575,9 @@ impl App<'_> {
                 self.totals.add(label, *ms);
             }
             self.last_gpu = spans;
+        }
+        for (f, w, h, bytes) in self.gpu.take_yuv(slot) {
+            self.streams.deliver(f, w, h, bytes);
         }
         if let Some((frame, shots)) = self.gpu.take_readback(slot) {
             for shot in shots {

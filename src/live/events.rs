@@ -22,7 +22,9 @@ impl App<'_> {
         }
     }
 
-    pub(super) fn act(&mut self, el: &ActiveEventLoop, a: Action) {
+    /// A key's action; `el` is None headless (then Quit ends the loop at
+    /// the next tick).
+    pub(super) fn act(&mut self, el: Option<&ActiveEventLoop>, a: Action) {
         match a {
             Action::Edit(e) => self.look.apply(e, self.style_silhouette),
             Action::ToggleMarker => {
@@ -48,7 +50,22 @@ impl App<'_> {
                 self.light.0 += da;
                 self.light.1 = (self.light.1 + de).clamp(-85.0, 85.0);
             }
-            Action::Quit => el.exit(),
+            Action::Quit => match el {
+                Some(el) => el.exit(),
+                None => self.quit = true,
+            },
+            Action::Record => {
+                // Frames still in flight belong to the recording `r` ends.
+                if self.streams.ending_on_toggle() {
+                    if let Err(e) = self.collect_all() {
+                        self.error.get_or_insert(e);
+                    }
+                }
+                match self.streams.toggle() {
+                    Ok(m) => eprintln!("npr-ar: {m}"),
+                    Err(e) => eprintln!("npr-ar: cannot record: {e:#}"),
+                }
+            }
             Action::TakeView => {
                 if let Some(c) = &mut self.calib {
                     c.want = true;
@@ -57,7 +74,10 @@ impl App<'_> {
             Action::Finish => {
                 if let Some(c) = &mut self.calib {
                     c.finished = true;
-                    el.exit();
+                    match el {
+                        Some(el) => el.exit(),
+                        None => self.quit = true,
+                    }
                 }
             }
         }
@@ -88,7 +108,21 @@ impl App<'_> {
                 .apply(super::look::Edit::NextStyle, self.style_silhouette);
         }
         match self.capture.ring.wait_newest(Duration::from_millis(5)) {
-            Some(cf) => self.process(cf)?,
+            Some(cf) => {
+                // Test aid: the keys --keys-at presses before this frame.
+                let n = self.frames + 1;
+                let keys: Vec<Action> = self
+                    .o
+                    .keys_at
+                    .iter()
+                    .filter(|(at, _)| *at == n)
+                    .filter_map(|(_, k)| super::keys::action_for_name(k))
+                    .collect();
+                for a in keys {
+                    self.act(None, a);
+                }
+                self.process(cf)?
+            }
             None => {
                 // Camera gone: keep the window alive with the last picture
                 // and the message, a few times a second.
@@ -102,7 +136,7 @@ impl App<'_> {
                 }
             }
         }
-        Ok(self.o.frames.is_some_and(|n| self.frames >= n))
+        Ok(self.quit || self.o.frames.is_some_and(|n| self.frames >= n))
     }
 
     /// Test aid: a new window size every other frame, a fake minimize
@@ -174,7 +208,7 @@ impl ApplicationHandler for App<'_> {
             WindowEvent::Resized(s) => self.on_resize(s.width, s.height),
             WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
                 if let Some(a) = action_for(&event.logical_key) {
-                    self.act(el, a);
+                    self.act(Some(el), a);
                 }
             }
             WindowEvent::MouseInput {

@@ -16,9 +16,29 @@ pub enum Action {
     /// `calibrate --live`: take a view, calibrate.
     TakeView,
     Finish,
+    /// `r`: start/end (or pause/resume) the recording.
+    Record,
     /// Light azimuth / elevation change, degrees.
     Light(f32, f32),
     Quit,
+}
+
+/// A key by name, as `--keys-at` gives it: a character, or Tab, Space,
+/// Enter, F12, Left, Right, Up, Down, Esc.
+pub fn action_for_name(name: &str) -> Option<Action> {
+    let named = |n| action_for(&Key::Named(n));
+    match name {
+        "Tab" => named(NamedKey::Tab),
+        "Space" => named(NamedKey::Space),
+        "Enter" => named(NamedKey::Enter),
+        "F12" => named(NamedKey::F12),
+        "Left" => named(NamedKey::ArrowLeft),
+        "Right" => named(NamedKey::ArrowRight),
+        "Up" => named(NamedKey::ArrowUp),
+        "Down" => named(NamedKey::ArrowDown),
+        "Esc" => named(NamedKey::Escape),
+        c => action_for(&Key::Character(c.into())),
+    }
 }
 
 /// The thesis' key map (German layout: y where US keyboards have z, so
@@ -46,6 +66,7 @@ pub fn action_for(key: &Key) -> Option<Action> {
             "i" => Action::ToggleInfo,
             "?" => Action::ToggleHelp,
             "q" => Action::Quit,
+            "r" => Action::Record,
             _ => return None,
         },
         Key::Named(n) => match n {
@@ -76,7 +97,8 @@ pub const HELP: &[&str] = &[
     "m  marker detection on/off   Tab  next built-in style",
     "i  frame-rate and GPU-time overlay",
     "arrows  rotate the light   mouse drag  rotate the object",
-    "F12 / Print  screenshot   Esc / q  quit",
+    "r  record (Y4M; --record: pause)   F12 / Print  screenshot",
+    "Esc / q  quit",
     "calibrate --live: Space  take a view   Enter  calibrate",
 ];
 
@@ -110,6 +132,9 @@ mod tests {
         assert_eq!(ch("m"), Some(Action::ToggleMarker));
         assert_eq!(ch("l"), Some(Action::NextObject));
         assert_eq!(ch("i"), Some(Action::ToggleInfo));
+        assert_eq!(ch("r"), Some(Action::Record));
+        assert_eq!(action_for_name("r"), Some(Action::Record));
+        assert_eq!(action_for_name("Tab"), Some(Action::Edit(Edit::NextStyle)));
         assert_eq!(ch("?"), Some(Action::ToggleHelp));
         let named = |n| action_for(&Key::Named(n));
         assert_eq!(named(NamedKey::F1), Some(Action::ToggleHelp));
@@ -124,7 +149,7 @@ mod tests {
         let help = HELP.join("\n");
         for k in [
             "a / y,z", "s / x", "d / c", "f / v", "g / b", "j ", "k ", "h ", "l ", "o ", "m ",
-            "i ", "F1", "F12",
+            "i ", "r ", "F1", "F12",
         ] {
             assert!(help.contains(k), "{k} missing from the help");
         }

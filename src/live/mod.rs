@@ -14,6 +14,7 @@ pub mod keys;
 pub mod look;
 pub mod overlay;
 mod report;
+mod streams;
 pub mod timing;
 pub mod tracker;
 
@@ -108,12 +109,31 @@ pub struct LiveOptions {
     /// per-frame counters) as JSON.
     #[arg(long)]
     pub summary_json: Option<String>,
+    /// A virtual webcam: `v4l2:/dev/videoN` (a v4l2loopback device; see
+    /// the README). Repeat for several.
+    #[arg(long = "output", value_name = "v4l2:/dev/videoN")]
+    pub outputs: Vec<String>,
+    /// Pixel format for --output (BT.601 limited range, converted on the GPU).
+    #[arg(long, value_enum, default_value = "yuyv")]
+    pub output_format: crate::outputs::VideoFormat,
+    /// Record the stylized frames as Y4M from the start: a new .y4m file
+    /// (never replaced) or - for stdout (`| ffmpeg -i - out.mp4`); r pauses
+    /// and resumes. Without it, r starts and ends numbered recordings.
+    #[arg(long)]
+    pub record: Option<String>,
+    /// Folder for recordings started with r.
+    #[arg(long, default_value = "recordings")]
+    pub recordings: String,
     /// Start with the timing overlay shown (i toggles it).
     #[arg(long)]
     pub info: bool,
     /// Test aid: resize the window every other frame, with fake minimizes.
     #[arg(long, hide = true)]
     pub resize_storm: bool,
+    /// Test aid: press keys before frames: `--keys-at 5:r,9:Tab` (see
+    /// `keys::action_for_name`).
+    #[arg(long, hide = true, value_delimiter = ',', value_parser = key_at_arg)]
+    pub keys_at: Vec<(u64, String)>,
     /// Test aid: switch to the next built-in style (Tab) every 7 frames.
     #[arg(long, hide = true)]
     pub style_storm: bool,
@@ -153,6 +173,19 @@ pub struct LiveOptions {
 pub enum ScreenshotArg {
     Frame(u64),
     File(String),
+}
+
+fn key_at_arg(s: &str) -> std::result::Result<(u64, String), String> {
+    let (n, k) = s
+        .split_once(':')
+        .ok_or_else(|| format!("expected FRAME:KEY, got {s:?}"))?;
+    let n = n
+        .parse()
+        .map_err(|_| format!("{n:?} is not a frame number"))?;
+    if keys::action_for_name(k).is_none() {
+        return Err(format!("{k:?} is not a key of the live loop"));
+    }
+    Ok((n, k.to_string()))
 }
 
 fn screenshot_arg(s: &str) -> std::result::Result<ScreenshotArg, String> {
@@ -213,9 +246,14 @@ impl LiveOptions {
             screenshots: "screenshots".into(),
             trace: None,
             summary_json: None,
+            outputs: Vec::new(),
+            output_format: crate::outputs::VideoFormat::Yuyv,
+            record: None,
+            recordings: "recordings".into(),
             info: false,
             resize_storm: false,
             style_storm: false,
+            keys_at: Vec::new(),
             headless: false,
             unplug_after: None,
             path: PathChoice::Auto,
@@ -424,12 +462,16 @@ struct App<'o> {
     /// `--screenshot-at` (frame, file).
     shot_at: Option<(u64, String)>,
     outputs: Outputs,
+    /// Virtual webcams and the recording.
+    streams: streams::Streams,
     shots: u32,
     window_size: (u32, u32),
     storm_ticks: u64,
     /// The frame the style storm last switched at.
     storm_styled: u64,
     error: Option<anyhow::Error>,
+    /// Quit was asked for without a window (headless, `--keys-at`).
+    quit: bool,
     started: Instant,
 }
 
@@ -466,6 +508,9 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         summary: reserve(o.summary_json.as_ref())?,
         screenshot: reserve(shot_at.as_ref().map(|s| &s.1))?,
     };
+    if o.record.as_deref() == Some("-") && o.outputs.iter().any(|s| s == "-") {
+        bail!("--record - and --output - cannot share stdout");
+    }
     if !(1..=3).contains(&o.frames_in_flight) {
         bail!(
             "--frames-in-flight must be 1, 2 or 3, got {}",
@@ -518,6 +563,9 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     if o.headless && o.frames.is_none() {
         bail!("--headless needs --frames N (there is no window to close)");
     }
+    // Last of the checks: it creates the --record file (removed again if
+    // the run ends before its first frame).
+    let streams = streams::Streams::open(o)?;
     let event_loop = if o.headless {
         None
     } else {
@@ -648,11 +696,13 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         screenshot: None,
         shot_at,
         outputs,
+        streams,
         shots: 0,
         window_size: o.camera_size,
         storm_ticks: 0,
         storm_styled: 0,
         error: None,
+        quit: false,
         started: Instant::now(),
     };
     let Some(event_loop) = event_loop else {

@@ -56,6 +56,7 @@ impl App<'_> {
         let App {
             ctx,
             gpu,
+            streams,
             timing,
             totals,
             frames,
@@ -75,6 +76,8 @@ impl App<'_> {
         if let Some(e) = error.or(loop_error) {
             return Err(e);
         }
+        // The outputs' queues drain now (after the last frames arrived).
+        let streamed = streams.finish();
         collected?;
         finished?;
         let per_frame = |v: u64| v as f64 / counters.frames.max(1) as f64;
@@ -126,6 +129,9 @@ impl App<'_> {
                 "\n--screenshot-at {n} was not reached ({frames} frames); {path} was not written"
             ));
         }
+        for s in &streamed {
+            text.push_str(&format!("\noutput {}", super::streams::describe(s)));
+        }
         if let Some(out) = outputs.trace {
             let path = out.path().display().to_string();
             out.write_whole(timing.chrome_trace().as_bytes())?;
@@ -171,6 +177,7 @@ impl App<'_> {
                 "barriers_per_frame": per_frame(counters.barriers),
                 "render_thread_cpu_ms": {"p50": c50, "p95": c95},
                 "screenshot": shot,
+                "outputs": streamed,
             });
             if let Some(out) = outputs.summary {
                 out.write_whole(serde_json::to_string_pretty(&v)?.as_bytes())?;
@@ -250,6 +257,7 @@ impl App<'_> {
         if let Some(c) = &self.calib {
             bottom.extend(c.lines());
         }
+        bottom.extend(self.streams.lines());
         (top, bottom)
     }
 }

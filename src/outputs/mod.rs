@@ -213,7 +213,8 @@ impl Output {
         }
     }
 
-    fn stop(&mut self, why: String) {
+    /// Stops the output with `why` (kept as its error).
+    pub fn fail(&mut self, why: String) {
         let mut s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
         s.error.get_or_insert(why);
         drop(s);
@@ -247,7 +248,7 @@ impl Output {
         match self.size {
             None => {
                 if let Err(e) = self.format.check_size(width, height) {
-                    self.stop(e);
+                    self.fail(e);
                     return Sent::Stopped;
                 }
                 self.size = Some((width, height));
@@ -281,13 +282,13 @@ impl Output {
                         self.tx = Some(tx);
                     }
                     Err(e) => {
-                        self.stop(format!("cannot start its thread: {e}"));
+                        self.fail(format!("cannot start its thread: {e}"));
                         return Sent::Stopped;
                     }
                 }
             }
             Some(s) if s != (width, height) => {
-                self.stop(format!(
+                self.fail(format!(
                     "the frame size changed from {}x{} to {width}x{height}",
                     s.0, s.1
                 ));
@@ -320,13 +321,13 @@ impl Output {
         self.tx = None;
         if let Some(t) = self.thread.take() {
             if t.join().is_err() {
-                self.stop("its writer thread panicked".into());
+                self.fail("its writer thread panicked".into());
             }
         }
         if let Some(mut sink) = self.sink.take() {
             // Never started (no frame came): still flushed.
             if let Err(e) = sink.finish() {
-                self.stop(e);
+                self.fail(e);
             }
         }
         OutputStats {

@@ -19,6 +19,17 @@ pub struct Y4mRecording {
     target: Target,
     name: String,
     buf: Vec<u8>,
+    frames: u64,
+}
+
+impl Drop for Y4mRecording {
+    fn drop(&mut self) {
+        // A file this run created and never wrote a frame to (a run that
+        // failed to start, r pressed twice) is not left behind.
+        if self.frames == 0 && matches!(self.target, Target::File(_)) {
+            let _ = std::fs::remove_file(&self.name);
+        }
+    }
 }
 
 /// Creates `path` (never replacing a file) or takes stdout for `-`.
@@ -28,6 +39,7 @@ pub fn create(path: &str) -> anyhow::Result<Y4mRecording> {
             target: Target::Stdout,
             name: "stdout".into(),
             buf: Vec::new(),
+            frames: 0,
         });
     }
     let p = Path::new(path);
@@ -52,6 +64,7 @@ pub fn create(path: &str) -> anyhow::Result<Y4mRecording> {
         target: Target::File(file),
         name: path.into(),
         buf: Vec::new(),
+        frames: 0,
     })
 }
 
@@ -110,7 +123,9 @@ impl VideoSink for Y4mRecording {
         self.put().map_err(|e| match e.kind() {
             std::io::ErrorKind::BrokenPipe => format!("{}: the reader closed the pipe", self.name),
             _ => format!("{}: {e}", self.name),
-        })
+        })?;
+        self.frames += 1;
+        Ok(())
     }
 
     fn finish(&mut self) -> Result<(), String> {
