@@ -337,6 +337,62 @@ impl Style {
         })
     }
 
+    /// The style as a style file: every value written out (colours
+    /// resolved, defaults included), so it reads back to the same style.
+    pub fn to_toml(&self) -> String {
+        let q = |s: &str| toml::Value::String(s.to_string()).to_string();
+        let c = |c: &[f32]| format!("[{:?}, {:?}, {:?}]", c[0], c[1], c[2]);
+        let mut t = format!("name = {}\n", q(&self.name));
+        if !self.description.is_empty() {
+            t.push_str(&format!("description = {}\n", q(&self.description)));
+        }
+        if self.precision == Precision::Rgba16f {
+            t.push_str("precision = \"rgba16f\"\n");
+        }
+        t.push_str(&format!(
+            "\n[palette]\ncolor1 = {}\ncolor2 = {}\n",
+            c(&self.color1),
+            c(&self.color2)
+        ));
+        let o = &self.object;
+        t.push_str(&format!(
+            "\n[object]\nshading = {}\nsilhouette = {:?}\nwarm = {}\ncool = {}\n\
+             diffuse_warm = {:?}\ndiffuse_cool = {:?}\n",
+            q(Shading::NAMES[o.shading as usize]),
+            o.silhouette,
+            c(&o.warm),
+            c(&o.cool),
+            o.diffuse_warm,
+            o.diffuse_cool
+        ));
+        for (stage, steps) in [("pre", &self.pre), ("post", &self.post)] {
+            for st in steps.iter() {
+                t.push_str(&format!(
+                    "\n[[{stage}]]\nfilter = {}\niterations = {}\n",
+                    q(st.filter.name),
+                    st.iterations
+                ));
+                if st.scale != 1.0 {
+                    t.push_str(&format!("scale = {:?}\n", st.scale));
+                }
+                let mut slot = 0;
+                for p in st.filter.params {
+                    let v = &st.params[slot..];
+                    let value = match &p.kind {
+                        ParamKind::Float { .. } => format!("{:?}", v[0]),
+                        ParamKind::Color(_) => c(v),
+                        ParamKind::Choice { options, .. } => {
+                            q(options[(v[0] as usize).min(options.len() - 1)])
+                        }
+                    };
+                    t.push_str(&format!("{} = {value}\n", p.key));
+                    slot += registry::slots(&p.kind);
+                }
+            }
+        }
+        t
+    }
+
     /// Total filter passes (pre + post, iterations expanded).
     pub fn pass_count(&self) -> u32 {
         self.pre

@@ -311,6 +311,20 @@ impl App<'_> {
         }
         self.render_frame(Source::Camera(&pixels), draw, shots, Some(cf.captured))?;
         self.timing.span("frame", "render", t_frame);
+        if let Some(saved) = self.reloaded.take() {
+            let ms = std::time::SystemTime::now()
+                .duration_since(saved)
+                .map_or(0.0, |d| d.as_secs_f64() * 1e3);
+            eprintln!(
+                "npr-ar: the reloaded style's first frame was submitted {ms:.0} ms after the save"
+            );
+        }
+        if self.frames == 1 && self.watch.is_some() {
+            eprintln!(
+                "npr-ar: watching {} (saving it reloads the style)",
+                self.o.style
+            );
+        }
         Ok(())
     }
 

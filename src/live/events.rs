@@ -54,6 +54,15 @@ impl App<'_> {
                 Some(el) => el.exit(),
                 None => self.quit = true,
             },
+            Action::Tune(super::tune::Tune::Save) => match self.save_style() {
+                Ok(p) => eprintln!("npr-ar: style saved to {p}"),
+                Err(e) => eprintln!("npr-ar: cannot save the style: {e:#}"),
+            },
+            Action::Tune(t) => {
+                if self.tuner.apply(t, &mut self.look.style) {
+                    self.look.chains_changed = true;
+                }
+            }
             Action::Record => {
                 // Frames still in flight belong to the recording `r` ends.
                 if self.streams.ending_on_toggle() {
@@ -107,6 +116,7 @@ impl App<'_> {
             self.look
                 .apply(super::look::Edit::NextStyle, self.style_silhouette);
         }
+        self.check_reload();
         match self.capture.ring.wait_newest(Duration::from_millis(5)) {
             Some(cf) => {
                 // Test aid: the keys --keys-at presses before this frame.

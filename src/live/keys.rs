@@ -18,13 +18,15 @@ pub enum Action {
     Finish,
     /// `r`: start/end (or pause/resume) the recording.
     Record,
+    /// The live parameter panel.
+    Tune(super::tune::Tune),
     /// Light azimuth / elevation change, degrees.
     Light(f32, f32),
     Quit,
 }
 
 /// A key by name, as `--keys-at` gives it: a character, or Tab, Space,
-/// Enter, F12, Left, Right, Up, Down, Esc.
+/// Enter, F12, Left, Right, Up, Down, Esc, comma.
 pub fn action_for_name(name: &str) -> Option<Action> {
     let named = |n| action_for(&Key::Named(n));
     match name {
@@ -37,6 +39,8 @@ pub fn action_for_name(name: &str) -> Option<Action> {
         "Up" => named(NamedKey::ArrowUp),
         "Down" => named(NamedKey::ArrowDown),
         "Esc" => named(NamedKey::Escape),
+        // `,` separates --keys-at entries.
+        "comma" => action_for(&Key::Character(",".into())),
         c => action_for(&Key::Character(c.into())),
     }
 }
@@ -44,6 +48,7 @@ pub fn action_for_name(name: &str) -> Option<Action> {
 /// The thesis' key map (German layout: y where US keyboards have z, so
 /// both work), plus help, screenshot, style and quit keys.
 pub fn action_for(key: &Key) -> Option<Action> {
+    use super::tune::Tune;
     use Edit::*;
     Some(match key {
         Key::Character(c) => match c.as_str() {
@@ -67,6 +72,14 @@ pub fn action_for(key: &Key) -> Option<Action> {
             "?" => Action::ToggleHelp,
             "q" => Action::Quit,
             "r" => Action::Record,
+            "p" => Action::Tune(Tune::Toggle),
+            "[" => Action::Tune(Tune::Step(-1)),
+            "]" => Action::Tune(Tune::Step(1)),
+            "," => Action::Tune(Tune::Param(-1)),
+            "." => Action::Tune(Tune::Param(1)),
+            "-" => Action::Tune(Tune::Change(-1)),
+            "=" | "+" => Action::Tune(Tune::Change(1)),
+            "w" => Action::Tune(Tune::Save),
             _ => return None,
         },
         Key::Named(n) => match n {
@@ -97,6 +110,7 @@ pub const HELP: &[&str] = &[
     "m  marker detection on/off   Tab  next built-in style",
     "i  frame-rate and GPU-time overlay",
     "arrows  rotate the light   mouse drag  rotate the object",
+    "p  parameters: [ ] step  , . parameter  - = change  w save style",
     "r  record (Y4M; --record: pause)   F12 / Print  screenshot",
     "Esc / q  quit",
     "calibrate --live: Space  take a view   Enter  calibrate",
@@ -144,7 +158,8 @@ mod tests {
             named(NamedKey::ArrowLeft),
             Some(Action::Light(..))
         ));
-        assert_eq!(ch("w"), None);
+        assert_eq!(ch("w"), Some(Action::Tune(super::super::tune::Tune::Save)));
+        assert_eq!(ch("u"), None);
         // Every key is in the help text.
         let help = HELP.join("\n");
         for k in [

@@ -13,10 +13,12 @@ mod events;
 pub mod keys;
 pub mod look;
 pub mod overlay;
+mod reload;
 mod report;
 mod streams;
 pub mod timing;
 pub mod tracker;
+pub mod tune;
 
 pub use keys::{action_for, Action, HELP};
 
@@ -124,6 +126,11 @@ pub struct LiveOptions {
     /// Folder for recordings started with r.
     #[arg(long, default_value = "recordings")]
     pub recordings: String,
+    /// Where `w` saves the tuned style (then FILE-2.toml, ...; never
+    /// replacing a file); unsaved changes are saved there at exit.
+    /// Default: styles/NAME-0001.toml, ...
+    #[arg(long)]
+    pub save_style: Option<String>,
     /// Start with the timing overlay shown (i toggles it).
     #[arg(long)]
     pub info: bool,
@@ -250,6 +257,7 @@ impl LiveOptions {
             output_format: crate::outputs::VideoFormat::Yuyv,
             record: None,
             recordings: "recordings".into(),
+            save_style: None,
             info: false,
             resize_storm: false,
             style_storm: false,
@@ -285,6 +293,12 @@ impl LiveOptions {
             Some(_) => bail!("--screenshot-at takes a frame number and a file"),
         }
     }
+}
+
+/// The style file `--style` names (None for a built-in style).
+fn style_file(o: &LiveOptions) -> Option<std::path::PathBuf> {
+    let builtin = crate::style::BUILTIN.iter().any(|(n, _)| *n == o.style);
+    (!builtin && o.calibration.is_none()).then(|| o.style.clone().into())
 }
 
 /// Where a source name points.
@@ -464,6 +478,14 @@ struct App<'o> {
     outputs: Outputs,
     /// Virtual webcams and the recording.
     streams: streams::Streams,
+    /// The live parameter panel.
+    tuner: tune::Tuner,
+    /// The style file, when it is one (hot reload).
+    watch: Option<reload::Watch>,
+    /// Why the last edit of the style file was refused (shown until fixed).
+    reload_error: Option<String>,
+    /// When the style file was saved, until its chain has run.
+    reloaded: Option<std::time::SystemTime>,
     shots: u32,
     window_size: (u32, u32),
     storm_ticks: u64,
@@ -562,6 +584,11 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     }
     if o.headless && o.frames.is_none() {
         bail!("--headless needs --frames N (there is no window to close)");
+    }
+    if let Some(p) = &o.save_style {
+        if std::path::Path::new(p).exists() {
+            bail!("--save-style {p}: the file exists; a saved style never replaces one (name another)");
+        }
     }
     // Last of the checks: it creates the --record file (removed again if
     // the run ends before its first frame).
@@ -697,6 +724,10 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         shot_at,
         outputs,
         streams,
+        tuner: tune::Tuner::default(),
+        watch: style_file(o).map(|p| reload::Watch::new(vec![p])),
+        reload_error: None,
+        reloaded: None,
         shots: 0,
         window_size: o.camera_size,
         storm_ticks: 0,
@@ -788,6 +819,69 @@ impl App<'_> {
             self.objects[i].name = name;
         }
         Ok(i)
+    }
+
+    /// A saved style file becomes the running style; a broken one is
+    /// reported (log and overlay) and the last good chain keeps running.
+    pub(super) fn check_reload(&mut self) {
+        let Some(saved) = self.watch.as_mut().and_then(|w| w.changed()) else {
+            return;
+        };
+        match crate::style::Style::load(&self.o.style) {
+            Ok(style) => {
+                eprintln!("npr-ar: reloaded {}", self.o.style);
+                self.style_silhouette = style.object.silhouette;
+                self.look = Look::new(style);
+                self.tuner.edited = false;
+                self.reload_error = None;
+                self.reloaded = Some(saved);
+            }
+            Err(e) => {
+                eprintln!("npr-ar: {e} (the last good style keeps running)");
+                self.reload_error = Some(e.to_string());
+            }
+        }
+    }
+
+    /// Writes the tuned style to the next free name (`--save-style`, then
+    /// its `-2`, `-3`, ...; or `styles/NAME-NNNN.toml`); never replaces a file.
+    pub(super) fn save_style(&mut self) -> Result<String> {
+        let mut style = self.look.style.clone();
+        if !style.name.ends_with("-tuned") {
+            style.name = format!("{}-tuned", style.name);
+        }
+        let text = format!(
+            "# Saved by npr-ar live from {} with live parameter changes.\n{}",
+            self.o.style,
+            style.to_toml()
+        );
+        let candidates: Box<dyn Iterator<Item = String>> = match &self.o.save_style {
+            Some(p) => {
+                let base = p.strip_suffix(".toml").unwrap_or(p).to_string();
+                Box::new(
+                    std::iter::once(p.clone())
+                        .chain((2..10_000).map(move |n| format!("{base}-{n}.toml"))),
+                )
+            }
+            None => {
+                let name = self.look.style.name.clone();
+                Box::new((1..10_000).map(move |n| format!("styles/{name}-{n:04}.toml")))
+            }
+        };
+        for path in candidates {
+            if std::path::Path::new(&path).exists() {
+                continue;
+            }
+            match crate::io::write_new(&path, text.as_bytes(), false) {
+                Ok(()) => {
+                    self.tuner.edited = false;
+                    return Ok(path);
+                }
+                Err(crate::io::IoError::Exists(_)) => continue,
+                Err(e) => return Err(e.into()),
+            }
+        }
+        bail!("no free name to save the style under")
     }
 
     /// Next free `screenshots/npr-ar-NNNN.png`; never overwrites (written

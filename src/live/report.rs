@@ -34,6 +34,13 @@ impl App<'_> {
         mut self,
         loop_error: Option<anyhow::Error>,
     ) -> Result<super::LiveSummary> {
+        // Live parameter changes not yet saved go to --save-style.
+        if self.tuner.edited && self.o.save_style.is_some() && self.error.is_none() {
+            match self.save_style() {
+                Ok(p) => eprintln!("npr-ar: style saved to {p}"),
+                Err(e) => eprintln!("npr-ar: cannot save the style: {e:#}"),
+            }
+        }
         // The frame limit ends a calibration as Enter does (test runs).
         let limit_reached = self.o.frames.is_some_and(|n| self.frames >= n);
         let calibration = self.calib.take().map(|c| c.end(limit_reached));
@@ -242,13 +249,15 @@ impl App<'_> {
     }
 
     /// The overlay's boxes: help or timings at the top, the camera's state at the bottom.
-    pub(super) fn overlay_lines(&self) -> (Vec<String>, Vec<String>) {
+    pub(super) fn overlay_lines(&mut self) -> (Vec<String>, Vec<String>) {
         let top = if self.show_help {
             super::keys::HELP.iter().map(|s| s.to_string()).collect()
-        } else if self.show_info {
-            self.info_lines()
         } else {
-            Vec::new()
+            let mut t = self.tuner.lines(&self.look.style);
+            if self.show_info {
+                t.extend(self.info_lines());
+            }
+            t
         };
         let mut bottom = match &self.last_status {
             CaptureStatus::Lost(m) => vec![format!("{m} - reconnecting...")],
@@ -258,6 +267,10 @@ impl App<'_> {
             bottom.extend(c.lines());
         }
         bottom.extend(self.streams.lines());
+        if let Some(e) = &self.reload_error {
+            bottom.push(crate::limits::clip(e, 150));
+            bottom.push("(the last good style keeps running; save a fix to reload)".into());
+        }
         (top, bottom)
     }
 }
