@@ -2,6 +2,9 @@
 //! Vulkan, after the 2007 thesis "Augmented Reality und Non-Photorealistic
 //! Rendering". See README.md.
 
+// Links the static glslang archives shaderc needs (user GLSL filters).
+extern crate glslang_static;
+
 pub mod app;
 pub mod bench;
 pub mod calibrate;

@@ -116,6 +116,9 @@ impl StyleError {
     fn located(&self) -> String {
         if self.line == 0 {
             format!("{}: {}", self.origin, self.message)
+        } else if self.column == 0 {
+            // A GLSL compiler gives lines only.
+            format!("{}:{}: {}", self.origin, self.line, self.message)
         } else {
             format!(
                 "{}:{}:{}: {}",
@@ -367,11 +370,15 @@ impl Style {
         ));
         for (stage, steps) in [("pre", &self.pre), ("post", &self.post)] {
             for st in steps.iter() {
+                let name = st.filter.user.map_or(st.filter.name, |u| &u.path);
                 t.push_str(&format!(
                     "\n[[{stage}]]\nfilter = {}\niterations = {}\n",
-                    q(st.filter.name),
+                    q(name),
                     st.iterations
                 ));
+                if let Some(u) = st.filter.user {
+                    t.push_str(&format!("params = {}\n", u.declaration));
+                }
                 if st.scale != 1.0 {
                     t.push_str(&format!("scale = {:?}\n", st.scale));
                 }
@@ -391,6 +398,19 @@ impl Style {
             }
         }
         t
+    }
+
+    /// The user GLSL files the style's steps name (watched with it).
+    pub fn user_files(&self) -> Vec<std::path::PathBuf> {
+        let mut v: Vec<std::path::PathBuf> = Vec::new();
+        for st in self.pre.iter().chain(&self.post) {
+            if let Some(u) = st.filter.user {
+                if !v.contains(&u.file) {
+                    v.push(u.file.clone());
+                }
+            }
+        }
+        v
     }
 
     /// Total filter passes (pre + post, iterations expanded).
@@ -423,6 +443,98 @@ fn check_color(cx: &Ctx<'_>, offset: usize, key: &str, c: &[f32]) -> Result<[f32
     Ok(rgb)
 }
 
+/// A user filter's `params = [...]`: each `{ key, default, min, max }`
+/// (a number) or `{ key, color = [r, g, b] }`, in the order the GLSL reads
+/// them as `P(0)`, `P(1)`, ...
+fn parse_declared(
+    v: Option<&Spanned<toml::Value>>,
+    located: &dyn Fn(&str, &Spanned<toml::Value>, String) -> StyleError,
+) -> Result<Vec<crate::filters::user::Declared>, StyleError> {
+    use crate::filters::user::Declared;
+    let Some(v) = v else { return Ok(Vec::new()) };
+    let bad = |m: String| located("params", v, m);
+    let Some(items) = v.get_ref().as_array() else {
+        return Err(bad(
+            "expected an array of { key = ..., default/min/max or color } tables".into(),
+        ));
+    };
+    let num = |t: &toml::Table, k: &str| -> Option<f32> {
+        match t.get(k)? {
+            toml::Value::Float(f) => Some(*f as f32),
+            toml::Value::Integer(i) => Some(*i as f32),
+            _ => None,
+        }
+    };
+    let mut out: Vec<Declared> = Vec::new();
+    for (i, item) in items.iter().enumerate() {
+        let Some(t) = item.as_table() else {
+            return Err(bad(format!("params[{i}]: expected a table")));
+        };
+        let key = t.get("key").and_then(|k| k.as_str()).unwrap_or("");
+        let ident = !key.is_empty()
+            && key.len() <= 32
+            && key
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+        if !ident || ["filter", "iterations", "scale", "params"].contains(&key) {
+            return Err(bad(format!(
+                "params[{i}]: key must be a lowercase name (a-z, 0-9, _) other than filter, iterations, scale, params; got {}",
+                excerpt(key)
+            )));
+        }
+        if out.iter().any(|d| d.key() == key) {
+            return Err(bad(format!("params[{i}]: {key} is declared twice")));
+        }
+        for k in t.keys() {
+            if !["key", "default", "min", "max", "color"].contains(&k.as_str()) {
+                return Err(bad(format!(
+                    "params[{i}]: unknown key {} (expected key, default, min, max or color)",
+                    excerpt(k)
+                )));
+            }
+        }
+        if let Some(c) = t.get("color") {
+            let arr: Vec<f32> = c
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)))
+                        .map(|x| x as f32)
+                        .collect()
+                })
+                .unwrap_or_default();
+            if arr.len() != 3 || arr.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                return Err(bad(format!(
+                    "params[{i}]: {key}: color must be 3 numbers in [0, 1]"
+                )));
+            }
+            out.push(Declared::Color {
+                key: key.into(),
+                default: [arr[0], arr[1], arr[2]],
+            });
+            continue;
+        }
+        let (Some(d), Some(lo), Some(hi)) = (num(t, "default"), num(t, "min"), num(t, "max"))
+        else {
+            return Err(bad(format!(
+                "params[{i}]: {key}: a number needs default, min and max (or give color = [r, g, b])"
+            )));
+        };
+        if !(lo.is_finite() && hi.is_finite() && lo < hi && d >= lo && d <= hi) {
+            return Err(bad(format!(
+                "params[{i}]: {key}: needs min < max and default within them"
+            )));
+        }
+        out.push(Declared::Float {
+            key: key.into(),
+            default: d,
+            min: lo,
+            max: hi,
+        });
+    }
+    Ok(out)
+}
+
 fn parse_step(
     cx: &Ctx<'_>,
     style: &Style,
@@ -448,7 +560,31 @@ fn parse_step(
     let Some(name) = filter_value.get_ref().as_str() else {
         return Err(located("filter", filter_value, "expected a string".into()));
     };
-    let Some(filter) = registry::find(name) else {
+    let user = name.ends_with(".glsl");
+    let filter = if user {
+        let folder = Path::new(cx.origin)
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let declared = parse_declared(entries.get("params"), &located)?;
+        let file = crate::filters::user::resolve(folder, name)
+            .map_err(|e| located("filter", filter_value, e.message))?;
+        crate::filters::user::load(&file, name, &declared).map_err(|e| match e.file {
+            // The GLSL file's own line, and which step named it.
+            Some((_, line)) => StyleError {
+                origin: file.display().to_string(),
+                line,
+                column: 0,
+                message: format!(
+                    "{} (the filter of {stage}[{index}] in {})",
+                    e.message, cx.origin
+                ),
+            },
+            None => located("filter", filter_value, e.message),
+        })?
+    } else if let Some(f) = registry::find(name) {
+        f
+    } else {
         return Err(located(
             "filter",
             filter_value,
@@ -577,6 +713,7 @@ fn parse_step(
         let known = key == "filter"
             || key == "iterations"
             || key == "scale"
+            || (user && key == "params")
             || filter.params.iter().any(|p| p.key == key);
         if !known {
             let expected: Vec<&str> = ["filter", "iterations", "scale"]

@@ -29,51 +29,104 @@ fn magenta(f: &npr_ar::frame::Frame) -> f64 {
     n as f64 / (f.width * f.height) as f64
 }
 
+/// A `live --record -` run whose stderr lines and stdout video are collected.
+struct Run {
+    child: std::process::Child,
+    rx: mpsc::Receiver<String>,
+    log: Vec<String>,
+    video: std::thread::JoinHandle<Vec<u8>>,
+}
+
+impl Run {
+    fn start(args: &[&str], display: Option<&str>) -> Run {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_npr-ar"));
+        c.args(args).env_remove("WAYLAND_DISPLAY");
+        match display {
+            Some(d) => c.env("DISPLAY", d),
+            None => c.env_remove("DISPLAY"),
+        };
+        let mut child = c
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut out = child.stdout.take().unwrap();
+        let video = std::thread::spawn(move || {
+            let mut v = Vec::new();
+            out.read_to_end(&mut v).unwrap();
+            v
+        });
+        let (tx, rx) = mpsc::channel::<String>();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for l in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(l);
+            }
+        });
+        Run {
+            child,
+            rx,
+            log: Vec::new(),
+            video,
+        }
+    }
+
+    fn wait_for(&mut self, needle: &str) -> String {
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(180) {
+            if let Ok(l) = self.rx.recv_timeout(Duration::from_millis(100)) {
+                self.log.push(l.clone());
+                if l.contains(needle) {
+                    return l;
+                }
+            }
+        }
+        panic!("no {needle:?} in:\n{}", self.log.join("\n"));
+    }
+
+    /// Waits for the end; the magenta share of every recorded frame.
+    fn finish(mut self, frames: usize) -> Vec<f64> {
+        let status = self.child.wait().unwrap();
+        self.log.extend(self.rx.try_iter());
+        let all = self.log.join("\n");
+        assert!(status.success(), "{all}");
+        assert!(all.contains("validation: 0 errors, 0 warnings"), "{all}");
+        let bytes = self.video.join().unwrap();
+        let mut r = Y4mReader::new(std::io::Cursor::new(bytes), "stdout").unwrap();
+        let mut v = Vec::new();
+        while let Some(f) = r.next_frame().unwrap() {
+            v.push(magenta(&f));
+        }
+        assert_eq!(v.len(), frames);
+        v
+    }
+}
+
 #[test]
 fn saving_the_style_file_restyles_the_running_loop() {
     let d = tmp_dir("reload", "edit");
     let style = d.join("style.toml");
     std::fs::write(&style, PLAIN).unwrap();
     let x = xvfb(0);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_npr-ar"))
-        .args(["--validate", "live", "--source", "demo", "--frames", "150"])
-        .args(["--style", style.to_str().unwrap(), "--record", "-"])
-        .env("DISPLAY", &x.name)
-        .env_remove("WAYLAND_DISPLAY")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = child.stdout.take().unwrap();
-    let video = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        out.read_to_end(&mut v).unwrap();
-        v
-    });
-    let (tx, rx) = mpsc::channel::<String>();
-    let err = child.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for l in std::io::BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx.send(l);
-        }
-    });
-    let mut log = Vec::new();
-    let wait_for = |needle: &str, log: &mut Vec<String>| -> String {
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(180) {
-            if let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) {
-                log.push(l.clone());
-                if l.contains(needle) {
-                    return l;
-                }
-            }
-        }
-        panic!("no {needle:?} in:\n{}", log.join("\n"));
-    };
-    wait_for("watching", &mut log);
+    let mut run = Run::start(
+        &[
+            "--validate",
+            "live",
+            "--source",
+            "demo",
+            "--frames",
+            "150",
+            "--style",
+            style.to_str().unwrap(),
+            "--record",
+            "-",
+        ],
+        Some(&x.name),
+    );
+    run.wait_for("watching");
     // A broken save: reported with file, line and column; the loop goes on.
     std::fs::write(&style, BROKEN).unwrap();
-    let e = wait_for("keeps running", &mut log);
+    let e = run.wait_for("keeps running");
     assert!(
         e.contains(&format!("{}:4:", style.display())) && e.contains("iterations"),
         "{e}"
@@ -82,8 +135,8 @@ fn saving_the_style_file_restyles_the_running_loop() {
     let tmp = d.join(".style.toml.swp");
     std::fs::write(&tmp, MAGENTA).unwrap();
     std::fs::rename(&tmp, &style).unwrap();
-    wait_for("reloaded", &mut log);
-    let line = wait_for("first frame was submitted", &mut log);
+    run.wait_for("reloaded");
+    let line = run.wait_for("first frame was submitted");
     let ms: f64 = line
         .split("submitted ")
         .nth(1)
@@ -91,24 +144,54 @@ fn saving_the_style_file_restyles_the_running_loop() {
         .and_then(|n| n.parse().ok())
         .unwrap();
     eprintln!("save to first new frame: {ms} ms");
-    let status = child.wait().unwrap();
-    let rest: Vec<String> = rx.try_iter().collect();
-    log.extend(rest);
-    let all = log.join("\n");
-    assert!(status.success(), "{all}");
-    assert!(all.contains("validation: 0 errors, 0 warnings"), "{all}");
     // The recording shows the plain look first and the magenta toon last.
-    let bytes = video.join().unwrap();
-    let mut r = Y4mReader::new(std::io::Cursor::new(bytes), "stdout").unwrap();
-    let mut frames = Vec::new();
-    while let Some(f) = r.next_frame().unwrap() {
-        frames.push(magenta(&f));
-    }
-    assert_eq!(frames.len(), 150);
-    assert!(frames[0] < 0.01, "first frame {:.3} magenta", frames[0]);
+    let frames = run.finish(150);
     let last = frames[frames.len() - 1];
     eprintln!("magenta: first {:.3}, last {last:.3}", frames[0]);
+    assert!(frames[0] < 0.01, "first frame {:.3} magenta", frames[0]);
     assert!(last > 0.3, "last frame {last:.3} magenta");
+}
+
+#[test]
+fn an_edited_user_glsl_filter_reloads_and_a_broken_one_names_its_line() {
+    let d = tmp_dir("reload", "glsl");
+    std::fs::create_dir_all(d.join("shaders")).unwrap();
+    let glsl = d.join("shaders/look.glsl");
+    let body = |rgb: &str| {
+        format!(
+            "vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,\n\
+             vec4 bl, vec4 b, vec4 br) {{\n    return vec4({rgb}, 1.0);\n}}\n"
+        )
+    };
+    std::fs::write(&glsl, body("c.rgb")).unwrap();
+    let style = d.join("user.toml");
+    std::fs::write(&style, "[[pre]]\nfilter = \"shaders/look.glsl\"\n").unwrap();
+    let mut run = Run::start(
+        &[
+            "--validate",
+            "live",
+            "--headless",
+            "--source",
+            "demo",
+            "--frames",
+            "120",
+            "--style",
+            style.to_str().unwrap(),
+            "--record",
+            "-",
+        ],
+        None,
+    );
+    run.wait_for("watching");
+    std::fs::write(&glsl, body("c.rgb * nonsense")).unwrap();
+    let e = run.wait_for("keeps running");
+    assert!(e.contains(&format!("{}:3:", glsl.display())), "{e}");
+    std::fs::write(&glsl, body("vec3(1.0, 0.0, 1.0)")).unwrap();
+    run.wait_for("first frame was submitted");
+    let frames = run.finish(120);
+    assert!(frames[0] < 0.01, "first frame {:.3} magenta", frames[0]);
+    // Everything but the object drawn over the pre chain.
+    assert!(frames[119] > 0.9, "last frame {:.3} magenta", frames[119]);
 }
 
 #[test]

@@ -8,6 +8,7 @@ pub mod history;
 mod pyramid;
 pub mod registry;
 mod temporal;
+pub mod user;
 pub mod video_out;
 
 pub use chain::{ExecPath, FilterChain, FilterError, FrameTiming, Pass, PathChoice};

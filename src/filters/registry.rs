@@ -57,9 +57,14 @@ pub struct FilterSpec {
     /// the chain's picture with images kept from the previous frame, not as
     /// a filter body (see `src/filters/temporal.rs`).
     pub history: bool,
+    /// A user GLSL filter named by a style (see `src/filters/user.rs`).
+    pub user: Option<&'static super::user::UserFilter>,
 }
 
 /// A 3x3 body filter: one pass per iteration.
+/// A 3x3 body filter's defaults (user filters start from it too).
+pub const BODY_SPEC: FilterSpec = BODY;
+
 const BODY: FilterSpec = FilterSpec {
     name: "",
     summary: "",
@@ -69,6 +74,7 @@ const BODY: FilterSpec = FilterSpec {
     original: false,
     sampling: false,
     history: false,
+    user: None,
 };
 
 const fn choice(
@@ -275,6 +281,7 @@ pub const FILTERS: &[FilterSpec] = &[
         original: true,
         sampling: true,
         history: false,
+        user: None,
     },
     FilterSpec {
         name: "dog",
@@ -285,6 +292,7 @@ pub const FILTERS: &[FilterSpec] = &[
         original: true,
         sampling: true,
         history: false,
+        user: None,
     },
     FilterSpec {
         name: "xdog",
@@ -295,6 +303,7 @@ pub const FILTERS: &[FilterSpec] = &[
         original: true,
         sampling: true,
         history: false,
+        user: None,
     },
     FilterSpec {
         name: "quantize",
@@ -337,6 +346,7 @@ pub const FILTERS: &[FilterSpec] = &[
         original: true,
         sampling: true,
         history: false,
+        user: None,
     },
     FilterSpec {
         name: "halftone",

@@ -681,6 +681,11 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         .collect();
     names.extend(bundled);
     let style_silhouette = style.object.silhouette;
+    let watch = style_file(o).map(|p| {
+        let mut files = vec![p];
+        files.extend(style.user_files());
+        reload::Watch::new(files)
+    });
     let mut app = App {
         o,
         ctx,
@@ -725,7 +730,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         outputs,
         streams,
         tuner: tune::Tuner::default(),
-        watch: style_file(o).map(|p| reload::Watch::new(vec![p])),
+        watch,
         reload_error: None,
         reloaded: None,
         shots: 0,
@@ -830,6 +835,9 @@ impl App<'_> {
         match crate::style::Style::load(&self.o.style) {
             Ok(style) => {
                 eprintln!("npr-ar: reloaded {}", self.o.style);
+                if let Some(w) = &mut self.watch {
+                    w.add(style.user_files());
+                }
                 self.style_silhouette = style.object.silhouette;
                 self.look = Look::new(style);
                 self.tuner.edited = false;

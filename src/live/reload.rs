@@ -25,6 +25,16 @@ impl Watch {
         }
     }
 
+    /// Watches `files` too (the GLSL files a reloaded style names).
+    pub fn add(&mut self, files: Vec<PathBuf>) {
+        for p in files {
+            if !self.files.iter().any(|(f, _)| *f == p) {
+                let s = stamp(&p);
+                self.files.push((p, s));
+            }
+        }
+    }
+
     /// The newest modification time among files that changed since the
     /// last call (a file that vanished, mid-save, waits for its return).
     pub fn changed(&mut self) -> Option<SystemTime> {

@@ -1,0 +1,422 @@
+//! User GLSL filters: a style step may name a GLSL file
+//! (`filter = "shaders/my-filter.glsl"`) written against the built-ins'
+//! body API (`glsl/include/filter_api.glsl`: a 3x3 `filter_pixel`, or
+//! `#define NPR_SAMPLE` and `filter_sample`), with its parameters declared
+//! in the step (`params = [{ key = "amount", default = 1.0, min = 0.0,
+//! max = 2.0 }, { key = "tint", color = [1.0, 0.8, 0.6] }]`, read as
+//! `P(0)`, `P(1..3)` in that order). It is compiled at run time with
+//! shaderc for every execution path, exactly as `build.rs` compiles the
+//! built-ins; errors name the user's file and line.
+//!
+//! A style is untrusted: the file must lie inside the style's folder (no
+//! absolute paths, no `..`, no symlink out), is read capped, and may
+//! include only npr-ar's own GLSL includes, which are embedded.
+//!
+//! Specs and SPIR-V live for the process (filter specs are `'static`, as
+//! the built-ins'): each distinct source and declaration is compiled and
+//! kept once, so a reload of unchanged content costs nothing and every
+//! edit keeps a few kilobytes.
+#![forbid(unsafe_code)]
+
+use super::registry::{ColorDefault, FilterSpec, ParamKind, ParamSpec, BODY_SPEC, MAX_SLOTS};
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::path::{Component, Path, PathBuf};
+use std::sync::Mutex;
+
+/// npr-ar's GLSL a user filter is compiled with (the only includes it may use).
+const EMBEDDED: &[(&str, &str)] = &[
+    (
+        "include/filter_api.glsl",
+        include_str!("../../glsl/include/filter_api.glsl"),
+    ),
+    (
+        "include/buffer_io.glsl",
+        include_str!("../../glsl/include/buffer_io.glsl"),
+    ),
+    (
+        "include/buffer_block.glsl",
+        include_str!("../../glsl/include/buffer_block.glsl"),
+    ),
+    (
+        "include/color.glsl",
+        include_str!("../../glsl/include/color.glsl"),
+    ),
+    (
+        "include/tensor.glsl",
+        include_str!("../../glsl/include/tensor.glsl"),
+    ),
+    (
+        "paths/compute_image.glsl",
+        include_str!("../../glsl/paths/compute_image.glsl"),
+    ),
+    (
+        "paths/compute_buffer.glsl",
+        include_str!("../../glsl/paths/compute_buffer.glsl"),
+    ),
+    (
+        "paths/compute_buffer2.glsl",
+        include_str!("../../glsl/paths/compute_buffer2.glsl"),
+    ),
+    (
+        "paths/fragment.glsl",
+        include_str!("../../glsl/paths/fragment.glsl"),
+    ),
+];
+
+const PATHS: &[(&str, shaderc::ShaderKind)] = &[
+    ("compute_image", shaderc::ShaderKind::Compute),
+    ("compute_buffer", shaderc::ShaderKind::Compute),
+    ("compute_buffer2", shaderc::ShaderKind::Compute),
+    ("fragment", shaderc::ShaderKind::Fragment),
+];
+
+/// Where a user filter came from, for writing the style back out.
+#[derive(Debug)]
+pub struct UserFilter {
+    /// As the style wrote it (relative to the style's folder).
+    pub path: String,
+    /// The file on disk (watched for hot reload).
+    pub file: PathBuf,
+    /// The `params = [...]` declaration, as TOML.
+    pub declaration: String,
+}
+
+/// A user filter problem: where (the GLSL file and line, or none) and what.
+#[derive(Debug)]
+pub struct UserError {
+    pub file: Option<(String, usize)>,
+    pub message: String,
+}
+
+impl UserError {
+    fn plain(message: String) -> UserError {
+        UserError {
+            file: None,
+            message,
+        }
+    }
+}
+
+type Modules = HashMap<String, &'static [u8]>;
+
+/// Compiled user modules by name (`NAME.PATH`, like the built-ins').
+static MODULES: Mutex<Option<Modules>> = Mutex::new(None);
+/// Specs by content key, so unchanged content is compiled once.
+static SPECS: Mutex<Option<HashMap<u64, &'static FilterSpec>>> = Mutex::new(None);
+
+/// A compiled user module (`shaders::spirv` asks here after the built-ins).
+pub fn module(name: &str) -> Option<&'static [u8]> {
+    let m = MODULES.lock().unwrap_or_else(|e| e.into_inner());
+    m.as_ref().and_then(|m| m.get(name).copied())
+}
+
+/// The file `written` names, inside `folder` (checked before any read).
+pub fn resolve(folder: &Path, written: &str) -> Result<PathBuf, UserError> {
+    let rel = Path::new(written);
+    let inside = rel
+        .components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    if !inside || written.is_empty() {
+        return Err(UserError::plain(format!(
+            "filter file {}: must be a path inside the style's folder (no absolute path, no ..)",
+            crate::limits::excerpt(written)
+        )));
+    }
+    let path = folder.join(rel);
+    let real = path
+        .canonicalize()
+        .map_err(|e| UserError::plain(format!("filter file {}: {e}", path.display())))?;
+    let base = folder
+        .canonicalize()
+        .unwrap_or_else(|_| folder.to_path_buf());
+    if !real.starts_with(&base) {
+        return Err(UserError::plain(format!(
+            "filter file {}: leads out of the style's folder (a symbolic link?)",
+            path.display()
+        )));
+    }
+    Ok(path)
+}
+
+/// A parameter declaration of a user filter step.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Declared {
+    Float {
+        key: String,
+        default: f32,
+        min: f32,
+        max: f32,
+    },
+    Color {
+        key: String,
+        default: [f32; 3],
+    },
+}
+
+impl Declared {
+    pub fn key(&self) -> &str {
+        match self {
+            Declared::Float { key, .. } | Declared::Color { key, .. } => key,
+        }
+    }
+
+    fn toml(&self) -> String {
+        match self {
+            Declared::Float {
+                key,
+                default,
+                min,
+                max,
+            } => format!(
+                "{{ key = \"{key}\", default = {default:?}, min = {min:?}, max = {max:?} }}"
+            ),
+            Declared::Color { key, default: c } => {
+                format!(
+                    "{{ key = \"{key}\", color = [{:?}, {:?}, {:?}] }}",
+                    c[0], c[1], c[2]
+                )
+            }
+        }
+    }
+}
+
+fn leak(s: String) -> &'static str {
+    Box::leak(s.into_boxed_str())
+}
+
+/// Reads, compiles (every path) and registers the user filter at `file`,
+/// written in the style as `written`, with its declared parameters.
+pub fn load(
+    file: &Path,
+    written: &str,
+    declared: &[Declared],
+) -> Result<&'static FilterSpec, UserError> {
+    let source = crate::limits::read_text_capped(file, "a GLSL filter")
+        .map_err(|e| UserError::plain(format!("{}: {e}", file.display())))?;
+    let slots: usize = declared
+        .iter()
+        .map(|d| match d {
+            Declared::Float { .. } => 1,
+            Declared::Color { .. } => 3,
+        })
+        .sum();
+    if slots > MAX_SLOTS {
+        return Err(UserError::plain(format!(
+            "{} parameter slots declared; a filter has {MAX_SLOTS} (a colour takes 3)",
+            slots
+        )));
+    }
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    (written, &source, format!("{declared:?}")).hash(&mut h);
+    let key = h.finish();
+    {
+        let specs = SPECS.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(s) = specs.as_ref().and_then(|m| m.get(&key)) {
+            return Ok(s);
+        }
+    }
+    let stem = file
+        .file_stem()
+        .map_or("user".into(), |s| s.to_string_lossy().into_owned());
+    let stem: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .take(40)
+        .collect();
+    // Unique per content: a chain keeps pipelines by filter name.
+    let name = format!("{stem}@{:08x}", key as u32);
+    let sampling = source.contains("#define NPR_SAMPLE");
+    let compiled = compile_all(&name, written, &source)?;
+    let params: Vec<ParamSpec> = declared
+        .iter()
+        .map(|d| match d {
+            Declared::Float {
+                key,
+                default,
+                min,
+                max,
+            } => ParamSpec {
+                key: leak(key.clone()),
+                kind: ParamKind::Float {
+                    default: *default,
+                    min: *min,
+                    max: *max,
+                },
+                doc: "declared by the style",
+            },
+            Declared::Color { key, default } => ParamSpec {
+                key: leak(key.clone()),
+                kind: ParamKind::Color(ColorDefault::Fixed(*default)),
+                doc: "declared by the style",
+            },
+        })
+        .collect();
+    let decl = format!(
+        "[{}]",
+        declared
+            .iter()
+            .map(Declared::toml)
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let user: &'static UserFilter = Box::leak(Box::new(UserFilter {
+        path: written.to_string(),
+        file: file.to_path_buf(),
+        declaration: decl,
+    }));
+    let spec: &'static FilterSpec = Box::leak(Box::new(FilterSpec {
+        name: leak(name),
+        summary: "a user GLSL filter",
+        params: Box::leak(params.into_boxed_slice()),
+        sampling,
+        user: Some(user),
+        ..BODY_SPEC
+    }));
+    {
+        let mut m = MODULES.lock().unwrap_or_else(|e| e.into_inner());
+        let m = m.get_or_insert_with(HashMap::new);
+        for (path, bytes) in compiled {
+            m.insert(
+                format!("{}.{path}", spec.name),
+                Box::leak(bytes.into_boxed_slice()),
+            );
+        }
+    }
+    let mut specs = SPECS.lock().unwrap_or_else(|e| e.into_inner());
+    specs.get_or_insert_with(HashMap::new).insert(key, spec);
+    Ok(spec)
+}
+
+/// The requested include among the embedded ones (by its last components).
+fn embedded(requested: &str) -> Option<(&'static str, &'static str)> {
+    let file = Path::new(requested).file_name()?.to_str()?;
+    EMBEDDED
+        .iter()
+        .find(|(n, _)| n.ends_with(&format!("/{file}")))
+        .copied()
+}
+
+fn compile_all(
+    name: &str,
+    written: &str,
+    source: &str,
+) -> Result<Vec<(&'static str, Vec<u8>)>, UserError> {
+    let compiler = shaderc::Compiler::new()
+        .map_err(|e| UserError::plain(format!("shaderc could not start: {e}")))?;
+    let mut out = Vec::new();
+    for (path, kind) in PATHS {
+        let mut options = shaderc::CompileOptions::new()
+            .map_err(|e| UserError::plain(format!("shaderc options: {e}")))?;
+        options.set_target_env(
+            shaderc::TargetEnv::Vulkan,
+            shaderc::EnvVersion::Vulkan1_3 as u32,
+        );
+        options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+        let user_name = written.to_string();
+        let user_source = source.to_string();
+        options.set_include_callback(move |requested, _ty, _requester, depth| {
+            if depth > 8 {
+                return Err("includes nested too deeply".into());
+            }
+            if requested == "<user>" {
+                return Ok(shaderc::ResolvedInclude {
+                    resolved_name: user_name.clone(),
+                    content: user_source.clone(),
+                });
+            }
+            match embedded(requested) {
+                Some((n, content)) => Ok(shaderc::ResolvedInclude {
+                    resolved_name: format!("npr-ar/glsl/{n}"),
+                    content: content.to_string(),
+                }),
+                None => Err(format!(
+                    "\"{requested}\": a user filter may include only npr-ar's GLSL \
+                     (filter_api.glsl, color.glsl, tensor.glsl)"
+                )),
+            }
+        });
+        let root = format!(
+            "#version 450\n#extension GL_GOOGLE_include_directive : require\n\
+             #extension GL_EXT_control_flow_attributes : require\n\
+             #include \"include/filter_api.glsl\"\n#include \"<user>\"\n\
+             #include \"paths/{path}.glsl\"\n"
+        );
+        let words = compiler
+            .compile_into_spirv(
+                &root,
+                *kind,
+                &format!("<{name}.{path}>"),
+                "main",
+                Some(&options),
+            )
+            .map_err(|e| located(&e.to_string(), written))?;
+        out.push((*path, words.as_binary_u8().to_vec()));
+    }
+    Ok(out)
+}
+
+/// The first `FILE:LINE: message` of shaderc's report that names the
+/// user's file, else the report's first line.
+fn located(report: &str, written: &str) -> UserError {
+    let prefix = format!("{written}:");
+    for l in report.lines() {
+        if let Some(rest) = l.strip_prefix(&prefix) {
+            let mut parts = rest.splitn(2, ':');
+            if let (Some(n), Some(msg)) = (parts.next(), parts.next()) {
+                if let Ok(line) = n.trim().parse::<usize>() {
+                    return UserError {
+                        file: Some((written.to_string(), line)),
+                        message: crate::limits::clip(msg.trim(), 300),
+                    };
+                }
+            }
+        }
+    }
+    let first = report.lines().next().unwrap_or("compile error");
+    UserError::plain(format!(
+        "{written}: {}",
+        crate::limits::clip(first.trim(), 300)
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_embedded_includes_resolve() {
+        assert!(embedded("include/color.glsl").is_some());
+        assert!(embedded("../include/tensor.glsl").is_some());
+        assert!(embedded("/etc/passwd").is_none());
+        assert!(embedded("secret.glsl").is_none());
+    }
+
+    #[test]
+    fn paths_stay_inside_the_style_folder() {
+        let d = std::env::temp_dir().join(format!("npr-user-{}", std::process::id()));
+        std::fs::create_dir_all(d.join("shaders")).unwrap();
+        std::fs::write(d.join("shaders/a.glsl"), "x").unwrap();
+        assert!(resolve(&d, "shaders/a.glsl").is_ok());
+        for bad in ["../a.glsl", "/etc/passwd", "shaders/../../a.glsl", ""] {
+            assert!(resolve(&d, bad).is_err(), "{bad}");
+        }
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink("/etc/hostname", d.join("shaders/out.glsl")).unwrap();
+            let e = resolve(&d, "shaders/out.glsl").unwrap_err();
+            assert!(
+                e.message.contains("out of the style's folder"),
+                "{}",
+                e.message
+            );
+        }
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
