@@ -146,24 +146,8 @@ fn compile_errors_name_the_users_file_and_line() {
     let broken = "vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,\n\
                   vec4 bl, vec4 b, vec4 br) {\n\
     return vec4(undefined_thing, 1.0);\n}\n";
-    let s = style(&d, "broken.glsl", broken, "[]", "");
-    let o = npr(
-        &[
-            "stylize",
-            input.to_str().unwrap(),
-            "-o",
-            d.join("x.png").to_str().unwrap(),
-            "--style",
-            s.to_str().unwrap(),
-        ],
-        None,
-    );
-    let file = d.join("shaders/broken.glsl");
-    fails_with(&o, &format!("{}:3: ", file.display()));
-    assert!(o.stderr.contains("undefined_thing"), "{}", o.stderr);
-    let fail = |name: &str, body: &str, decl: &str, values: &str, needle: &str| {
-        let s = style(&d, name, body, decl, values);
-        let o = npr(
+    let stylize = |s: &Path| {
+        npr(
             &[
                 "stylize",
                 input.to_str().unwrap(),
@@ -173,8 +157,14 @@ fn compile_errors_name_the_users_file_and_line() {
                 s.to_str().unwrap(),
             ],
             None,
-        );
-        fails_with(&o, needle);
+        )
+    };
+    let o = stylize(&style(&d, "broken.glsl", broken, "[]", ""));
+    let file = d.join("shaders/broken.glsl");
+    fails_with(&o, &format!("{}:3: ", file.display()));
+    assert!(o.stderr.contains("undefined_thing"), "{}", o.stderr);
+    let fail = |name: &str, body: &str, decl: &str, values: &str, needle: &str| {
+        fails_with(&stylize(&style(&d, name, body, decl, values)), needle);
     };
     // Includes reach npr-ar's own GLSL only.
     fail(
@@ -210,17 +200,7 @@ fn compile_errors_name_the_users_file_and_line() {
     // A style cannot name a file outside its folder.
     let s = d.join("escape.toml");
     std::fs::write(&s, "[[pre]]\nfilter = \"../secret.glsl\"\n").unwrap();
-    let o = npr(
-        &[
-            "stylize",
-            input.to_str().unwrap(),
-            "-o",
-            d.join("x.png").to_str().unwrap(),
-            "--style",
-            s.to_str().unwrap(),
-        ],
-        None,
-    );
+    let o = stylize(&s);
     fails_with(&o, "must be a path inside the style's folder");
     assert!(!d.join("x.png").exists());
 }
