@@ -13,6 +13,7 @@ packages=(
   libclang1-14            # bindgen, run by the v4l crate's build (V4L2 headers)
   libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0  # winit's X11 (loaded at run time)
   xvfb                    # a virtual X server: the window tests run in one
+  ffmpeg                  # reads our Y4M recordings in the tests (interop with the owner's tool)
   ca-certificates
 )
 

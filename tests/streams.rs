@@ -291,6 +291,56 @@ fn a_killed_recording_is_read_up_to_its_last_whole_frame() {
     assert!(frames.len() >= 3, "{} frames", frames.len());
 }
 
+#[test]
+fn ffmpeg_reads_the_recording_and_the_pipe_frame_exact() {
+    // ffmpeg (scripts/setup.sh installs it) is the reader users pipe into.
+    let d = tmp_dir("streams", "ffmpeg");
+    let rec = d.join("rec.y4m");
+    ok(&live(6, &["--record", rec.to_str().unwrap()]));
+    let probe = std::process::Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args([
+            "-show_entries",
+            "stream=width,height,pix_fmt,r_frame_rate,nb_read_frames",
+        ])
+        .args(["-of", "csv=p=0"])
+        .arg(&rec)
+        .output()
+        .expect("ffprobe (scripts/setup.sh installs ffmpeg)");
+    let info = String::from_utf8_lossy(&probe.stdout);
+    assert_eq!(info.trim(), "640,480,yuv420p,30/1,6", "{info}");
+    // Decoded by ffmpeg to raw YU12, the bytes are ours.
+    let raw = d.join("rec.yuv");
+    let st = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(&rec)
+        .args(["-f", "rawvideo", "-pix_fmt", "yuv420p"])
+        .arg(&raw)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let (_, frames) = y4m_frames(&rec);
+    assert_eq!(std::fs::read(&raw).unwrap(), frames.concat());
+    // And straight from the pipe, as the README shows it.
+    let o = live(4, &["--record", "-"]);
+    ok(&o);
+    let mut ff = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-i", "-", "-f", "framemd5", "-"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    ff.stdin.take().unwrap().write_all(&o.stdout).unwrap();
+    let out = ff.wait_with_output().unwrap();
+    let md5s = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        md5s.lines().filter(|l| !l.starts_with('#')).count(),
+        4,
+        "{md5s}"
+    );
+}
+
 /// Ignored by default, not passed: these machines have no V4L2 output
 /// device (and can load no v4l2loopback module). Where one exists:
 /// `cargo test --release --test streams -- --ignored`.
