@@ -176,6 +176,31 @@ fn a_vanishing_device_stops_the_output_with_its_message() {
     assert_eq!(s.written, 3);
 }
 
+/// A consumer that never returns (a pipe whose reader paused).
+struct Stuck;
+
+impl VideoSink for Stuck {
+    fn start(&mut self, _: u32, _: u32, _: u32) -> Result<(), String> {
+        Ok(())
+    }
+    fn write(&mut self, _: &[u8]) -> Result<(), String> {
+        std::thread::sleep(Duration::from_secs(3600));
+        Ok(())
+    }
+}
+
+#[test]
+fn a_stalled_consumer_does_not_hang_the_end_of_the_run() {
+    let mut o = Output::new("stuck", VideoFormat::Yuyv, Box::new(Stuck), 30, 2);
+    for _ in 0..4 {
+        o.send(2, 2, vec![0; 8]);
+    }
+    let t = std::time::Instant::now();
+    let s = o.finish();
+    assert!(t.elapsed() < Duration::from_secs(10));
+    assert!(s.error.unwrap().contains("stopped taking frames"));
+}
+
 #[test]
 fn odd_sizes_and_size_changes_stop_the_output_with_a_reason() {
     let mut o = Output::new("odd", VideoFormat::Yuyv, Box::new(Probe::default()), 30, 2);

@@ -164,6 +164,9 @@ struct Shared {
     error: Option<String>,
 }
 
+/// How long the end of a run waits for an output to write what it holds.
+const FINISH_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// An output: a sink on its writer thread behind a queue of `queue` frames.
 pub struct Output {
     pub name: String,
@@ -320,7 +323,18 @@ impl Output {
     pub fn finish(mut self) -> OutputStats {
         self.tx = None;
         if let Some(t) = self.thread.take() {
-            if t.join().is_err() {
+            // A reader that stopped reading without closing (a paused pipe)
+            // would block the writer forever: wait a while, then leave it.
+            let until = std::time::Instant::now() + FINISH_WAIT;
+            while !t.is_finished() && std::time::Instant::now() < until {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            if !t.is_finished() {
+                self.fail(format!(
+                    "its reader stopped taking frames; {} queued frames were left unwritten",
+                    self.sent.saturating_sub(self.written())
+                ));
+            } else if t.join().is_err() {
                 self.fail("its writer thread panicked".into());
             }
         }
