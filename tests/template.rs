@@ -230,9 +230,14 @@ fn no_false_template_matches_on_marker_free_or_apriltag_frames() {
     let det = TemplateDetector::new(patterns);
     let k = Intrinsics::from_fov(640, 480, 60.0);
     let fam = apriltag::family("tag36h11").unwrap();
-    for seed in 0..30 {
+    // These mostly white glyphs, blurred, look like any light blob in a
+    // dark frame: the contrast gate (MAX_GAIN) is what keeps 84 such
+    // squares of 200 frames out.
+    for seed in 0..200 {
         let f = synth::distractor_frame(640, 480, 100 + seed);
         assert!(det.detect(&f).is_empty(), "distractor frame {seed}");
+    }
+    for seed in 0..30 {
         let s = synth::random_frame(
             &k,
             &fam,

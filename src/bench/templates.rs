@@ -42,12 +42,6 @@ pub fn measure(frames: u32, export: Option<&str>, force: bool) -> Result<()> {
         let (f, side, tilt) = (t.frame, t.side_px, t.tilt_deg);
         if let Some(dir) = export {
             save(Path::new(dir).join(format!("{seed:05}.png")), &f)?;
-            truth.push(serde_json::json!({
-                "frame": format!("{seed:05}.png"),
-                "corners": corners,
-                "side_px": side,
-                "tilt_deg": tilt,
-            }));
         }
         let t0 = Instant::now();
         let dets = det.detect(&f);
@@ -64,38 +58,49 @@ pub fn measure(frames: u32, export: Option<&str>, force: bool) -> Result<()> {
                 / 4.0
         };
         // Found = the right corners in the right order (TL first).
-        match dets.first().map(|d| corner_error(&d.corners)) {
+        let outcome = match dets.first().map(|d| corner_error(&d.corners)) {
             Some(err) if err < 3.0 => {
                 by_bucket[bucket].0 += 1;
                 errors.push(err);
+                "found".to_string()
             }
             _ => {
                 // Why not: no square there, or a square whose picture did
                 // not correlate (best correlation kept).
-                let near = template::find_squares(&f).into_iter().find(|sq| {
+                let near = det.candidates(&f).into_iter().find(|c| {
                     (0..4).any(|r| {
                         let turned: [[f64; 2]; 4] =
-                            std::array::from_fn(|i| sq.corners[(i + r) % 4]);
+                            std::array::from_fn(|i| c.square.corners[(i + r) % 4]);
                         corner_error(&turned) < 3.0
                     })
                 });
                 match near {
-                    None => missed_square[bucket] += 1,
-                    Some(sq) => {
-                        let sample = template::sample_pattern(&f, &sq.corners);
-                        let c = det
-                            .best_match(&sample)
-                            .0
-                            .max(det.best_match_blurred(&sample).0);
-                        low_correlation.push(c);
+                    None => {
+                        missed_square[bucket] += 1;
+                        "no square".to_string()
+                    }
+                    Some(c) => {
+                        let best = c.sharp.correlation.max(c.seen.correlation);
+                        low_correlation.push(best);
+                        format!("correlation {best:.2}")
                     }
                 }
             }
+        };
+        if export.is_some() {
+            // Our outcome per frame, so a comparison can list who missed what.
+            truth.push(serde_json::json!({
+                "frame": format!("{seed:05}.png"),
+                "corners": corners,
+                "side_px": side,
+                "tilt_deg": tilt,
+                "ours": outcome,
+            }));
         }
     }
     let mut false_pos = 0;
     // The best correlation any square of a marker-free frame reaches: the
-    // acceptance threshold must stay above it.
+    // acceptance thresholds must stay above it.
     let (mut free_best, mut free_blurred) = (0.0f32, 0.0f32);
     let free = (n * 2).max(1);
     for seed in 0..free {
@@ -106,11 +111,16 @@ pub fn measure(frames: u32, export: Option<&str>, force: bool) -> Result<()> {
                 &f,
             )?;
         }
-        false_pos += det.detect(&f).len();
-        for sq in template::find_squares(&f) {
-            let sample = template::sample_pattern(&f, &sq.corners);
-            free_best = free_best.max(det.best_match(&sample).0);
-            free_blurred = free_blurred.max(det.best_match_blurred(&sample).0);
+        for c in det.candidates(&f) {
+            false_pos += usize::from(det.accept(&c).is_some());
+            // What decides: the correlation of squares whose picture has
+            // an ink contrast (accept() rejects the others).
+            if c.contrast_fits(&c.sharp) {
+                free_best = free_best.max(c.sharp.correlation);
+            }
+            if c.contrast_fits(&c.seen) {
+                free_blurred = free_blurred.max(c.seen.correlation);
+            }
         }
     }
     let found: u32 = by_bucket.iter().map(|b| b.0).sum();
@@ -120,14 +130,15 @@ pub fn measure(frames: u32, export: Option<&str>, force: bool) -> Result<()> {
         println!("    side {:3.0}-{:3.0} px: {f}/{t}", b.0, b.1.min(200.0));
     }
     println!(
-        "  misses: no square found {missed_square:?} (by bucket); square found, correlation below {}: {:?}",
+        "  misses: no square found {missed_square:?} (by bucket); square found but not accepted (bars: sharp {}, seen {}), best correlation: {:?}",
         det.threshold,
+        det.threshold + template::BLURRED_MARGIN,
         low_correlation
             .iter()
             .map(|c| (c * 100.0).round() / 100.0)
             .collect::<Vec<_>>()
     );
-    println!("  false positives:       {false_pos} (best correlation of a marker-free square: {free_best:.3}, with the blurred patterns {free_blurred:.3})");
+    println!("  false positives:       {false_pos} (best correlation of a marker-free square with an ink contrast: {free_best:.3}, with the seen patterns {free_blurred:.3})");
     println!(
         "  corner error px:       median {:.3}",
         percentile(&mut errors, 0.5)

@@ -126,32 +126,64 @@ impl Pattern {
     }
 }
 
-/// A 16x16 RGB pattern blurred by a 3x3 binomial kernel (sigma about one
-/// cell), borders clamped.
-fn blur_cells(p: &[f32]) -> Vec<f32> {
-    let s = PATT_SIZE as i32;
-    let at = |x: i32, y: i32, c: usize| {
-        p[((y.clamp(0, s - 1) * s + x.clamp(0, s - 1)) * 3) as usize + c]
-    };
-    let mut out = vec![0.0; N];
-    for y in 0..s {
-        for x in 0..s {
+/// How the camera sees a pattern whose cells span about a pixel: the
+/// marker (pattern, its black border, a white margin) blurred by a Gaussian
+/// of `sigma` cells, then the pattern's 16x16 cells cut out again. The
+/// border bleeds into the outer cells, which is what made small markers
+/// anti-correlate with the sharp pattern.
+fn seen_pattern(p: &[f32], sigma: f32) -> Vec<f32> {
+    // 8 cells of white, 8 of black border, the 16 pattern cells, 8, 8.
+    const G: usize = 48;
+    let mut grid = vec![255.0f32; G * G * 3];
+    for y in 8..40 {
+        for x in 8..40 {
             for c in 0..3 {
-                let mut v = 0.0;
-                for (dy, wy) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
-                    for (dx, wx) in [(-1, 1.0), (0, 2.0), (1, 1.0)] {
-                        v += wy * wx * at(x + dx, y + dy, c);
+                grid[(y * G + x) * 3 + c] = if (16..32).contains(&x) && (16..32).contains(&y) {
+                    p[((y - 16) * PATT_SIZE + x - 16) * 3 + c]
+                } else {
+                    0.0
+                };
+            }
+        }
+    }
+    let r = (3.0 * sigma).ceil() as i32;
+    let kernel: Vec<f32> = (-r..=r)
+        .map(|d| (-(d * d) as f32 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total: f32 = kernel.iter().sum();
+    for (dx, dy) in [(1, 0), (0, 1)] {
+        let src = grid.clone();
+        for y in 0..G as i32 {
+            for x in 0..G as i32 {
+                for c in 0..3 {
+                    let mut v = 0.0;
+                    for (k, w) in kernel.iter().enumerate() {
+                        let d = k as i32 - r;
+                        let (xx, yy) = (
+                            (x + d * dx).clamp(0, G as i32 - 1),
+                            (y + d * dy).clamp(0, G as i32 - 1),
+                        );
+                        v += w * src[(yy as usize * G + xx as usize) * 3 + c];
                     }
+                    grid[(y as usize * G + x as usize) * 3 + c] = v / total;
                 }
-                out[((y * s + x) * 3) as usize + c] = v / 16.0;
+            }
+        }
+    }
+    let mut out = vec![0.0; N];
+    for y in 0..PATT_SIZE {
+        for x in 0..PATT_SIZE {
+            for c in 0..3 {
+                out[(y * PATT_SIZE + x) * 3 + c] = grid[((y + 16) * G + x + 16) * 3 + c];
             }
         }
     }
     out
 }
 
-/// Normalised correlation of two samples (mean removed).
-fn correlation(a: &[f32], b: &[f32]) -> f32 {
+/// Normalised correlation of two samples (mean removed), and the gain of
+/// `a` over `b` (how much of b's contrast a has: cov / var b).
+fn correlation(a: &[f32], b: &[f32]) -> (f32, f32) {
     let (ma, mb) = (
         a.iter().sum::<f32>() / N as f32,
         b.iter().sum::<f32>() / N as f32,
@@ -164,15 +196,26 @@ fn correlation(a: &[f32], b: &[f32]) -> f32 {
         bb += y * y;
     }
     if aa <= 1e-6 || bb <= 1e-6 {
-        return 0.0;
+        return (0.0, 0.0);
     }
-    ab / (aa * bb).sqrt()
+    (ab / (aa * bb).sqrt(), ab / bb)
 }
 
 /// A square found in the frame: corners clockwise from an arbitrary one.
 #[derive(Clone, Debug)]
 pub struct Square {
     pub corners: [[f64; 2]; 4],
+}
+
+impl Square {
+    /// Mean side, pixels.
+    pub fn side(&self) -> f64 {
+        let c = &self.corners;
+        (0..4)
+            .map(|i| (c[i][0] - c[(i + 1) % 4][0]).hypot(c[i][1] - c[(i + 1) % 4][1]))
+            .sum::<f64>()
+            / 4.0
+    }
 }
 
 struct GrayF {
@@ -247,7 +290,10 @@ fn convex_hull(mut pts: Vec<(i32, i32)>) -> Vec<(i32, i32)> {
 
 /// Finds dark square outlines (the black border of template markers).
 pub fn find_squares(frame: &Frame) -> Vec<Square> {
-    let g = luma(frame);
+    find_squares_in(&luma(frame))
+}
+
+fn find_squares_in(g: &GrayF) -> Vec<Square> {
     let (w, h) = (g.w, g.h);
     if w < 16 || h < 16 {
         return Vec::new();
@@ -275,7 +321,7 @@ pub fn find_squares(frame: &Frame) -> Vec<Square> {
             dark[y * w + x] = (g.v[y * w + x] as f64) < mean * 0.8 - 4.0;
         }
     }
-    squares_in(&g, &dark)
+    squares_in(g, &dark)
 }
 
 /// Quadrilaterals from the connected components of a binarized frame.
@@ -414,8 +460,9 @@ fn quad_from_hull(hull: &[(i32, i32)]) -> Option<[[f64; 2]; 4]> {
             / 2.0
     };
     let (aq, ah) = (area(&quad), area(&p));
-    // Blur rounds the corners: the quad then misses a sliver at each.
-    if ah < 150.0 || aq < 0.9 * ah {
+    // Blur rounds the corners: the quad then misses a sliver at each, more
+    // of a small square (a 21 px marker under a 5 px blur keeps 0.86).
+    if ah < 150.0 || aq < (0.9 - 2.0 / ah.sqrt()) * ah {
         return None;
     }
     // Sides of comparable length (not a sliver).
@@ -496,6 +543,13 @@ fn refine_quad(g: &GrayF, q: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
         let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
         lines.push(([mx, my], [angle.cos(), angle.sin()]));
     }
+    // A blurred acute corner is rounded off far inside the true one (5 px
+    // on a 140 px marker at 57 degrees tilt), so the hull's vertex may
+    // sit a few pixels more from it on a large square.
+    let diagonal = (q[0][0] - q[2][0])
+        .hypot(q[0][1] - q[2][1])
+        .max((q[1][0] - q[3][0]).hypot(q[1][1] - q[3][1]));
+    let tolerance = 4.0 + 0.035 * diagonal;
     let mut out = [[0.0; 2]; 4];
     for i in 0..4 {
         // Corner i is where side i-1 meets side i.
@@ -507,7 +561,7 @@ fn refine_quad(g: &GrayF, q: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
         }
         let t = ((p2[0] - p1[0]) * d2[1] - (p2[1] - p1[1]) * d2[0]) / den;
         out[i] = [p1[0] + t * d1[0], p1[1] + t * d1[1]];
-        if (out[i][0] - q[i][0]).abs() > 4.0 || (out[i][1] - q[i][1]).abs() > 4.0 {
+        if (out[i][0] - q[i][0]).abs() > tolerance || (out[i][1] - q[i][1]).abs() > tolerance {
             return None;
         }
     }
@@ -559,6 +613,33 @@ pub fn sample_pattern(frame: &Frame, corners: &[[f64; 2]; 4]) -> Vec<f32> {
     out
 }
 
+/// How much lighter the margin just outside a square is than its black
+/// border, in luma levels: the ink contrast the pattern inside must show.
+fn ring_contrast(g: &GrayF, corners: &[[f64; 2]; 4]) -> f32 {
+    let map = super_square(corners);
+    // Mean luma along a square ring at unit-square offset `d` (0 = the
+    // square's edge, negative outside).
+    let ring = |d: f64| {
+        let mut acc = 0.0;
+        const STEPS: usize = 12;
+        for side in 0..4 {
+            for i in 0..STEPS {
+                let t = 0.1 + 0.8 * i as f64 / (STEPS - 1) as f64;
+                let (u, v) = match side {
+                    0 => (t, d),
+                    1 => (1.0 - d, t),
+                    2 => (t, 1.0 - d),
+                    _ => (d, t),
+                };
+                let (x, y) = map(u, v);
+                acc += g.at(x, y);
+            }
+        }
+        acc / (4 * STEPS) as f32
+    };
+    ring(-0.1) - ring(0.125)
+}
+
 /// Maps the unit square to the quad (the projective map of its corners).
 fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
     let h = super::synth::square_to_quad(q);
@@ -572,102 +653,199 @@ fn super_square(q: &[[f64; 2]; 4]) -> impl Fn(f64, f64) -> (f64, f64) {
 }
 
 /// The correlation a match needs: ARToolKit's own cut-off. Measured by
-/// `bench --templates --frames 1000` (2000 marker-free frames with
-/// distractors): no marker-free square passed 0.393; true markers under
-/// 75 px, blurred or steeply tilted, read 0.5-0.8.
+/// `bench --templates --frames 600` (1200 marker-free frames with
+/// distractors): no marker-free square with contrast passed 0.26; true
+/// markers under 75 px, blurred or steeply tilted, read 0.5-0.8.
 pub const DEFAULT_THRESHOLD: f32 = 0.5;
 
-/// How much more a match against the blurred patterns needs (a bar of
-/// 0.62): their best on the 2000 marker-free frames was 0.581; true
-/// markers of 20-75 px that a bar of 0.7 missed read 0.63-0.66.
-const BLURRED_MARGIN: f32 = 0.12;
+/// How much more a match against the seen (blurred) patterns needs (a bar
+/// of 0.62): they match marker-free squares better too, at most 0.562 on
+/// the same 1200 frames, 0.06 under the bar.
+pub const BLURRED_MARGIN: f32 = 0.12;
+
+/// The least contrast a match's picture must have, as a fraction of the
+/// border-to-margin contrast: on 600 marker-free frames a solid 15 px
+/// checker square matched at 0.64 with 0.084 of it; true markers, sharp
+/// or blurred, showed 0.18 and more.
+pub const MIN_GAIN: f32 = 0.12;
+
+/// The most: a pattern printed inside the border cannot show more contrast
+/// than the border against the paper around it. True markers showed up to
+/// 1.18 of it; marker-free squares that matched a mostly white pattern's
+/// blurred picture (a white blob in a black frame on grey) 2.9 and more.
+pub const MAX_GAIN: f32 = 1.8;
+
+/// Blur levels of the seen patterns, sigma in cells. Blurrier ones (2.4
+/// and 3.4 cells were tried) are blobs: on 600 marker-free frames they
+/// matched squares of 14-23 px at up to 0.76 and found no more markers.
+const SEEN_SIGMAS: [f32; 4] = [0.6, 0.85, 1.2, 1.7];
+
+/// The camera blur a square is compared under, sigma in pixels: the
+/// webcam and print range (sharp to a 5-pixel box blur) plus the
+/// sampling's own.
+const SEEN_PX: (f32, f32) = (0.35, 1.9);
+
+/// A sample's best match: correlation, pattern, quarter turns clockwise,
+/// and the gain (the sample's contrast over the pattern's, 1 = ink as
+/// dark as the pattern's black on white as light as its white).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Match {
+    pub correlation: f32,
+    pub pattern: usize,
+    pub turn: usize,
+    pub gain: f32,
+}
+
+impl Match {
+    fn keep(&mut self, sample: &[f32], pattern: &[f32], index: usize, turn: usize) {
+        let (c, gain) = correlation(sample, pattern);
+        if c > self.correlation {
+            *self = Match {
+                correlation: c,
+                pattern: index,
+                turn,
+                gain,
+            };
+        }
+    }
+}
+
+/// A square and how its picture matched.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    pub square: Square,
+    /// Best against the sharp patterns.
+    pub sharp: Match,
+    /// Best against the patterns as seen at the square's size (only
+    /// where `sharp` is below the threshold; else the default, 0).
+    pub seen: Match,
+    /// Margin-to-border contrast, luma levels (ring_contrast).
+    pub contrast: f32,
+}
+
+impl Candidate {
+    /// Whether a match's picture has the contrast of ink on the paper
+    /// around the square (MIN_GAIN..MAX_GAIN of the border's contrast).
+    pub fn contrast_fits(&self, m: &Match) -> bool {
+        let g = m.gain * 255.0;
+        g >= MIN_GAIN * self.contrast && g <= MAX_GAIN * self.contrast
+    }
+}
 
 /// Template-marker detector over a set of trained patterns.
 pub struct TemplateDetector {
     pub patterns: Vec<Pattern>,
     /// Minimum correlation for a match (DEFAULT_THRESHOLD).
     pub threshold: f32,
-    /// Each pattern's orientations blurred by about a cell (blur_cells).
-    blurred: Vec<[Vec<f32>; 4]>,
+    /// Each pattern's orientations as seen at each of SEEN_SIGMAS.
+    seen: Vec<[[Vec<f32>; 4]; SEEN_SIGMAS.len()]>,
 }
 
 impl TemplateDetector {
     pub fn new(patterns: Vec<Pattern>) -> TemplateDetector {
-        let blurred = patterns
+        let seen = patterns
             .iter()
-            .map(|p| std::array::from_fn(|k| blur_cells(&p.orientations[k])))
+            .map(|p| {
+                std::array::from_fn(|l| {
+                    std::array::from_fn(|k| seen_pattern(&p.orientations[k], SEEN_SIGMAS[l]))
+                })
+            })
             .collect();
         TemplateDetector {
             patterns,
             threshold: DEFAULT_THRESHOLD,
-            blurred,
+            seen,
         }
     }
 
-    /// The best (correlation, pattern, orientation) for a sample.
-    pub fn best_match(&self, sample: &[f32]) -> (f32, usize, usize) {
-        let mut best = (0.0f32, 0usize, 0usize);
+    /// The best match for a sample against the sharp patterns.
+    pub fn best_match(&self, sample: &[f32]) -> Match {
+        let mut best = Match::default();
         for (pi, p) in self.patterns.iter().enumerate() {
-            for (k, o) in p.orientations.iter().enumerate() {
-                let c = correlation(sample, o);
-                if c > best.0 {
-                    best = (c, pi, k);
+            for (turn, o) in p.orientations.iter().enumerate() {
+                best.keep(sample, o, pi, turn);
+            }
+        }
+        best
+    }
+
+    /// As best_match, against the patterns as a camera sees a square of
+    /// `side` pixels: blurred by SEEN_PX pixels, in cells of side/32
+    /// pixels. Under about 80 pixels that is a cell or more.
+    pub fn best_match_blurred(&self, sample: &[f32], side: f64) -> Match {
+        let cell = side as f32 / 32.0;
+        let mut best = Match::default();
+        for (pi, p) in self.seen.iter().enumerate() {
+            for (l, levels) in p.iter().enumerate() {
+                let px = SEEN_SIGMAS[l] * cell;
+                if px < SEEN_PX.0 || px > SEEN_PX.1 {
+                    continue;
+                }
+                for (turn, o) in levels.iter().enumerate() {
+                    best.keep(sample, o, pi, turn);
                 }
             }
         }
         best
     }
 
-    /// As best_match, against the patterns blurred by a Gaussian of one
-    /// cell: what a marker whose cells span a pixel or two looks like.
-    pub fn best_match_blurred(&self, sample: &[f32]) -> (f32, usize, usize) {
-        let mut best = (0.0f32, 0usize, 0usize);
-        for (pi, p) in self.blurred.iter().enumerate() {
-            for (k, o) in p.iter().enumerate() {
-                let c = correlation(sample, o);
-                if c > best.0 {
-                    best = (c, pi, k);
+    /// Every square of a frame with its best matches, sharp and seen.
+    pub fn candidates(&self, frame: &Frame) -> Vec<Candidate> {
+        let g = luma(frame);
+        find_squares_in(&g)
+            .into_iter()
+            .map(|square| {
+                let sample = sample_pattern(frame, &square.corners);
+                let sharp = self.best_match(&sample);
+                // The seen patterns decide only where the sharp ones fail.
+                let seen = if sharp.correlation < self.threshold {
+                    self.best_match_blurred(&sample, square.side())
+                } else {
+                    Match::default()
+                };
+                Candidate {
+                    sharp,
+                    seen,
+                    contrast: ring_contrast(&g, &square.corners),
+                    square,
                 }
-            }
-        }
-        best
+            })
+            .collect()
+    }
+
+    /// The match a candidate is accepted as, if any.
+    pub fn accept(&self, c: &Candidate) -> Option<Match> {
+        // Small cells are blurred by the camera and the sampling, the
+        // border bleeding in: the seen patterns compare like with like,
+        // at a higher bar.
+        let best = if c.sharp.correlation >= self.threshold {
+            c.sharp
+        } else if c.seen.correlation >= self.threshold + BLURRED_MARGIN {
+            c.seen
+        } else {
+            return None;
+        };
+        // Correlation ignores contrast: a solid black square's noise can
+        // correlate, and so can a brighter picture of another shape. The
+        // picture's contrast must be that of ink on the paper around it.
+        c.contrast_fits(&best).then_some(best)
     }
 
     pub fn detect(&self, frame: &Frame) -> Vec<Detection> {
         let mut out = Vec::new();
-        for sq in find_squares(frame) {
-            let sample = sample_pattern(frame, &sq.corners);
-            let mut best = self.best_match(&sample);
-            // Cells under 2.5 pixels (a marker under 80 px) are blurred by
-            // the camera and the sampling; compare like with like.
-            let side = (0..4)
-                .map(|i| {
-                    let (a, b) = (sq.corners[i], sq.corners[(i + 1) % 4]);
-                    (a[0] - b[0]).hypot(a[1] - b[1])
-                })
-                .sum::<f64>()
-                / 4.0;
-            if best.0 < self.threshold && side < 80.0 {
-                // Blurred patterns match marker-free squares better too
-                // (measured up to 0.581 on 2000 marker-free frames): a
-                // higher bar, 0.62.
-                let b = self.best_match_blurred(&sample);
-                if b.0 >= self.threshold + BLURRED_MARGIN {
-                    best = b;
-                }
-            }
-            if best.0 >= self.threshold {
-                let (_, pi, k) = best;
-                // Sampled = canonical turned k quarter turns clockwise, so the
-                // canonical top-left is at sampled corner k.
-                let corners = std::array::from_fn(|i| sq.corners[(i + k) % 4]);
-                out.push(Detection {
-                    id: pi as u32,
-                    family: format!("patt:{}", self.patterns[pi].name),
-                    corners,
-                    margin: best.0,
-                });
-            }
+        for c in self.candidates(frame) {
+            let Some(best) = self.accept(&c) else {
+                continue;
+            };
+            // Sampled = canonical turned k quarter turns clockwise, so the
+            // canonical top-left is at sampled corner k.
+            let corners = std::array::from_fn(|i| c.square.corners[(i + best.turn) % 4]);
+            out.push(Detection {
+                id: best.pattern as u32,
+                family: format!("patt:{}", self.patterns[best.pattern].name),
+                corners,
+                margin: best.correlation,
+            });
         }
         // One detection per pattern: the best.
         out.sort_by(|a, b| b.margin.total_cmp(&a.margin));
