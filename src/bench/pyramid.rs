@@ -76,38 +76,62 @@ pub fn cases() -> Result<Vec<(String, Vec<Step>)>> {
     Ok(out)
 }
 
-/// GPU ms of the filter passes (median over `frames`) and the output.
-fn time_chain(ctx: &Context, steps: &[Step], input: &Frame, frames: u32) -> Result<(f64, Frame)> {
-    let mut chain =
-        FilterChain::from_steps(ctx, steps, crate::style::Precision::Rgba8, PathChoice::Auto)?;
-    let mut out = Frame::new(1, 1);
-    let mut ms = Vec::new();
-    for _ in 0..frames.max(1) {
-        chain.run(ctx, input, &mut out)?;
-        let t = chain.last_timing(ctx)?.context("no timestamps")?;
-        ms.push(t.pass_ms.iter().sum::<f64>());
+/// GPU ms of the filter passes of two chains (medians over `frames`) and
+/// their outputs. Frames alternate between the two, so a swing of the
+/// machine's speed hits both alike.
+fn time_pair(
+    ctx: &Context,
+    steps: [&[Step]; 2],
+    input: &Frame,
+    frames: u32,
+) -> Result<[(f64, Frame); 2]> {
+    let make = |s: &[Step]| {
+        FilterChain::from_steps(ctx, s, crate::style::Precision::Rgba8, PathChoice::Auto)
+    };
+    let mut chains = [make(steps[0])?, make(steps[1])?];
+    let mut outs = [Frame::new(1, 1), Frame::new(1, 1)];
+    let mut ms = [Vec::new(), Vec::new()];
+    // The first frames pay for first use (pipelines, memory); not counted.
+    for frame in 0..frames.max(1) + 2 {
+        for k in 0..2 {
+            chains[k].run(ctx, input, &mut outs[k])?;
+            let t = chains[k].last_timing(ctx)?.context("no timestamps")?;
+            if frame >= 2 {
+                ms[k].push(t.pass_ms.iter().sum::<f64>());
+            }
+        }
     }
-    ms.sort_by(f64::total_cmp);
-    Ok((ms[ms.len() / 2], out))
+    let [a, b] = outs;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    Ok([(median(&mut ms[0]), a), (median(&mut ms[1]), b)])
 }
 
 /// One row per case and size: full-resolution and pyramid GPU ms, their
 /// ratio, PSNR and SSIM of the pyramid result against the full one.
 pub fn measure(ctx: &Context, sizes: &[(u32, u32)], frames: u32) -> Result<Vec<serde_json::Value>> {
     println!(
-        "{:28} {:>9} {:>10} {:>10} {:>6} {:>8} {:>6}",
+        "{:44} {:>9} {:>10} {:>10} {:>6} {:>8} {:>6}",
         "pyramid", "size", "full ms", "scaled ms", "ratio", "PSNR dB", "SSIM"
     );
     let mut rows = Vec::new();
+    let mut all = Vec::new();
     for (label, steps) in cases()? {
+        // The scaled steps alone too: what the block itself saves.
+        let block: Vec<Step> = steps.iter().filter(|s| s.scale < 1.0).cloned().collect();
+        all.push((format!("{label}: its scaled steps"), block));
+        all.push((label, steps));
+    }
+    for (label, steps) in all {
         let full = at_full_resolution(&steps);
         for &(w, h) in sizes {
             let input = crate::demo::scene(w, h, 3.0, 1);
-            let (full_ms, a) = time_chain(ctx, &full, &input, frames)?;
-            let (scaled_ms, b) = time_chain(ctx, &steps, &input, frames)?;
+            let [(full_ms, a), (scaled_ms, b)] = time_pair(ctx, [&full, &steps], &input, frames)?;
             let (p, s) = (psnr(&b, &a), ssim(&b, &a));
             println!(
-                "{label:28} {:>9} {full_ms:10.2} {scaled_ms:10.2} {:6.2} {p:8.1} {s:6.3}",
+                "{label:44} {:>9} {full_ms:10.2} {scaled_ms:10.2} {:6.2} {p:8.1} {s:6.3}",
                 format!("{w}x{h}"),
                 scaled_ms / full_ms
             );

@@ -106,7 +106,7 @@ pub struct FrameTiming {
 
 /// Pixels per workgroup of the buffer paths: (BW x local_size_x, BH x local_size_y)
 /// of glsl/include/buffer_io.glsl.
-const BUFFER_BLOCK: (u32, u32) = (8 * 8, 16 * 2);
+pub(super) const BUFFER_BLOCK: (u32, u32) = (8 * 8, 16 * 2);
 const IMAGE_BLOCK: (u32, u32) = (16, 16);
 const PUSH_BYTES: u32 = 96;
 
@@ -466,7 +466,8 @@ impl FilterChain {
             self.temporal = Some(TemporalPass::new(ctx)?);
         }
         if !self.blocks.is_empty() && self.pyramid.is_none() {
-            self.pyramid = Some(PyramidPass::new(ctx)?);
+            let buffers = self.path == ExecPath::ComputeBuffer;
+            self.pyramid = Some(PyramidPass::new(ctx, buffers)?);
         }
         Ok(())
     }
@@ -579,12 +580,24 @@ impl FilterChain {
         for d in &self.dispatches {
             let pass = &self.passes[d.pass];
             if let Some(k) = d.block {
-                if !in_picture {
-                    t.download(fr, cur, picture);
-                    in_picture = true;
-                }
                 let pyramid = self.pyramid.as_ref().expect("made with blocks");
-                self.blocks[k].record(ctx, pyramid, fr, picture, stage)?;
+                if let Storage::Buffers { ping, views } = &t.storage {
+                    // The picture stays in the chain's buffers.
+                    if in_picture {
+                        t.upload(fr, picture, cur);
+                        in_picture = false;
+                    }
+                    let size = (t.width, t.height, t.stride);
+                    self.blocks[k]
+                        .record_buffers(ctx, pyramid, fr, ping, views, cur, size, stage)?;
+                    cur = 1 - cur;
+                } else {
+                    if !in_picture {
+                        t.download(fr, cur, picture);
+                        in_picture = true;
+                    }
+                    self.blocks[k].record(ctx, pyramid, fr, picture, stage)?;
+                }
                 if self.marks {
                     let label =
                         format!("{stage}: {} at {}", pass.step.filter.name, pass.step.scale);

@@ -4,31 +4,94 @@
 //! small picture, and joint bilateral upsampling with the full-resolution
 //! picture as guide brings it back (`glsl/pyramid/up.comp`), so edges stay
 //! where the full frame has them while the block costs a quarter or a
-//! sixteenth of its full-resolution passes.
+//! sixteenth of its full-resolution passes. On the compute-buffer path the
+//! two run on the chain's packed buffers (`glsl/pyramid/*_buffer.glsl`):
+//! there the picture stays in the chain, and only the small picture is
+//! copied to an image for the block's own chain.
 #![forbid(unsafe_code)]
 
-use super::chain::{FilterChain, FilterError};
+use super::chain::{FilterChain, FilterError, BUFFER_BLOCK};
 use crate::gpu::{
-    self, vk, Access, Binding, Context, DescriptorPool, FrameRecorder, Image, Pipeline,
-    PipelineLayout, PICTURE_USAGE,
+    self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
+    MemoryLocation, Pipeline, PipelineLayout, PICTURE_USAGE,
 };
 
 const PUSH_BYTES: u32 = 20;
+const BUFFER_PUSH_BYTES: u32 = 32;
 
-/// The two pipelines, shared by every block of a chain.
+/// The pipelines, shared by every block of a chain: on storage images, and
+/// on the compute-buffer path's packed buffers, where the chain's picture
+/// stays in its buffers (`glsl/pyramid/*_buffer.glsl`, one module per
+/// factor).
 pub struct PyramidPass {
     down: (PipelineLayout, Pipeline),
     up: (PipelineLayout, Pipeline),
+    /// Down and up at factors 2 and 4 (compute-buffer chains only).
+    buffers: Option<[[(PipelineLayout, Pipeline); 2]; 2]>,
 }
 
 impl PyramidPass {
-    pub fn new(ctx: &Context) -> gpu::Result<PyramidPass> {
-        let bindings = [vk::DescriptorType::STORAGE_IMAGE; 3];
+    pub fn new(ctx: &Context, buffers: bool) -> gpu::Result<PyramidPass> {
+        use vk::DescriptorType as D;
+        let bindings = [D::STORAGE_IMAGE; 3];
+        let buffers = if buffers {
+            let down = [D::UNIFORM_TEXEL_BUFFER, D::STORAGE_BUFFER];
+            let up = [
+                D::UNIFORM_TEXEL_BUFFER,
+                D::STORAGE_BUFFER,
+                D::UNIFORM_TEXEL_BUFFER,
+                D::UNIFORM_TEXEL_BUFFER,
+            ];
+            let pass = |f: u32| -> gpu::Result<[(PipelineLayout, Pipeline); 2]> {
+                Ok([
+                    ctx.create_compute_pass(
+                        &format!("pyramid down {f}x (buffers)"),
+                        &down,
+                        BUFFER_PUSH_BYTES,
+                        &format!("down_buffer{f}.comp"),
+                    )?,
+                    ctx.create_compute_pass(
+                        &format!("pyramid up {f}x (buffers)"),
+                        &up,
+                        BUFFER_PUSH_BYTES,
+                        &format!("up_buffer{f}.comp"),
+                    )?,
+                ])
+            };
+            Some([pass(2)?, pass(4)?])
+        } else {
+            None
+        };
         Ok(PyramidPass {
             down: ctx.create_compute_pass("pyramid down", &bindings, PUSH_BYTES, "down.comp")?,
             up: ctx.create_compute_pass("pyramid up", &bindings, PUSH_BYTES, "up.comp")?,
+            buffers,
         })
     }
+
+    /// The buffer path's down and up for a factor.
+    fn buffer_passes(&self, factor: u32) -> &[(PipelineLayout, Pipeline); 2] {
+        let all = self.buffers.as_ref().expect("made for the buffer path");
+        &all[usize::from(factor == 4)]
+    }
+}
+
+/// The compute-buffer path's resources of one frame slot: the block's
+/// picture packed (down's output, then up's guide), an image of it for the
+/// block's own chain to filter, its result packed again, and the sets for
+/// either direction of the chain's ping-pong buffers.
+struct BufferSlot {
+    /// The chain's buffers these sets read and write (ids).
+    ping: [u64; 2],
+    width: u32,
+    height: u32,
+    small_stride: u32,
+    small: Image,
+    packed: (Buffer, BufferView),
+    result: (Buffer, BufferView),
+    /// `down[k]` reads the chain's buffer k, `up[k]` writes buffer 1 - k.
+    down: Vec<(DescriptorPool, vk::DescriptorSet)>,
+    up: Vec<(DescriptorPool, vk::DescriptorSet)>,
 }
 
 /// One frame slot's low-resolution images and sets (for one picture).
@@ -47,6 +110,7 @@ pub struct Block {
     pub factor: u32,
     pub chain: FilterChain,
     slots: Vec<Option<Slot>>,
+    buffer_slots: Vec<Option<BufferSlot>>,
 }
 
 impl Block {
@@ -55,6 +119,7 @@ impl Block {
             factor,
             chain,
             slots: Vec::new(),
+            buffer_slots: Vec::new(),
         }
     }
 
@@ -149,6 +214,157 @@ impl Block {
         fr.image(&s.guide, Access::ComputeStorageRead);
         fr.image(&s.small, Access::ComputeStorageRead);
         run(fr, &pass.up, s.up.1, w, h);
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn prepare_buffers(
+        &mut self,
+        ctx: &Context,
+        pass: &PyramidPass,
+        slot: usize,
+        ping: &[Buffer],
+        views: &[BufferView],
+        width: u32,
+        height: u32,
+    ) -> gpu::Result<()> {
+        if self.buffer_slots.len() <= slot {
+            self.buffer_slots.resize_with(slot + 1, || None);
+        }
+        let ids = [ping[0].id, ping[1].id];
+        if self.buffer_slots[slot]
+            .as_ref()
+            .is_some_and(|s| s.ping == ids && (s.width, s.height) == (width, height))
+        {
+            return Ok(());
+        }
+        self.buffer_slots[slot] = None;
+        let layouts = pass.buffer_passes(self.factor);
+        let (sw, sh) = (width.div_ceil(self.factor), height.div_ceil(self.factor));
+        // Whole workgroups, as the chain's own buffers (store_row writes them).
+        let small_stride = sw.div_ceil(BUFFER_BLOCK.0) * BUFFER_BLOCK.0;
+        let rows = sh.div_ceil(BUFFER_BLOCK.1) * BUFFER_BLOCK.1;
+        let bytes = small_stride as u64 * rows as u64 * 4;
+        let packed =
+            |name: &str, usage: vk::BufferUsageFlags| -> gpu::Result<(Buffer, BufferView)> {
+                let usage = usage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
+                let b = ctx.create_buffer(name, bytes, usage, MemoryLocation::GpuOnly)?;
+                let v = ctx.create_texel_view(name, &b, vk::Format::R32G32B32A32_UINT)?;
+                Ok((b, v))
+            };
+        let small_packed = packed(
+            "pyramid picture (packed)",
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
+        )?;
+        let result = packed(
+            "pyramid result (packed)",
+            vk::BufferUsageFlags::TRANSFER_DST,
+        )?;
+        let small = ctx.create_image(
+            "pyramid picture",
+            sw,
+            sh,
+            vk::Format::R8G8B8A8_UNORM,
+            PICTURE_USAGE,
+        )?;
+        let mut down = Vec::new();
+        let mut up = Vec::new();
+        for k in 0..2 {
+            down.push(ctx.create_one_set(
+                "pyramid down (buffers)",
+                &layouts[0].0,
+                &[
+                    Binding::TexelBuffer(&views[k]),
+                    Binding::StorageBuffer(&small_packed.0),
+                ],
+            )?);
+            up.push(ctx.create_one_set(
+                "pyramid up (buffers)",
+                &layouts[1].0,
+                &[
+                    Binding::TexelBuffer(&views[k]),
+                    Binding::StorageBuffer(&ping[1 - k]),
+                    Binding::TexelBuffer(&small_packed.1),
+                    Binding::TexelBuffer(&result.1),
+                ],
+            )?);
+        }
+        self.buffer_slots[slot] = Some(BufferSlot {
+            ping: ids,
+            width,
+            height,
+            small_stride,
+            small,
+            packed: small_packed,
+            result,
+            down,
+            up,
+        });
+        Ok(())
+    }
+
+    /// Records the block on the compute-buffer path: from the chain's
+    /// buffer `cur` (rows of `stride` pixels) into buffer 1 - cur. Only the
+    /// low-resolution picture is copied to an image and back, for the
+    /// block's own chain.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record_buffers(
+        &mut self,
+        ctx: &Context,
+        pass: &PyramidPass,
+        fr: &mut FrameRecorder<'_, '_>,
+        ping: &[Buffer],
+        views: &[BufferView],
+        cur: usize,
+        (width, height, stride): (u32, u32, u32),
+        stage: &str,
+    ) -> Result<(), FilterError> {
+        let slot = fr.slot();
+        self.prepare_buffers(ctx, pass, slot, ping, views, width, height)?;
+        let s = self.buffer_slots[slot].as_ref().expect("prepared");
+        let layouts = pass.buffer_passes(self.factor);
+        let (sw, sh) = (s.small.width, s.small.height);
+        let push = |v: [u32; 7]| {
+            let mut out = Vec::with_capacity(BUFFER_PUSH_BYTES as usize);
+            for x in v.into_iter().chain([0]) {
+                out.extend_from_slice(&(x as i32).to_le_bytes());
+            }
+            out
+        };
+        fr.buffer(&ping[cur], Access::ComputeRead);
+        fr.buffer(&s.packed.0, Access::ComputeWrite);
+        {
+            let rec = fr.rec();
+            rec.bind(&layouts[0].1, s.down[cur].1);
+            rec.push_constants(
+                &layouts[0].0,
+                &push([sw, sh, s.small_stride, self.factor, width, height, stride]),
+            );
+            rec.dispatch(sw.div_ceil(BUFFER_BLOCK.0), sh.div_ceil(BUFFER_BLOCK.1));
+        }
+        fr.buffer(&s.packed.0, Access::TransferRead);
+        fr.image_discard(&s.small, Access::TransferWrite);
+        fr.rec()
+            .copy_buffer_to_image(&s.packed.0, &s.small, s.small_stride);
+        self.chain.record(ctx, fr, &s.small, stage)?;
+        fr.image(&s.small, Access::TransferRead);
+        fr.buffer(&s.result.0, Access::TransferWrite);
+        fr.rec()
+            .copy_image_to_buffer(&s.small, &s.result.0, s.small_stride);
+        fr.buffer(&ping[cur], Access::ComputeRead);
+        fr.buffer(&s.packed.0, Access::ComputeRead);
+        fr.buffer(&s.result.0, Access::ComputeRead);
+        fr.buffer(&ping[1 - cur], Access::ComputeWrite);
+        let rec = fr.rec();
+        rec.bind(&layouts[1].1, s.up[cur].1);
+        rec.push_constants(
+            &layouts[1].0,
+            &push([width, height, stride, self.factor, sw, sh, s.small_stride]),
+        );
+        rec.dispatch(
+            width.div_ceil(BUFFER_BLOCK.0),
+            height.div_ceil(BUFFER_BLOCK.1),
+        );
         Ok(())
     }
 }
