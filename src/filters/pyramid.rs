@@ -24,8 +24,8 @@ const BUFFER_PUSH_BYTES: u32 = 32;
 /// stays in its buffers (`glsl/pyramid/*_buffer.glsl`, one module per
 /// factor).
 pub struct PyramidPass {
-    down: (PipelineLayout, Pipeline),
-    up: (PipelineLayout, Pipeline),
+    /// Down and up on storage images (image and fragment chains only).
+    images: Option<[(PipelineLayout, Pipeline); 2]>,
     /// Down and up at factors 2 and 4 (compute-buffer chains only).
     buffers: Option<[[(PipelineLayout, Pipeline); 2]; 2]>,
 }
@@ -62,11 +62,20 @@ impl PyramidPass {
         } else {
             None
         };
-        Ok(PyramidPass {
-            down: ctx.create_compute_pass("pyramid down", &bindings, PUSH_BYTES, "down.comp")?,
-            up: ctx.create_compute_pass("pyramid up", &bindings, PUSH_BYTES, "up.comp")?,
-            buffers,
-        })
+        let images = if buffers.is_none() {
+            Some([
+                ctx.create_compute_pass("pyramid down", &bindings, PUSH_BYTES, "down.comp")?,
+                ctx.create_compute_pass("pyramid up", &bindings, PUSH_BYTES, "up.comp")?,
+            ])
+        } else {
+            None
+        };
+        Ok(PyramidPass { images, buffers })
+    }
+
+    /// The image passes, down and up.
+    fn image_passes(&self) -> &[(PipelineLayout, Pipeline); 2] {
+        self.images.as_ref().expect("made for an image path")
     }
 
     /// The buffer path's down and up for a factor.
@@ -163,8 +172,9 @@ impl Block {
                 ],
             )
         };
-        let down = set("pyramid down", &pass.down.0)?;
-        let up = set("pyramid up", &pass.up.0)?;
+        let [down, up] = pass.image_passes();
+        let down = set("pyramid down", &down.0)?;
+        let up = set("pyramid up", &up.0)?;
         self.slots[slot] = Some(Slot {
             picture: picture.id(),
             width: w,
@@ -208,12 +218,13 @@ impl Block {
             rec.push_constants(&p.0, &push);
             rec.dispatch(w.div_ceil(16), h.div_ceil(16));
         };
-        run(fr, &pass.down, s.down.1, sw, sh);
+        let [down, up] = pass.image_passes();
+        run(fr, down, s.down.1, sw, sh);
         self.chain.record(ctx, fr, &s.small, stage)?;
         fr.image(picture, Access::ComputeReadWrite);
         fr.image(&s.guide, Access::ComputeStorageRead);
         fr.image(&s.small, Access::ComputeStorageRead);
-        run(fr, &pass.up, s.up.1, w, h);
+        run(fr, up, s.up.1, w, h);
         Ok(())
     }
 
