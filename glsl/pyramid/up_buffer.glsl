@@ -3,8 +3,8 @@
 // input of the block, the low-resolution guide and the block's result)
 // into the chain's other buffer, 8x16 pixels per invocation, the same
 // weights as up.comp (see there). With the factor fixed, each pixel's
-// cells and bilinear weights are constants; the two cell rows of a full
-// row are unpacked once for its 8 pixels.
+// cells and bilinear weights are constants; each cell row is unpacked
+// once for the F full rows and 8 pixels that use it.
 layout(push_constant) uniform Params {
     ivec2 size;   // the full-resolution picture written (buffer_io's names)
     int stride;
@@ -29,6 +29,11 @@ void main() {
     [[unroll]] for (int k = 0; k < CX; k++) {
         cells[k] = clamp(c0 + k, 0, cmax);
     }
+    // The two cell rows in use (row offsets; -1: none yet). Rows of a
+    // block share them (F of them per cell row): each is unpacked once.
+    int have0 = -1;
+    int have1 = -1;
+    vec3 g0[CX], g1[CX], s0[CX], s1[CX];
     for (int j = 0; j < BH; j++) {
         int y = o.y + j;
         float v = (float(y) + 0.5) / float(F) - 0.5;
@@ -36,14 +41,26 @@ void main() {
         float fy = v - r0f;
         int r0 = clamp(int(r0f), 0, pc.small_size.y - 1) * pc.small_stride;
         int r1 = clamp(int(r0f) + 1, 0, pc.small_size.y - 1) * pc.small_stride;
-        vec3 g0[CX], g1[CX], s0[CX], s1[CX];
-        [[unroll]] for (int k = 0; k < CX; k++) {
-            int a = r0 + cells[k];
-            int b = r1 + cells[k];
-            g0[k] = npr_unpack(texelFetch(guide, a >> 2)[a & 3]).rgb;
-            s0[k] = npr_unpack(texelFetch(small, a >> 2)[a & 3]).rgb;
-            g1[k] = npr_unpack(texelFetch(guide, b >> 2)[b & 3]).rgb;
-            s1[k] = npr_unpack(texelFetch(small, b >> 2)[b & 3]).rgb;
+        if (r0 != have0) {
+            if (r0 == have1) {
+                g0 = g1;
+                s0 = s1;
+            } else {
+                [[unroll]] for (int k = 0; k < CX; k++) {
+                    int a = r0 + cells[k];
+                    g0[k] = npr_unpack(texelFetch(guide, a >> 2)[a & 3]).rgb;
+                    s0[k] = npr_unpack(texelFetch(small, a >> 2)[a & 3]).rgb;
+                }
+            }
+            have0 = r0;
+        }
+        if (r1 != have1) {
+            [[unroll]] for (int k = 0; k < CX; k++) {
+                int b = r1 + cells[k];
+                g1[k] = npr_unpack(texelFetch(guide, b >> 2)[b & 3]).rgb;
+                s1[k] = npr_unpack(texelFetch(small, b >> 2)[b & 3]).rgb;
+            }
+            have1 = r1;
         }
         // Padding pixels (right of and below the picture) are computed from
         // whatever the padding holds; they are never read.
