@@ -398,7 +398,7 @@ fn measure(
                 let paths: Vec<ExecPath> = chains.iter().map(|c| c.path()).collect();
                 drop(chains);
                 for (path, samples) in paths.into_iter().zip(measured?) {
-                    let (mut total, mut filters, mut per_pass, mut cpu) = samples;
+                    let (mut total, mut filters, mut per_pass, mut cpu, mut passes) = samples;
                     let row = Row {
                         size: format!("{w}x{h}"),
                         filter: filter.clone(),
@@ -430,6 +430,14 @@ fn measure(
                         row.cpu_ms_per_frame,
                         row.thesis_fps.map_or("-".into(), |v| format!("{v:.1}")),
                     );
+                    // A filter of several passes per iteration: where its time goes.
+                    if iterations == 1 && passes.len() > 1 {
+                        let each: Vec<String> = passes
+                            .iter_mut()
+                            .map(|p| format!("{:.3}", percentile(p, 0.5)))
+                            .collect();
+                        println!("{:>40} passes, ms: {}", "", each.join(" "));
+                    }
                     rows.push(row);
                 }
             }
@@ -444,7 +452,9 @@ fn path_name(p: ExecPath) -> &'static str {
     p.name()
 }
 
-type Samples = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+/// Per frame: GPU total, filters, mean per pass, CPU wall; and each pass's
+/// GPU times.
+type Samples = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<Vec<f64>>);
 
 fn time_chains(
     ctx: &Context,
@@ -455,7 +465,9 @@ fn time_chains(
     let mut out = Frame::new(1, 1);
     let mut samples: Vec<Samples> = chains.iter().map(|_| Default::default()).collect();
     for i in 0..frames + 3 {
-        for (chain, (total, filters, per_pass, cpu)) in chains.iter_mut().zip(samples.iter_mut()) {
+        for (chain, (total, filters, per_pass, cpu, passes)) in
+            chains.iter_mut().zip(samples.iter_mut())
+        {
             let t0 = Instant::now();
             chain.run(ctx, input, &mut out)?;
             let wall = t0.elapsed().as_secs_f64() * 1e3;
@@ -468,6 +480,10 @@ fn time_chains(
             filters.push(f);
             if !timing.pass_ms.is_empty() {
                 per_pass.push(f / timing.pass_ms.len() as f64);
+            }
+            passes.resize(timing.pass_ms.len(), Vec::new());
+            for (p, ms) in passes.iter_mut().zip(&timing.pass_ms) {
+                p.push(*ms);
             }
             cpu.push(wall);
         }
