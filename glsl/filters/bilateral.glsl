@@ -7,36 +7,63 @@
 #include "../include/color.glsl"
 
 vec4 filter_sample(ivec2 p) {
-    if (pc.subpass == 0) {
-        return npr_lab_encode(npr_rgb_to_lab(src_at(p).rgb));
-    }
+    // Pass 0; passes 1 and 2 are the separable kernel below.
+    return npr_lab_encode(npr_rgb_to_lab(src_at(p).rgb));
+}
+
+#define NPR_SEPARABLE
+// exp(kd i^2) by recurrence: g(i + 1) = g(i) exp(kd (2 i + 1)).
+struct SepKernel {
+    float g;
+    float step;
+    float grow;
+    float kr;
+};
+struct SepAcc {
+    vec3 lc;
+    vec3 sum;
+    float wsum;
+};
+
+int sep_dir() {
+    return NPR_SUBPASS;
+}
+
+int sep_radius() {
+    return min(int(ceil(2.0 * P(0))), 12);
+}
+
+SepKernel sep_kernel() {
     float sd = P(0);
     float sr = P(1);
-    int r = min(int(ceil(2.0 * sd)), 12);
-    ivec2 dir = pc.subpass == 1 ? ivec2(1, 0) : ivec2(0, 1);
-    vec3 lc = npr_lab_decode(src_at(p));
     float kd = -0.5 / (sd * sd);
-    float kr = -0.5 / (sr * sr);
-    vec3 sum = lc;
-    float wsum = 1.0;
-    // exp(kd i^2) by recurrence: g(i + 1) = g(i) exp(kd (2 i + 1)).
-    float g = 1.0;
-    float step = exp(kd);
-    float grow = exp(2.0 * kd);
-    for (int i = 1; i <= r; i++) {
-        g *= step;
-        step *= grow;
-        vec3 a = npr_lab_decode(src_at(p - dir * i));
-        vec3 b = npr_lab_decode(src_at(p + dir * i));
-        vec3 da = a - lc;
-        vec3 db = b - lc;
-        float wa = g * exp(kr * dot(da, da));
-        float wb = g * exp(kr * dot(db, db));
-        sum += wa * a + wb * b;
-        wsum += wa + wb;
-    }
-    vec3 lab = sum / wsum;
-    if (pc.subpass == 1) {
+    return SepKernel(1.0, exp(kd), exp(2.0 * kd), -0.5 / (sr * sr));
+}
+
+void sep_next(inout SepKernel k) {
+    k.g *= k.step;
+    k.step *= k.grow;
+}
+
+SepAcc sep_begin(ivec2 p, vec4 centre) {
+    vec3 lc = npr_lab_decode(centre);
+    return SepAcc(lc, lc, 1.0);
+}
+
+void sep_pair(inout SepAcc acc, SepKernel k, vec4 lo, vec4 hi) {
+    vec3 a = npr_lab_decode(lo);
+    vec3 b = npr_lab_decode(hi);
+    vec3 da = a - acc.lc;
+    vec3 db = b - acc.lc;
+    float wa = k.g * exp(k.kr * dot(da, da));
+    float wb = k.g * exp(k.kr * dot(db, db));
+    acc.sum += wa * a + wb * b;
+    acc.wsum += wa + wb;
+}
+
+vec4 sep_end(ivec2 p, SepAcc acc, SepKernel k) {
+    vec3 lab = acc.sum / acc.wsum;
+    if (NPR_SUBPASS == 1) {
         return npr_lab_encode(lab);
     }
     return vec4(npr_lab_to_rgb(lab), orig_at(p).a);

@@ -81,10 +81,10 @@ vec4 filter_sample(ivec2 p) {
     int background = int(P(3));
     bool flow = int(P(4)) != 0;
     float sigma_t = P(5);
-    if (flow && pc.subpass < 2) {
+    if (flow && NPR_SUBPASS < 2) {
         return tensor_passes01(p, sigma_t);
     }
-    if (flow && pc.subpass == 2) {
+    if (flow && NPR_SUBPASS == 2) {
         vec3 f = tensor_flow(tensor_smooth(p, ivec2(0, 1), sigma_t));
         float follow = smoothstep(0.3, 0.6, f.y) * smoothstep(1e-4, 5e-4, f.z);
         return vec4(tensor_phi_encode(f.x), npr_encode16(follow));

@@ -88,10 +88,10 @@ vec4 kuwahara(ivec2 p) {
 
 vec4 filter_sample(ivec2 p) {
     float sigma_t = P(3);
-    if (pc.subpass < 2) {
+    if (NPR_SUBPASS < 2) {
         return tensor_passes01(p, sigma_t);
     }
-    if (pc.subpass == 2) {
+    if (NPR_SUBPASS == 2) {
         vec3 f = tensor_flow(tensor_smooth(p, ivec2(0, 1), sigma_t));
         return vec4(tensor_phi_encode(f.x), npr_encode16(f.y));
     }

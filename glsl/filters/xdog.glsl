@@ -23,16 +23,6 @@
 #include "../include/color.glsl"
 #include "../include/tensor.glsl"
 
-// Pass 1 reads the lightness, pass 2 the two x blurs.
-vec2 fetch_pair(ivec2 q) {
-    vec4 e = src_at(q);
-    if (pc.subpass == 1) {
-        float l = pc.exact8 != 0 ? npr_decode16(e.rg) : e.r;
-        return vec2(l);
-    }
-    return pc.exact8 != 0 ? vec2(npr_decode16(e.rg), npr_decode16(e.ba)) : e.rg;
-}
-
 vec4 ink_over(ivec2 p, float s) {
     float eps = P(3);
     float phi = P(4);
@@ -71,10 +61,10 @@ float flow_sample(vec2 x, out float phi) {
 
 vec4 flow_dog(ivec2 p) {
     float sigma_t = P(7);
-    if (pc.subpass < 2) {
+    if (NPR_SUBPASS < 2) {
         return tensor_passes01(p, sigma_t);
     }
-    if (pc.subpass == 2) {
+    if (NPR_SUBPASS == 2) {
         float phi = tensor_flow(tensor_smooth(p, ivec2(0, 1), sigma_t)).x;
         float l = npr_lightness(orig_at(p).rgb) * 0.01;
         return vec4(tensor_phi_encode(phi), npr_encode16(l));
@@ -82,7 +72,7 @@ vec4 flow_dog(ivec2 p) {
     vec4 here = src_at(p);
     float phi0 = tensor_phi_decode(here.xy);
     vec2 t = vec2(cos(phi0), sin(phi0));
-    if (pc.subpass == 3) {
+    if (NPR_SUBPASS == 3) {
         float sigma = P(0);
         float k = P(1);
         int r = min(int(ceil(3.0 * k * sigma)), 16);
@@ -131,30 +121,65 @@ vec4 filter_sample(ivec2 p) {
     if (int(P(6)) != 0) {
         return flow_dog(p);
     }
-    if (pc.subpass == 0) {
-        float l = npr_lightness(src_at(p).rgb) * 0.01;
-        return pc.exact8 != 0 ? vec4(npr_encode16(l), 0.0, 0.0) : vec4(l, 0.0, 0.0, 1.0);
-    }
+    // Pass 0; passes 1 and 2 are the separable kernel below.
+    float l = npr_lightness(src_at(p).rgb) * 0.01;
+    return pc.exact8 != 0 ? vec4(npr_encode16(l), 0.0, 0.0) : vec4(l, 0.0, 0.0, 1.0);
+}
+
+// Passes 1 and 2 without flow: both Gaussians at once, unnormalized, by
+// recurrence: exp(k i^2) = exp(k (i - 1)^2) exp(k (2 i - 1)).
+#define NPR_SEPARABLE
+struct SepKernel {
+    vec2 g;
+    vec2 step;
+    vec2 grow;
+    vec2 wsum;
+};
+struct SepAcc {
+    vec2 sum;
+};
+
+int sep_dir() {
+    return int(P(6)) != 0 ? 0 : NPR_SUBPASS;
+}
+
+int sep_radius() {
+    return min(int(ceil(3.0 * P(1) * P(0))), 16);
+}
+
+SepKernel sep_kernel() {
     float sigma = P(0);
     float k = P(1);
-    int r = min(int(ceil(3.0 * k * sigma)), 16);
     vec2 kk = vec2(-0.5 / (sigma * sigma), -0.5 / (k * k * sigma * sigma));
-    ivec2 dir = pc.subpass == 1 ? ivec2(1, 0) : ivec2(0, 1);
-    // Both Gaussians unnormalized, by recurrence: exp(k i^2) =
-    // exp(k (i - 1)^2) exp(k (2 i - 1)); taps -i and +i together.
-    vec2 sum = fetch_pair(p);
-    vec2 wsum = vec2(1.0);
-    vec2 g = vec2(1.0);
-    vec2 step = exp(kk);
-    vec2 grow = exp(2.0 * kk);
-    for (int i = 1; i <= r; i++) {
-        g *= step;
-        step *= grow;
-        sum += g * (fetch_pair(p - dir * i) + fetch_pair(p + dir * i));
-        wsum += 2.0 * g;
+    return SepKernel(vec2(1.0), exp(kk), exp(2.0 * kk), vec2(1.0));
+}
+
+void sep_next(inout SepKernel k) {
+    k.g *= k.step;
+    k.step *= k.grow;
+    k.wsum += 2.0 * k.g;
+}
+
+// Pass 1 reads the lightness, pass 2 the two x blurs.
+vec2 dog_pair(vec4 e) {
+    if (NPR_SUBPASS == 1) {
+        float l = pc.exact8 != 0 ? npr_decode16(e.rg) : e.r;
+        return vec2(l);
     }
-    vec2 blur = sum / wsum;
-    if (pc.subpass == 1) {
+    return pc.exact8 != 0 ? vec2(npr_decode16(e.rg), npr_decode16(e.ba)) : e.rg;
+}
+
+SepAcc sep_begin(ivec2 p, vec4 centre) {
+    return SepAcc(dog_pair(centre));
+}
+
+void sep_pair(inout SepAcc a, SepKernel k, vec4 lo, vec4 hi) {
+    a.sum += k.g * (dog_pair(lo) + dog_pair(hi));
+}
+
+vec4 sep_end(ivec2 p, SepAcc a, SepKernel k) {
+    vec2 blur = a.sum / k.wsum;
+    if (NPR_SUBPASS == 1) {
         return pc.exact8 != 0 ? vec4(npr_encode16(blur.x), npr_encode16(blur.y))
                               : vec4(blur, 0.0, 1.0);
     }

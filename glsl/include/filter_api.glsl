@@ -14,7 +14,28 @@
 // reading any pixel of its input with src_at(q) (clamped to the image),
 // the step's input of this iteration with orig_at(q) when it declares
 // `original` in the registry, and its pass within the iteration as
-// pc.subpass (0 .. subpasses - 1: separable filters run x, then y).
+// pc.subpass (0 .. subpasses - 1: separable filters run x, then y). Each
+// pass has its own pipeline with the specialization constant NPR_SUBPASS
+// set to it: branch on NPR_SUBPASS and the other passes' code is folded
+// away (on lavapipe a pass otherwise pays for the registers of them all).
+//
+// Its 1-D passes (a kernel along x or y, taps -i and +i taken in pairs)
+// are better declared than sampled: with `#define NPR_SEPARABLE` the
+// filter also defines
+//   int sep_dir()      1: this pass runs along x, 2: along y, 0: it is
+//                      filter_sample's (uniform: from pc and P only)
+//   int sep_radius()   taps on each side (uniform)
+//   struct SepKernel   what the taps share (weights, by recurrence)
+//   struct SepAcc      a pixel's sums
+//   SepKernel sep_kernel()                  before tap 1
+//   void sep_next(inout SepKernel k)        on to tap i (i = 1 .. radius)
+//   SepAcc sep_begin(ivec2 p, vec4 centre)
+//   void sep_pair(inout SepAcc a, SepKernel k, vec4 lo, vec4 hi)
+//                      the taps at p - i dir and p + i dir
+//   vec4 sep_end(ivec2 p, SepAcc a, SepKernel k)   the pass's output
+// and the path runs the taps: on packed buffers it loads each run of a
+// row once for all the pixels it serves instead of a fetch per tap and
+// pixel (glsl/include/separable.glsl has the pixel-by-pixel form).
 
 layout(push_constant) uniform PassParams {
     ivec2 size;    // image size in pixels
@@ -26,6 +47,8 @@ layout(push_constant) uniform PassParams {
     int _pad2;
     vec4 p[4];
 } pc;
+
+layout(constant_id = 0) const int NPR_SUBPASS = 0;
 
 float P(int i) { return pc.p[i / 4][i % 4]; }
 

@@ -79,7 +79,7 @@ float tensor_phi_decode(vec2 e) {
 // Passes 0 and 1 of an iteration (the y pass is the caller's:
 // tensor_flow(tensor_smooth(p, ivec2(0, 1), sigma_t)), packed as it needs).
 vec4 tensor_passes01(ivec2 p, float sigma_t) {
-    if (pc.subpass == 0) {
+    if (NPR_SUBPASS == 0) {
         return tensor_pass0(p);
     }
     return tensor_encode(tensor_smooth(p, ivec2(1, 0), sigma_t));

@@ -13,6 +13,7 @@ vec4 fetch(ivec2 q) { return texelFetch(src, clamp(q, ivec2(0), pc.size - 1), 0)
 #ifdef NPR_SAMPLE
 vec4 src_at(ivec2 q) { return fetch(q); }
 vec4 orig_at(ivec2 q) { return texelFetch(orig, clamp(q, ivec2(0), pc.size - 1), 0); }
+#include "../include/separable.glsl"
 #endif
 
 void main() {
@@ -21,7 +22,7 @@ void main() {
         return;
     }
 #ifdef NPR_SAMPLE
-    vec4 o = filter_sample(p);
+    vec4 o = npr_sample(p);
 #else
     vec4 o = filter_pixel(p,
         fetch(p + ivec2(-1, -1)), fetch(p + ivec2(0, -1)), fetch(p + ivec2(1, -1)),

@@ -11,12 +11,13 @@ vec4 fetch(ivec2 q) { return texelFetch(src, clamp(q, ivec2(0), pc.size - 1), 0)
 #ifdef NPR_SAMPLE
 vec4 src_at(ivec2 q) { return fetch(q); }
 vec4 orig_at(ivec2 q) { return texelFetch(orig, clamp(q, ivec2(0), pc.size - 1), 0); }
+#include "../include/separable.glsl"
 #endif
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
 #ifdef NPR_SAMPLE
-    frag_colour = filter_sample(p);
+    frag_colour = npr_sample(p);
 #else
     frag_colour = filter_pixel(p,
         fetch(p + ivec2(-1, -1)), fetch(p + ivec2(0, -1)), fetch(p + ivec2(1, -1)),

@@ -174,7 +174,7 @@ pub struct FilterChain {
     layout: PipelineLayout,
     pipelines: Vec<Pipeline>,
     /// (filter, fused) of each pipeline.
-    keys: Vec<(&'static str, bool)>,
+    keys: Vec<PipelineKey>,
     passes: Vec<Pass>,
     dispatches: Vec<Dispatch>,
     /// Indexed by frame slot.
@@ -302,7 +302,7 @@ impl FilterChain {
     /// frame using the chain is in flight.
     pub fn rebuild(mut self, ctx: &Context, steps: &[Step]) -> Result<FilterChain> {
         self.targets.clear();
-        let old: Vec<((&'static str, bool), Pipeline)> = std::mem::take(&mut self.keys)
+        let old: Vec<(PipelineKey, Pipeline)> = std::mem::take(&mut self.keys)
             .into_iter()
             .zip(std::mem::take(&mut self.pipelines))
             .collect();
@@ -315,6 +315,17 @@ impl FilterChain {
         Ok(self)
     }
 
+    /// The index of the pipeline for `key`, added to those to build if new.
+    fn key_index(&mut self, key: PipelineKey) -> usize {
+        match self.keys.iter().position(|k| *k == key) {
+            Some(i) => i,
+            None => {
+                self.keys.push(key);
+                self.keys.len() - 1
+            }
+        }
+    }
+
     /// Lays out the dispatches for `steps` and builds the pipelines they
     /// need (in parallel: pipeline compilation dominates start-up on
     /// lavapipe), taking what it can from `reuse` and dropping the rest.
@@ -322,7 +333,7 @@ impl FilterChain {
         &mut self,
         ctx: &Context,
         steps: &[Step],
-        reuse: Vec<((&'static str, bool), Pipeline)>,
+        reuse: Vec<(PipelineKey, Pipeline)>,
     ) -> Result<()> {
         let path = self.path;
         let mut at = 0;
@@ -380,19 +391,13 @@ impl FilterChain {
             let mut left = step.iterations;
             while left > 0 {
                 let fused = path == ExecPath::ComputeBuffer && left >= 2 && !step.filter.sampling;
-                let key = (step.filter.name, fused);
-                let pipeline = match self.keys.iter().position(|k| *k == key) {
-                    Some(i) => i,
-                    None => {
-                        self.keys.push(key);
-                        self.keys.len() - 1
-                    }
-                };
                 let subpasses = step.filter.passes(&step.params);
                 if subpasses > 1 {
-                    // One dispatch per subpass of the iteration.
+                    // One dispatch per subpass of the iteration, each with a
+                    // pipeline specialized to it.
                     let iteration = step.iterations - left;
                     for subpass in 0..subpasses {
+                        let pipeline = self.key_index((step.filter.name, fused, subpass));
                         self.dispatches.push(Dispatch {
                             pass: self.passes.len(),
                             count: 1,
@@ -409,6 +414,7 @@ impl FilterChain {
                     left -= 1;
                     continue;
                 }
+                let pipeline = self.key_index((step.filter.name, fused, 0));
                 let count = if fused { 2 } else { 1 };
                 self.dispatches.push(Dispatch {
                     pass: self.passes.len(),
@@ -428,8 +434,7 @@ impl FilterChain {
                 }
             }
         }
-        let mut reuse: Vec<Option<((&'static str, bool), Pipeline)>> =
-            reuse.into_iter().map(Some).collect();
+        let mut reuse: Vec<Option<(PipelineKey, Pipeline)>> = reuse.into_iter().map(Some).collect();
         let mut slots: Vec<Option<Pipeline>> = self
             .keys
             .iter()
@@ -447,8 +452,8 @@ impl FilterChain {
         let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
         let (layout, keys) = (&self.layout, &self.keys);
         let built = ctx.build_pipelines(&missing, |&i| {
-            let (name, fused) = keys[i];
-            build_pipeline(ctx, path, layout, name, format, fused)
+            let (name, fused, subpass) = keys[i];
+            build_pipeline(ctx, path, layout, name, format, fused, subpass)
         });
         match built {
             Ok(made) => {
@@ -869,6 +874,11 @@ impl FilterChain {
     }
 }
 
+/// A filter pipeline: (filter, fused pair, subpass). The subpass is the
+/// shaders' specialization constant NPR_SUBPASS, so a multi-pass filter
+/// gets one pipeline per pass with the other passes' code folded away.
+type PipelineKey = (&'static str, bool, u32);
+
 fn build_pipeline(
     ctx: &Context,
     path: ExecPath,
@@ -876,6 +886,7 @@ fn build_pipeline(
     filter: &str,
     format: vk::Format,
     fused: bool,
+    subpass: u32,
 ) -> gpu::Result<Pipeline> {
     let suffix = if fused {
         "compute_buffer2"
@@ -890,8 +901,8 @@ fn build_pipeline(
         ExecPath::Fragment => {
             let vs = shaders::spirv("fullscreen.vert")
                 .ok_or_else(|| gpu::GpuError::MissingShader("fullscreen.vert".into()))?;
-            ctx.create_fullscreen_pipeline(&name, layout, vs, spirv, format)?
+            ctx.create_fullscreen_pipeline(&name, layout, vs, spirv, format, &[subpass])?
         }
-        _ => ctx.create_compute_pipeline(&name, layout, spirv)?,
+        _ => ctx.create_compute_pipeline(&name, layout, spirv, &[subpass])?,
     })
 }

@@ -47,6 +47,10 @@ const EMBEDDED: &[(&str, &str)] = &[
         include_str!("../../glsl/include/tensor.glsl"),
     ),
     (
+        "include/separable.glsl",
+        include_str!("../../glsl/include/separable.glsl"),
+    ),
+    (
         "paths/compute_image.glsl",
         include_str!("../../glsl/paths/compute_image.glsl"),
     ),

@@ -70,6 +70,8 @@ pub struct GraphicsPipelineDesc<'a> {
     pub depth: Option<DepthTest>,
     pub dynamic_line_width: bool,
     pub color_format: vk::Format,
+    /// Specialization constants of the fragment stage: constant_id i = spec[i].
+    pub fragment_spec: &'a [u32],
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -77,6 +79,21 @@ pub struct DepthTest {
     pub format: vk::Format,
     pub compare: vk::CompareOp,
     pub write: bool,
+}
+
+/// Map entries for specialization constants 0.. of 32-bit values.
+fn spec_entries(spec: &[u32]) -> Vec<vk::SpecializationMapEntry> {
+    (0..spec.len() as u32)
+        .map(|i| vk::SpecializationMapEntry {
+            constant_id: i,
+            offset: 4 * i,
+            size: 4,
+        })
+        .collect()
+}
+
+fn spec_bytes(spec: &[u32]) -> Vec<u8> {
+    spec.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 impl Context {
@@ -141,17 +158,28 @@ impl Context {
         })
     }
 
+    /// A compute pipeline; `spec` sets specialization constants 0.. (a
+    /// driver folds them, so a branch on one costs nothing).
     pub fn create_compute_pipeline(
         &self,
         name: &str,
         layout: &PipelineLayout,
         spirv: &[u8],
+        spec: &[u32],
     ) -> Result<Pipeline> {
         let module = self.shader_module(name, spirv)?;
-        let stage = vk::PipelineShaderStageCreateInfo::default()
+        let entries = spec_entries(spec);
+        let data = spec_bytes(spec);
+        let info = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&data);
+        let mut stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module)
             .name(c"main");
+        if !spec.is_empty() {
+            stage = stage.specialization_info(&info);
+        }
         let ci = [vk::ComputePipelineCreateInfo::default()
             .stage(stage)
             .layout(layout.raw)];
@@ -185,7 +213,7 @@ impl Context {
             .ok_or_else(|| super::GpuError::MissingShader(module.into()))?;
         let layout =
             self.create_pipeline_layout(name, bindings, vk::ShaderStageFlags::COMPUTE, push_bytes)?;
-        let pipeline = self.create_compute_pipeline(name, &layout, spirv)?;
+        let pipeline = self.create_compute_pipeline(name, &layout, spirv, &[])?;
         Ok((layout, pipeline))
     }
 
@@ -224,6 +252,7 @@ impl Context {
         vertex_spirv: &[u8],
         fragment_spirv: &[u8],
         format: vk::Format,
+        fragment_spec: &[u32],
     ) -> Result<Pipeline> {
         let desc = GraphicsPipelineDesc {
             name,
@@ -236,6 +265,7 @@ impl Context {
             depth: None,
             dynamic_line_width: false,
             color_format: format,
+            fragment_spec,
         };
         self.create_graphics_pipeline(layout, &desc)
     }
@@ -264,6 +294,15 @@ impl Context {
                 .module(fs)
                 .name(c"main"),
         ];
+        let entries = spec_entries(d.fragment_spec);
+        let data = spec_bytes(d.fragment_spec);
+        let info = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&data);
+        let mut stages = stages;
+        if !d.fragment_spec.is_empty() {
+            stages[1] = stages[1].specialization_info(&info);
+        }
         let bindings = [vk::VertexInputBindingDescription {
             binding: 0,
             stride: d.stride,

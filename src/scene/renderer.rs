@@ -195,6 +195,7 @@ impl ObjectRenderer {
                     }),
                     dynamic_line_width,
                     color_format: COLOR_FORMAT,
+                    fragment_spec: &[],
                 }
             };
         let outline = spirv("outline.frag")?;
