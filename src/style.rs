@@ -378,6 +378,9 @@ impl Style {
                 ));
                 if let Some(u) = st.filter.user {
                     t.push_str(&format!("params = {}\n", u.declaration));
+                    if u.passes > 1 {
+                        t.push_str(&format!("passes = {}\n", u.passes));
+                    }
                 }
                 if st.scale != 1.0 {
                     t.push_str(&format!("scale = {:?}\n", st.scale));
@@ -476,9 +479,9 @@ fn parse_declared(
             && key
                 .chars()
                 .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
-        if !ident || ["filter", "iterations", "scale", "params"].contains(&key) {
+        if !ident || ["filter", "iterations", "scale", "params", "passes"].contains(&key) {
             return Err(bad(format!(
-                "params[{i}]: key must be a lowercase name (a-z, 0-9, _) other than filter, iterations, scale, params; got {}",
+                "params[{i}]: key must be a lowercase name (a-z, 0-9, _) other than filter, iterations, scale, params, passes; got {}",
                 excerpt(key)
             )));
         }
@@ -567,9 +570,25 @@ fn parse_step(
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
         let declared = parse_declared(entries.get("params"), &located)?;
+        let passes = match entries.get("passes") {
+            None => 1,
+            Some(v) => {
+                let max = crate::filters::user::MAX_PASSES;
+                match v.get_ref().as_integer() {
+                    Some(n) if (1..=max as i64).contains(&n) => n as u32,
+                    _ => {
+                        return Err(located(
+                            "passes",
+                            v,
+                            format!("expected a whole number of passes, 1 to {max}"),
+                        ))
+                    }
+                }
+            }
+        };
         let file = crate::filters::user::resolve(folder, name)
             .map_err(|e| located("filter", filter_value, e.message))?;
-        crate::filters::user::load(&file, name, &declared).map_err(|e| match e.file {
+        crate::filters::user::load(&file, name, &declared, passes).map_err(|e| match e.file {
             // The GLSL file's own line, and which step named it.
             Some((_, line)) => StyleError {
                 origin: file.display().to_string(),
@@ -713,11 +732,13 @@ fn parse_step(
         let known = key == "filter"
             || key == "iterations"
             || key == "scale"
-            || (user && key == "params")
+            || (user && (key == "params" || key == "passes"))
             || filter.params.iter().any(|p| p.key == key);
         if !known {
+            let own: &[&str] = if user { &["params", "passes"] } else { &[] };
             let expected: Vec<&str> = ["filter", "iterations", "scale"]
                 .into_iter()
+                .chain(own.iter().copied())
                 .chain(filter.params.iter().map(|p| p.key))
                 .collect();
             return Err(located(

@@ -224,3 +224,125 @@ fn a_tuned_user_filter_style_saves_and_reads_back() {
     assert_eq!(back.pre[0].params, st.pre[0].params);
     assert_eq!(st.user_files(), vec![d.join("shaders/edges.glsl")]);
 }
+
+/// A separable box blur of `radius`, declared through the separable API in
+/// two passes (x, then y): each pass rounds half up in 8 bits.
+const BOX: &str = "#define NPR_SAMPLE\n\
+vec4 filter_sample(ivec2 p) { return src_at(p); }\n\
+#define NPR_SEPARABLE\n\
+struct SepKernel { float n; };\n\
+struct SepAcc { vec3 sum; };\n\
+int sep_dir() { return NPR_SUBPASS + 1; }\n\
+int sep_radius() { return int(P(0)); }\n\
+SepKernel sep_kernel() { return SepKernel(float(2 * sep_radius() + 1)); }\n\
+void sep_next(inout SepKernel k) {}\n\
+SepAcc sep_begin(ivec2 p, vec4 c) { return SepAcc(c.rgb); }\n\
+void sep_pair(inout SepAcc a, SepKernel k, vec4 lo, vec4 hi) { a.sum += lo.rgb + hi.rgb; }\n\
+vec4 sep_end(ivec2 p, SepAcc a, SepKernel k) { return vec4(npr_average(a.sum, k.n), 1.0); }\n";
+
+/// One 1-D box pass of radius r (clamped borders), rounded half up.
+fn box_pass(f: &Frame, r: i64, along_x: bool) -> Frame {
+    let mut out = Frame::new(f.width, f.height);
+    let n = 2 * r as u32 + 1;
+    for y in 0..f.height as i64 {
+        for x in 0..f.width as i64 {
+            let mut s = [0u32; 3];
+            for i in -r..=r {
+                let q = if along_x {
+                    at(f, x + i, y)
+                } else {
+                    at(f, x, y + i)
+                };
+                for k in 0..3 {
+                    s[k] += q[k] as u32;
+                }
+            }
+            let v = |k: usize| ((2 * s[k] + n) / (2 * n)) as u8;
+            out.set_pixel(x as u32, y as u32, [v(0), v(1), v(2), 255]);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_user_filter_of_two_separable_passes_matches_its_reference() {
+    let d = tmp_dir("user", "separable");
+    let s = style(
+        &d,
+        "box.glsl",
+        BOX,
+        "[{ key = \"radius\", default = 2.0, min = 1.0, max = 8.0 }]",
+        "passes = 2\nradius = 5\n",
+    );
+    // 640x480 and an odd size (row ends inside a buffer block).
+    for (w, h) in [(640, 480), (333, 211)] {
+        let input = d.join(format!("in-{w}.png"));
+        let src = npr_ar::demo::scene(w, h, 0.0, 4);
+        image::RgbaImage::from_raw(w, h, src.rgba.clone())
+            .unwrap()
+            .save(&input)
+            .unwrap();
+        let want = box_pass(&box_pass(&src, 5, true), 5, false);
+        for path in ["compute-buffer", "compute-image", "fragment"] {
+            let out = d.join(format!("box-{w}-{path}.png"));
+            ok(&npr(
+                &[
+                    "--validate",
+                    "stylize",
+                    input.to_str().unwrap(),
+                    "-o",
+                    out.to_str().unwrap(),
+                    "--style",
+                    s.to_str().unwrap(),
+                    "--path",
+                    path,
+                ],
+                None,
+            ));
+            let got = read_png(&out);
+            let differing = got
+                .rgba
+                .chunks_exact(4)
+                .zip(want.rgba.chunks_exact(4))
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(
+                differing, 0,
+                "box {w}x{h} on {path}: {differing} pixels differ"
+            );
+        }
+    }
+    // Saved and read back, it keeps its passes.
+    let st = npr_ar::style::Style::load(s.to_str().unwrap()).unwrap();
+    assert_eq!(st.pre[0].filter.passes(&st.pre[0].params), 2);
+    let again = d.join("again.toml");
+    std::fs::write(&again, st.to_toml()).unwrap();
+    let back = npr_ar::style::Style::load(again.to_str().unwrap()).unwrap();
+    assert_eq!(back.pre[0].filter.passes(&back.pre[0].params), 2);
+    // Passes are for sampling filters, and counted.
+    let input = d.join("in-640.png");
+    let fail = |name: &str, body: &str, values: &str, needle: &str| {
+        let s = style(&d, name, body, "[]", values);
+        let o = npr(
+            &[
+                "stylize",
+                input.to_str().unwrap(),
+                "-o",
+                d.join("x.png").to_str().unwrap(),
+                "--style",
+                s.to_str().unwrap(),
+            ],
+            None,
+        );
+        fails_with(&o, needle);
+    };
+    fail("e1.glsl", EDGES, "passes = 2\n", "needs a sampling filter");
+    fail(
+        "e2.glsl",
+        BOX,
+        "passes = 9\n",
+        "passes: expected a whole number of passes, 1 to 4",
+    );
+    fail("e3.glsl", BOX, "passes = \"two\"\n", ":5:");
+    assert!(!d.join("x.png").exists());
+}

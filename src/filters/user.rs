@@ -84,6 +84,8 @@ pub struct UserFilter {
     pub file: PathBuf,
     /// The `params = [...]` declaration, as TOML.
     pub declaration: String,
+    /// `passes = N`: passes per iteration (a sampling filter's NPR_SUBPASS).
+    pub passes: u32,
 }
 
 /// A user filter problem: where (the GLSL file and line, or none) and what.
@@ -189,12 +191,17 @@ fn leak(s: String) -> &'static str {
     Box::leak(s.into_boxed_str())
 }
 
+/// Most passes per iteration a user filter may declare.
+pub const MAX_PASSES: u32 = 4;
+
 /// Reads, compiles (every path) and registers the user filter at `file`,
-/// written in the style as `written`, with its declared parameters.
+/// written in the style as `written`, with its declared parameters and
+/// passes per iteration (each pass its own pipeline, NPR_SUBPASS set).
 pub fn load(
     file: &Path,
     written: &str,
     declared: &[Declared],
+    passes: u32,
 ) -> Result<&'static FilterSpec, UserError> {
     let source = crate::limits::read_text_capped(file, "a GLSL filter")
         .map_err(|e| UserError::plain(format!("{}: {e}", file.display())))?;
@@ -212,7 +219,7 @@ pub fn load(
         )));
     }
     let mut h = std::collections::hash_map::DefaultHasher::new();
-    (written, &source, format!("{declared:?}")).hash(&mut h);
+    (written, &source, format!("{declared:?}"), passes).hash(&mut h);
     let key = h.finish();
     {
         let specs = SPECS.lock().unwrap_or_else(|e| e.into_inner());
@@ -237,6 +244,11 @@ pub fn load(
     // Unique per content: a chain keeps pipelines by filter name.
     let name = format!("{stem}@{:08x}", key as u32);
     let sampling = source.contains("#define NPR_SAMPLE");
+    if passes > 1 && !sampling {
+        return Err(UserError::plain(format!(
+            "passes = {passes} needs a sampling filter (`#define NPR_SAMPLE` and filter_sample): a 3x3 body has one pass"
+        )));
+    }
     let compiled = compile_all(&name, written, &source)?;
     let params: Vec<ParamSpec> = declared
         .iter()
@@ -274,12 +286,14 @@ pub fn load(
         path: written.to_string(),
         file: file.to_path_buf(),
         declaration: decl,
+        passes,
     }));
     let spec: &'static FilterSpec = Box::leak(Box::new(FilterSpec {
         name: leak(name),
         summary: "a user GLSL filter",
         params: Box::leak(params.into_boxed_slice()),
         sampling,
+        subpasses: passes,
         user: Some(user),
         ..BODY_SPEC
     }));
