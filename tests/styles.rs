@@ -203,6 +203,16 @@ fn registry_agrees_with_the_glsl_about_sampling_filters() {
             spec.name
         );
         assert!(spec.subpasses >= 1, "{}", spec.name);
+        // A specialized choice is read as NPR_VARIANT, never as its P().
+        if let Some(key) = spec.variant_by {
+            let slot = spec.slot(key).unwrap();
+            assert!(text.contains("NPR_VARIANT"), "{}: variant", spec.name);
+            assert!(
+                !text.contains(&format!("P({slot})")),
+                "{}: P({slot})",
+                spec.name
+            );
+        }
     }
 }
 

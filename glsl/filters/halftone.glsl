@@ -52,7 +52,7 @@ float bayer8(ivec2 q) {
 
 vec4 filter_sample(ivec2 p) {
     float cell = P(0);
-    int mode = int(P(1));
+    int mode = NPR_VARIANT;
     float angle = P(2);
     vec4 c = src_at(p);
     if (mode == 3) {

@@ -79,7 +79,7 @@ vec4 filter_sample(ivec2 p) {
     float spacing = P(1);
     float tones = P(2);
     int background = int(P(3));
-    bool flow = int(P(4)) != 0;
+    bool flow = NPR_VARIANT != 0;
     float sigma_t = P(5);
     if (flow && NPR_SUBPASS < 2) {
         return tensor_passes01(p, sigma_t);

@@ -118,7 +118,7 @@ vec4 flow_dog(ivec2 p) {
 }
 
 vec4 filter_sample(ivec2 p) {
-    if (int(P(6)) != 0) {
+    if (NPR_VARIANT != 0) {
         return flow_dog(p);
     }
     // Pass 0; passes 1 and 2 are the separable kernel below.
@@ -140,7 +140,7 @@ struct SepAcc {
 };
 
 int sep_dir() {
-    return int(P(6)) != 0 ? 0 : NPR_SUBPASS;
+    return NPR_VARIANT != 0 ? 0 : NPR_SUBPASS;
 }
 
 int sep_radius() {

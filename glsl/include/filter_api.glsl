@@ -18,6 +18,9 @@
 // pass has its own pipeline with the specialization constant NPR_SUBPASS
 // set to it: branch on NPR_SUBPASS and the other passes' code is folded
 // away (on lavapipe a pass otherwise pays for the registers of them all).
+// Likewise a filter whose registry entry names a choice parameter as
+// `variant_by` sees that option's index as NPR_VARIANT (one pipeline per
+// option in use): branch on it, not on P(), to keep other modes' code out.
 //
 // Its 1-D passes (a kernel along x or y, taps -i and +i taken in pairs)
 // are better declared than sampled: with `#define NPR_SEPARABLE` the
@@ -49,6 +52,7 @@ layout(push_constant) uniform PassParams {
 } pc;
 
 layout(constant_id = 0) const int NPR_SUBPASS = 0;
+layout(constant_id = 1) const int NPR_VARIANT = 0;
 
 float P(int i) { return pc.p[i / 4][i % 4]; }
 

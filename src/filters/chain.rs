@@ -392,12 +392,13 @@ impl FilterChain {
             while left > 0 {
                 let fused = path == ExecPath::ComputeBuffer && left >= 2 && !step.filter.sampling;
                 let subpasses = step.filter.passes(&step.params);
+                let variant = step.filter.variant(&step.params);
                 if subpasses > 1 {
                     // One dispatch per subpass of the iteration, each with a
                     // pipeline specialized to it.
                     let iteration = step.iterations - left;
                     for subpass in 0..subpasses {
-                        let pipeline = self.key_index((step.filter.name, fused, subpass));
+                        let pipeline = self.key_index((step.filter.name, fused, subpass, variant));
                         self.dispatches.push(Dispatch {
                             pass: self.passes.len(),
                             count: 1,
@@ -414,7 +415,7 @@ impl FilterChain {
                     left -= 1;
                     continue;
                 }
-                let pipeline = self.key_index((step.filter.name, fused, 0));
+                let pipeline = self.key_index((step.filter.name, fused, 0, variant));
                 let count = if fused { 2 } else { 1 };
                 self.dispatches.push(Dispatch {
                     pass: self.passes.len(),
@@ -452,8 +453,9 @@ impl FilterChain {
         let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
         let (layout, keys) = (&self.layout, &self.keys);
         let built = ctx.build_pipelines(&missing, |&i| {
-            let (name, fused, subpass) = keys[i];
-            build_pipeline(ctx, path, layout, name, format, fused, subpass)
+            let (name, fused, subpass, variant) = keys[i];
+            let spec = [subpass, variant];
+            build_pipeline(ctx, path, layout, name, format, fused, &spec)
         });
         match built {
             Ok(made) => {
@@ -874,10 +876,11 @@ impl FilterChain {
     }
 }
 
-/// A filter pipeline: (filter, fused pair, subpass). The subpass is the
-/// shaders' specialization constant NPR_SUBPASS, so a multi-pass filter
-/// gets one pipeline per pass with the other passes' code folded away.
-type PipelineKey = (&'static str, bool, u32);
+/// A filter pipeline: (filter, fused pair, subpass, variant). The subpass
+/// and variant are the shaders' specialization constants NPR_SUBPASS and
+/// NPR_VARIANT, so a multi-pass filter gets one pipeline per pass, and a
+/// filter with `variant_by` one per option, with the rest folded away.
+type PipelineKey = (&'static str, bool, u32, u32);
 
 fn build_pipeline(
     ctx: &Context,
@@ -886,7 +889,7 @@ fn build_pipeline(
     filter: &str,
     format: vk::Format,
     fused: bool,
-    subpass: u32,
+    spec: &[u32],
 ) -> gpu::Result<Pipeline> {
     let suffix = if fused {
         "compute_buffer2"
@@ -901,8 +904,8 @@ fn build_pipeline(
         ExecPath::Fragment => {
             let vs = shaders::spirv("fullscreen.vert")
                 .ok_or_else(|| gpu::GpuError::MissingShader("fullscreen.vert".into()))?;
-            ctx.create_fullscreen_pipeline(&name, layout, vs, spirv, format, &[subpass])?
+            ctx.create_fullscreen_pipeline(&name, layout, vs, spirv, format, spec)?
         }
-        _ => ctx.create_compute_pipeline(&name, layout, spirv, &[subpass])?,
+        _ => ctx.create_compute_pipeline(&name, layout, spirv, spec)?,
     })
 }

@@ -48,6 +48,10 @@ pub struct FilterSpec {
     /// Passes per iteration set by a choice parameter instead: its key and
     /// the count for each of its options.
     pub subpasses_by: Option<(&'static str, &'static [u32])>,
+    /// A choice parameter whose option index is the shaders' NPR_VARIANT
+    /// (specialization constant 1): each option gets its own pipeline with
+    /// the other options' code folded away.
+    pub variant_by: Option<&'static str>,
     /// Reads the iteration's input (`orig_at`) beside the previous pass
     /// (copied at the start of iterations of more than one pass).
     pub original: bool,
@@ -71,6 +75,7 @@ const BODY: FilterSpec = FilterSpec {
     params: &[],
     subpasses: 1,
     subpasses_by: None,
+    variant_by: None,
     original: false,
     sampling: false,
     history: false,
@@ -278,6 +283,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 3,
         subpasses_by: None,
+        variant_by: None,
         original: true,
         sampling: true,
         history: false,
@@ -289,6 +295,7 @@ pub const FILTERS: &[FilterSpec] = &[
         params: &dog_params(0.98, 1.0, 0.0, 100.0),
         subpasses: 3,
         subpasses_by: Some(("flow", &[3, 5])),
+        variant_by: Some("flow"),
         original: true,
         sampling: true,
         history: false,
@@ -300,6 +307,7 @@ pub const FILTERS: &[FilterSpec] = &[
         params: &dog_params(20.0, 100.0, 0.4, 6.0),
         subpasses: 3,
         subpasses_by: Some(("flow", &[3, 5])),
+        variant_by: Some("flow"),
         original: true,
         sampling: true,
         history: false,
@@ -343,6 +351,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 4,
         subpasses_by: None,
+        variant_by: None,
         original: true,
         sampling: true,
         history: false,
@@ -368,6 +377,7 @@ pub const FILTERS: &[FilterSpec] = &[
             ),
         ],
         sampling: true,
+        variant_by: Some("mode"),
         ..BODY
     },
     FilterSpec {
@@ -406,6 +416,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 1,
         subpasses_by: Some(("flow", &[1, 4])),
+        variant_by: Some("flow"),
         original: true,
         sampling: true,
         ..BODY
@@ -453,6 +464,13 @@ impl FilterSpec {
             slot += slots(&p.kind);
         }
         None
+    }
+
+    /// NPR_VARIANT with these parameter values (0 without `variant_by`).
+    pub fn variant(&self, params: &[f32]) -> u32 {
+        self.variant_by
+            .and_then(|key| self.slot(key))
+            .map_or(0, |s| params[s] as u32)
     }
 
     /// Passes per iteration with these parameter values.
