@@ -118,7 +118,8 @@ impl TemporalHistory {
         let rec = fr.rec();
         rec.bind(&pass.pipeline, set);
         rec.push_constants(&pass.layout, &push);
-        rec.dispatch(w.div_ceil(16), h.div_ceil(16));
+        // 16x16 invocations of 8 pixels in a row (glsl/history/temporal.comp).
+        rec.dispatch(w.div_ceil(16 * 8), h.div_ceil(16));
         self.frames += 1;
         Ok(())
     }
