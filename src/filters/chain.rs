@@ -173,7 +173,7 @@ pub struct FilterChain {
     precision: Precision,
     layout: PipelineLayout,
     pipelines: Vec<Pipeline>,
-    /// (filter, fused) of each pipeline.
+    /// What each pipeline was built for (see PipelineKey).
     keys: Vec<PipelineKey>,
     passes: Vec<Pass>,
     dispatches: Vec<Dispatch>,
