@@ -80,6 +80,33 @@ fn style(dir: &Path, file: &str, body: &str, decl: &str, values: &str) -> std::p
     s
 }
 
+const PATHS: [&str; 3] = ["compute-buffer", "compute-image", "fragment"];
+
+/// Stylizes `input` with `style` on `path` into `out` (validated) and
+/// counts the pixels that differ from `want`.
+fn differing_on(input: &Path, style: &Path, path: &str, out: &Path, want: &Frame) -> usize {
+    ok(&npr(
+        &[
+            "--validate",
+            "stylize",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--style",
+            style.to_str().unwrap(),
+            "--path",
+            path,
+        ],
+        None,
+    ));
+    let got = read_png(out);
+    got.rgba
+        .chunks_exact(4)
+        .zip(want.rgba.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count()
+}
+
 #[test]
 fn user_filters_match_their_cpu_reference_on_every_path() {
     let d = tmp_dir("user", "reference");
@@ -109,30 +136,9 @@ fn user_filters_match_their_cpu_reference_on_every_path() {
     ];
     for (which, s) in &cases {
         let want = reference(&src, which);
-        for path in ["compute-buffer", "compute-image", "fragment"] {
+        for path in PATHS {
             let out = d.join(format!("{which}-{path}.png"));
-            let o = npr(
-                &[
-                    "--validate",
-                    "stylize",
-                    input.to_str().unwrap(),
-                    "-o",
-                    out.to_str().unwrap(),
-                    "--style",
-                    s.to_str().unwrap(),
-                    "--path",
-                    path,
-                ],
-                None,
-            );
-            ok(&o);
-            let got = read_png(&out);
-            let differing = got
-                .rgba
-                .chunks_exact(4)
-                .zip(want.rgba.chunks_exact(4))
-                .filter(|(a, b)| a != b)
-                .count();
+            let differing = differing_on(&input, s, path, &out, &want);
             assert_eq!(differing, 0, "{which} on {path}: {differing} pixels differ");
         }
     }
@@ -283,29 +289,9 @@ fn a_user_filter_of_two_separable_passes_matches_its_reference() {
             .save(&input)
             .unwrap();
         let want = box_pass(&box_pass(&src, 5, true), 5, false);
-        for path in ["compute-buffer", "compute-image", "fragment"] {
+        for path in PATHS {
             let out = d.join(format!("box-{w}-{path}.png"));
-            ok(&npr(
-                &[
-                    "--validate",
-                    "stylize",
-                    input.to_str().unwrap(),
-                    "-o",
-                    out.to_str().unwrap(),
-                    "--style",
-                    s.to_str().unwrap(),
-                    "--path",
-                    path,
-                ],
-                None,
-            ));
-            let got = read_png(&out);
-            let differing = got
-                .rgba
-                .chunks_exact(4)
-                .zip(want.rgba.chunks_exact(4))
-                .filter(|(a, b)| a != b)
-                .count();
+            let differing = differing_on(&input, &s, path, &out, &want);
             assert_eq!(
                 differing, 0,
                 "box {w}x{h} on {path}: {differing} pixels differ"
