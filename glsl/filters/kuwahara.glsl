@@ -16,6 +16,33 @@
 #include "../include/color.glsl"
 #include "../include/tensor.glsl"
 
+// The 8 sector weights of the tap at v (|v|^2 = rr) on the unit disc,
+// each times the radial Gaussian (sigma 0.8) over their sum.
+void kuwahara_weights(vec2 v, float rr, float zeta, float eta, out float w[8]) {
+    float vxx = zeta - eta * v.x * v.x;
+    float vyy = zeta - eta * v.y * v.y;
+    w[0] = max(0.0, v.y + vxx);
+    w[2] = max(0.0, -v.x + vyy);
+    w[4] = max(0.0, -v.y + vxx);
+    w[6] = max(0.0, v.x + vyy);
+    vec2 v2 = 0.70710678 * vec2(v.x - v.y, v.x + v.y);
+    vxx = zeta - eta * v2.x * v2.x;
+    vyy = zeta - eta * v2.y * v2.y;
+    w[1] = max(0.0, v2.y + vxx);
+    w[3] = max(0.0, -v2.x + vyy);
+    w[5] = max(0.0, -v2.y + vxx);
+    w[7] = max(0.0, v2.x + vyy);
+    float sum = 0.0;
+    for (int k = 0; k < 8; k++) {
+        w[k] *= w[k];
+        sum += w[k];
+    }
+    float g = exp(-0.78125 * rr) / sum;
+    for (int k = 0; k < 8; k++) {
+        w[k] *= g;
+    }
+}
+
 vec4 kuwahara(ivec2 p) {
     float radius = P(0);
     float q = P(1);
@@ -33,46 +60,38 @@ vec4 kuwahara(ivec2 p) {
     // centre, eta puts their zeros on the sector boundaries (pi / 8).
     float zeta = 2.0 / radius;
     float eta = (zeta + cos(3.14159265 / 8.0)) / (sin(3.14159265 / 8.0) * sin(3.14159265 / 8.0));
+    // The centre, then the taps at d and -d together: on the unit disc -d
+    // is -v, and sector k of -v is sector k + 4 of v, so the weights are
+    // computed once for both.
     vec4 m[8];
     vec3 s[8];
+    float w[8];
+    kuwahara_weights(vec2(0.0), 0.0, zeta, eta, w);
+    vec3 c0 = orig_at(p).rgb;
     for (int k = 0; k < 8; k++) {
-        m[k] = vec4(0.0);
-        s[k] = vec3(0.0);
+        m[k] = vec4(c0 * w[k], w[k]);
+        s[k] = c0 * c0 * w[k];
     }
-    for (int j = -my; j <= my; j++) {
-        for (int i = -mx; i <= mx; i++) {
+    for (int j = 0; j <= my; j++) {
+        for (int i = j == 0 ? 1 : -mx; i <= mx; i++) {
             vec2 d = vec2(float(i), float(j));
             vec2 v = vec2((cp * d.x + sp * d.y) / a, (-sp * d.x + cp * d.y) / b);
             float rr = dot(v, v);
             if (rr > 1.0) {
                 continue;
             }
-            vec3 c = orig_at(p + ivec2(i, j)).rgb;
-            float w[8];
-            float vxx = zeta - eta * v.x * v.x;
-            float vyy = zeta - eta * v.y * v.y;
-            w[0] = max(0.0, v.y + vxx);
-            w[2] = max(0.0, -v.x + vyy);
-            w[4] = max(0.0, -v.y + vxx);
-            w[6] = max(0.0, v.x + vyy);
-            vec2 v2 = 0.70710678 * vec2(v.x - v.y, v.x + v.y);
-            vxx = zeta - eta * v2.x * v2.x;
-            vyy = zeta - eta * v2.y * v2.y;
-            w[1] = max(0.0, v2.y + vxx);
-            w[3] = max(0.0, -v2.x + vyy);
-            w[5] = max(0.0, -v2.y + vxx);
-            w[7] = max(0.0, v2.x + vyy);
-            float sum = 0.0;
-            for (int k = 0; k < 8; k++) {
-                w[k] *= w[k];
-                sum += w[k];
-            }
-            // Radial falloff: a Gaussian of sigma 0.8 radius.
-            float g = exp(-0.78125 * rr) / sum;
-            for (int k = 0; k < 8; k++) {
-                float wk = w[k] * g;
-                m[k] += vec4(c * wk, wk);
-                s[k] += c * c * wk;
+            vec3 ca = orig_at(p + ivec2(i, j)).rgb;
+            vec3 cb = orig_at(p - ivec2(i, j)).rgb;
+            kuwahara_weights(v, rr, zeta, eta, w);
+            vec3 ca2 = ca * ca;
+            vec3 cb2 = cb * cb;
+            for (int k = 0; k < 4; k++) {
+                float wa = w[k];
+                float wb = w[k + 4];
+                m[k] += vec4(ca * wa + cb * wb, wa + wb);
+                s[k] += ca2 * wa + cb2 * wb;
+                m[k + 4] += vec4(ca * wb + cb * wa, wa + wb);
+                s[k + 4] += ca2 * wb + cb2 * wa;
             }
         }
     }

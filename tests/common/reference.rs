@@ -851,6 +851,32 @@ mod tensor {
 mod kuwahara {
     use super::{at, decode16, encode16, tensor, Px};
 
+    /// The 8 sector weights of the tap at v (|v|^2 = rr), each times the
+    /// radial Gaussian over their sum.
+    fn weights(v: [f32; 2], rr: f32, zeta: f32, eta: f32) -> [f32; 8] {
+        let sector = |v: [f32; 2]| {
+            let vxx = zeta - eta * v[0] * v[0];
+            let vyy = zeta - eta * v[1] * v[1];
+            [
+                (v[1] + vxx).max(0.0),
+                (-v[0] + vyy).max(0.0),
+                (-v[1] + vxx).max(0.0),
+                (v[0] + vyy).max(0.0),
+            ]
+        };
+        let even = sector(v);
+        let h2 = std::f32::consts::FRAC_1_SQRT_2;
+        let odd = sector([h2 * (v[0] - v[1]), h2 * (v[0] + v[1])]);
+        let mut wt = [0.0f32; 8];
+        for k in 0..4 {
+            wt[2 * k] = even[k] * even[k];
+            wt[2 * k + 1] = odd[k] * odd[k];
+        }
+        let sum: f32 = wt.iter().sum();
+        let g = (-0.78125 * rr).exp() / sum;
+        wt.map(|x| x * g)
+    }
+
     pub fn run(px: &[Px], w: u32, h: u32, p: &[f32]) -> Vec<Px> {
         let (radius, q, alpha, sigma_t) = (p[0], p[1], p[2], p[3]);
         let sy = tensor::smoothed(px, w, h, sigma_t);
@@ -869,44 +895,41 @@ mod kuwahara {
                 let (sp, cp) = phi.sin_cos();
                 let mx = (a * a * cp * cp + b * b * sp * sp).sqrt() as i32;
                 let my = (a * a * sp * sp + b * b * cp * cp).sqrt() as i32;
+                // The centre, then the taps at d and -d together (sector k
+                // of -v is sector k + 4 of v), in the shader's order.
+                let c0 = at(px, w, h, x, y);
+                let w0 = weights([0.0, 0.0], 0.0, zeta, eta);
                 let mut m = [[0.0f32; 4]; 8];
                 let mut s = [[0.0f32; 3]; 8];
-                for j in -my..=my {
-                    for i in -mx..=mx {
+                for k in 0..8 {
+                    for ch in 0..3 {
+                        m[k][ch] = c0[ch] * w0[k];
+                        s[k][ch] = c0[ch] * c0[ch] * w0[k];
+                    }
+                    m[k][3] = w0[k];
+                }
+                for j in 0..=my {
+                    for i in (if j == 0 { 1 } else { -mx })..=mx {
                         let (dx, dy) = (i as f32, j as f32);
                         let v = [(cp * dx + sp * dy) / a, (-sp * dx + cp * dy) / b];
                         let rr = v[0] * v[0] + v[1] * v[1];
                         if rr > 1.0 {
                             continue;
                         }
-                        let c = at(px, w, h, x + i, y + j);
-                        let mut wt = [0.0f32; 8];
-                        let sector = |v: [f32; 2]| {
-                            let vxx = zeta - eta * v[0] * v[0];
-                            let vyy = zeta - eta * v[1] * v[1];
-                            [
-                                (v[1] + vxx).max(0.0),
-                                (-v[0] + vyy).max(0.0),
-                                (-v[1] + vxx).max(0.0),
-                                (v[0] + vyy).max(0.0),
-                            ]
-                        };
-                        let even = sector(v);
-                        let h2 = std::f32::consts::FRAC_1_SQRT_2;
-                        let odd = sector([h2 * (v[0] - v[1]), h2 * (v[0] + v[1])]);
+                        let ca = at(px, w, h, x + i, y + j);
+                        let cb = at(px, w, h, x - i, y - j);
+                        let wt = weights(v, rr, zeta, eta);
                         for k in 0..4 {
-                            wt[2 * k] = even[k] * even[k];
-                            wt[2 * k + 1] = odd[k] * odd[k];
-                        }
-                        let sum: f32 = wt.iter().sum();
-                        let gw = (-0.78125 * rr).exp() / sum;
-                        for k in 0..8 {
-                            let wk = wt[k] * gw;
+                            let (wa, wb) = (wt[k], wt[k + 4]);
                             for ch in 0..3 {
-                                m[k][ch] += c[ch] * wk;
-                                s[k][ch] += c[ch] * c[ch] * wk;
+                                let (a2, b2) = (ca[ch] * ca[ch], cb[ch] * cb[ch]);
+                                m[k][ch] += ca[ch] * wa + cb[ch] * wb;
+                                s[k][ch] += a2 * wa + b2 * wb;
+                                m[k + 4][ch] += ca[ch] * wb + cb[ch] * wa;
+                                s[k + 4][ch] += a2 * wb + b2 * wa;
                             }
-                            m[k][3] += wk;
+                            m[k][3] += wa + wb;
+                            m[k + 4][3] += wa + wb;
                         }
                     }
                 }
