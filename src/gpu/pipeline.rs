@@ -81,19 +81,17 @@ pub struct DepthTest {
     pub write: bool,
 }
 
-/// Map entries for specialization constants 0.. of 32-bit values.
-fn spec_entries(spec: &[u32]) -> Vec<vk::SpecializationMapEntry> {
-    (0..spec.len() as u32)
+/// Specialization constants 0.. of 32-bit values: the map entries and the
+/// data a `vk::SpecializationInfo` points at.
+fn spec_parts(spec: &[u32]) -> (Vec<vk::SpecializationMapEntry>, Vec<u8>) {
+    let entries = (0..spec.len() as u32)
         .map(|i| vk::SpecializationMapEntry {
             constant_id: i,
             offset: 4 * i,
             size: 4,
         })
-        .collect()
-}
-
-fn spec_bytes(spec: &[u32]) -> Vec<u8> {
-    spec.iter().flat_map(|v| v.to_le_bytes()).collect()
+        .collect();
+    (entries, spec.iter().flat_map(|v| v.to_le_bytes()).collect())
 }
 
 impl Context {
@@ -168,8 +166,7 @@ impl Context {
         spec: &[u32],
     ) -> Result<Pipeline> {
         let module = self.shader_module(name, spirv)?;
-        let entries = spec_entries(spec);
-        let data = spec_bytes(spec);
+        let (entries, data) = spec_parts(spec);
         let info = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);
@@ -284,7 +281,7 @@ impl Context {
                 return Err(e);
             }
         };
-        let stages = [
+        let mut stages = [
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::VERTEX)
                 .module(vs)
@@ -294,12 +291,10 @@ impl Context {
                 .module(fs)
                 .name(c"main"),
         ];
-        let entries = spec_entries(d.fragment_spec);
-        let data = spec_bytes(d.fragment_spec);
+        let (entries, data) = spec_parts(d.fragment_spec);
         let info = vk::SpecializationInfo::default()
             .map_entries(&entries)
             .data(&data);
-        let mut stages = stages;
         if !d.fragment_spec.is_empty() {
             stages[1] = stages[1].specialization_info(&info);
         }
