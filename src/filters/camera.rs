@@ -92,13 +92,16 @@ impl CameraConvert {
     }
 
     /// Buffers for `format` at `width`x`height`: `raw` host-visible for the
-    /// upload, `rgba` host-readable for a readback (where pixels leave).
+    /// upload; `rgba` host-readable where the result is read back, else in
+    /// device memory (a frame loop copies it into its picture, and a
+    /// discrete GPU would write and read host memory over the bus).
     pub fn buffers(
         &self,
         ctx: &Context,
         format: CameraFormat,
         width: u32,
         height: u32,
+        readback: bool,
     ) -> Result<ConvertBuffers> {
         crate::frame::check_size(width as u64, height as u64).map_err(FilterError::Unsupported)?;
         // Whole words: the shader reads bytes out of 32-bit loads.
@@ -110,7 +113,11 @@ impl CameraConvert {
             width as u64 * height as u64 * 4,
             // Copied into the frame's picture.
             storage | vk::BufferUsageFlags::TRANSFER_SRC,
-            MemoryLocation::GpuToCpu,
+            if readback {
+                MemoryLocation::GpuToCpu
+            } else {
+                MemoryLocation::GpuOnly
+            },
         )?;
         let (pool, set) = ctx.create_one_set(
             "camera convert",
@@ -153,7 +160,8 @@ impl CameraConvert {
         }
         rec.bind(&self.pipeline, b.set);
         rec.push_constants(&self.layout, &push);
-        rec.dispatch(b.width.div_ceil(16), b.height.div_ceil(16));
+        // Runs of 8 pixels, 8x8 runs per group (glsl/camera/to_rgba.comp).
+        rec.dispatch(b.width.div_ceil(8).div_ceil(8), b.height.div_ceil(8));
     }
 
     /// Uploads one frame, converts it and reads it back: for tests and
@@ -174,7 +182,7 @@ impl CameraConvert {
                 data.len()
             )));
         }
-        let mut b = self.buffers(ctx, format, width, height)?;
+        let mut b = self.buffers(ctx, format, width, height, true)?;
         b.raw.mapped_mut().expect("host-visible")[..want].copy_from_slice(&data[..want]);
         let ran = ctx.one_shot("camera convert", |rec| {
             self.record(rec, &b, &[Access::HostRead]);

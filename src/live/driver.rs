@@ -140,7 +140,7 @@ impl FrameGpu {
                     matches!(&io.input, Some(Input::Native(b)) if b.matches(cf, *width, *height));
                 if !fits {
                     self.drop_input(slot);
-                    let b = self.convert.buffers(ctx, cf, *width, *height)?;
+                    let b = self.convert.buffers(ctx, cf, *width, *height, false)?;
                     self.slots[slot].input = Some(Input::Native(b));
                 }
                 let Some(Input::Native(b)) = &mut self.slots[slot].input else {
