@@ -297,3 +297,57 @@ fn the_demo_camera_is_tracked_from_pixels() {
     assert_eq!(f.pixels.size(), (640, 480));
     t.stop();
 }
+
+/// The tracker's grey straight from native bytes is the luma of the
+/// converted RGBA: exact for RGB24/BGR24, within 2 steps for YUV where RGB
+/// does not clip (colours here stay inside the RGB cube), at an odd size.
+#[test]
+fn luma_from_native_bytes_matches_the_luma_of_rgba() {
+    use npr_ar::capture::convert::to_luma;
+    use npr_ar::tracking::Gray;
+    let (w, h) = (641usize, 479usize);
+    let mut state = 0x2545_f491u32;
+    let mut next = |lo: u32, hi: u32| {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        (lo + state % (hi - lo + 1)) as u8
+    };
+    let cw = w.div_ceil(2);
+    let mut yuyv = Vec::with_capacity(h * cw * 4);
+    for _ in 0..h * cw {
+        let (y0, u, y1, v) = (next(40, 210), next(118, 138), next(40, 210), next(118, 138));
+        yuyv.extend_from_slice(&[y0, u, y1, v]);
+    }
+    let mut nv12: Vec<u8> = (0..w * h).map(|_| next(40, 210)).collect();
+    nv12.extend((0..cw * 2 * h.div_ceil(2)).map(|_| next(118, 138)));
+    let rgb: Vec<u8> = (0..w * h * 3).map(|_| next(0, 255)).collect();
+    for (format, data, tolerance) in [
+        (PixelFormat::Yuyv, &yuyv, 2),
+        (PixelFormat::Nv12, &nv12, 2),
+        (PixelFormat::Rgb24, &rgb, 0),
+        (PixelFormat::Bgr24, &rgb, 0),
+    ] {
+        let luma = to_luma(format, data, w, h).unwrap();
+        let f = to_rgba(format, data, w, h).unwrap();
+        let want = Gray::from_rgba(w, h, &f.rgba).data;
+        assert_eq!(luma.len(), want.len(), "{format:?}");
+        let worst = luma
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap();
+        assert!(worst <= tolerance, "{format:?}: off by {worst}");
+        // The tracker's entry point takes the same path.
+        let px = Pixels::Native {
+            format,
+            width: w as u32,
+            height: h as u32,
+            data: data.clone(),
+        };
+        assert_eq!(px.to_gray().data, luma, "{format:?}");
+    }
+    assert!(to_luma(PixelFormat::Yuyv, &yuyv[..100], w, h).is_none());
+    assert!(to_luma(PixelFormat::Mjpeg, &yuyv, w, h).is_none());
+}

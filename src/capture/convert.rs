@@ -146,6 +146,50 @@ pub fn from_rgba(format: PixelFormat, f: &Frame) -> Option<Vec<u8>> {
     Some(out)
 }
 
+/// Rec. 601 luma straight from a camera frame, for the tracker (no RGBA in
+/// between): YUYV's and NV12's Y stretched from limited to full range,
+/// which is the luma of their RGB short of RGB's clamping and rounding;
+/// for RGB24/BGR24 the weights of `Gray::from_rgba`. None for MJPEG or a
+/// short frame.
+pub fn to_luma(format: PixelFormat, data: &[u8], width: usize, height: usize) -> Option<Vec<u8>> {
+    if data.len() < format.frame_bytes(width, height)? {
+        return None;
+    }
+    let n = width * height;
+    let stretch: [u8; 256] = std::array::from_fn(|y| {
+        ((y as f32 - 16.0) * (255.0 / 219.0))
+            .round()
+            .clamp(0.0, 255.0) as u8
+    });
+    let weigh =
+        |r: u8, g: u8, b: u8| ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8;
+    Some(match format {
+        PixelFormat::Yuyv => {
+            let row = width.div_ceil(2) * 4;
+            let mut out = Vec::with_capacity(n);
+            for r in data.chunks_exact(row).take(height) {
+                out.extend(
+                    r.iter()
+                        .step_by(2)
+                        .take(width)
+                        .map(|&y| stretch[y as usize]),
+                );
+            }
+            out
+        }
+        PixelFormat::Nv12 => data[..n].iter().map(|&y| stretch[y as usize]).collect(),
+        PixelFormat::Rgb24 => data[..n * 3]
+            .chunks_exact(3)
+            .map(|p| weigh(p[0], p[1], p[2]))
+            .collect(),
+        PixelFormat::Bgr24 => data[..n * 3]
+            .chunks_exact(3)
+            .map(|p| weigh(p[2], p[1], p[0]))
+            .collect(),
+        PixelFormat::Mjpeg => return None,
+    })
+}
+
 pub fn to_rgba(
     format: PixelFormat,
     data: &[u8],

@@ -3,7 +3,7 @@
 //! device, and keeps trying to reconnect.
 #![forbid(unsafe_code)]
 
-use super::convert::{to_rgba, PixelFormat};
+use super::convert::{to_luma, to_rgba, PixelFormat};
 use super::ring::FrameRing;
 use crate::frame::Frame;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -34,7 +34,29 @@ impl Pixels {
         }
     }
 
-    /// RGBA on the CPU (the tracker's input; the GPU converts for the picture).
+    /// Grey on the CPU, the tracker's input: from a native frame's bytes
+    /// directly (a tenth of the work of RGBA first).
+    pub fn to_gray(&self) -> crate::tracking::Gray {
+        if let Pixels::Native {
+            format,
+            width,
+            height,
+            data,
+        } = self
+        {
+            if let Some(data) = to_luma(*format, data, *width as usize, *height as usize) {
+                return crate::tracking::Gray {
+                    width: *width as usize,
+                    height: *height as usize,
+                    data,
+                };
+            }
+        }
+        let f = self.to_rgba();
+        crate::tracking::Gray::from_rgba(f.width as usize, f.height as usize, &f.rgba)
+    }
+
+    /// RGBA on the CPU (the GPU converts for the picture).
     pub fn to_rgba(&self) -> std::borrow::Cow<'_, Frame> {
         match self {
             Pixels::Rgba(f) => std::borrow::Cow::Borrowed(f),

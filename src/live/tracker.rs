@@ -9,7 +9,7 @@ use crate::tracking::{
     filter::{OneEuroConfig, PoseFilter},
     intrinsics::Intrinsics,
     pose::{self, MarkerPose},
-    Gray, MarkerDetector,
+    MarkerDetector,
 };
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -118,9 +118,8 @@ impl Tracker {
                     };
                     let Some(job) = job else { continue };
                     let started = Instant::now();
-                    // Native camera formats are unpacked here, off the render thread.
-                    let f = job.frame.to_rgba();
-                    let gray = Gray::from_rgba(f.width as usize, f.height as usize, &f.rgba);
+                    // Native camera formats are read here, off the render thread.
+                    let gray = job.frame.to_gray();
                     let found = match detector.detect(&gray) {
                         Ok(d) => d,
                         Err(e) => {
