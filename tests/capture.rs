@@ -351,3 +351,34 @@ fn luma_from_native_bytes_matches_the_luma_of_rgba() {
     assert!(to_luma(PixelFormat::Yuyv, &yuyv[..100], w, h).is_none());
     assert!(to_luma(PixelFormat::Mjpeg, &yuyv, w, h).is_none());
 }
+
+/// On demand: the demo scene renders a frame only once the last was taken
+/// (its cores are the renderer's on lavapipe); the clock's slots it passes
+/// meanwhile count as captured and dropped, as a webcam's would.
+#[test]
+fn the_demo_camera_renders_on_demand_and_counts_missed_slots() {
+    use npr_ar::capture::demo::DemoCamera;
+    let cam = DemoCamera::new(160, 120, 20.0, true).unwrap();
+    let t = CaptureThread::start(Box::new(cam), 2, Duration::from_millis(5));
+    let t0 = Instant::now();
+    while t.ring.stats().pushed == 0 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // Nobody takes it: nothing more is rendered (12 slots pass).
+    std::thread::sleep(Duration::from_millis(600));
+    let s = t.ring.stats();
+    assert_eq!((s.pushed, s.dropped), (1, 0), "rendered while untaken");
+    let first = t.ring.take_newest().expect("the first frame");
+    let second = t
+        .ring
+        .wait_newest(Duration::from_secs(10))
+        .expect("a frame after the first was taken");
+    assert_eq!(second.sequence, first.sequence + 1);
+    let s = t.ring.stats();
+    assert_eq!(s.taken, 2);
+    // A third frame may be in the ring already.
+    let queued = s.pushed - s.taken - s.dropped;
+    assert!(queued <= 1, "{s:?}");
+    assert!(s.dropped >= 9, "the slots passed while waiting: {s:?}");
+    t.stop();
+}

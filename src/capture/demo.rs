@@ -52,6 +52,8 @@ pub struct DemoCamera {
     /// The sensor clock's start and the last slot delivered (paced).
     start: Option<Instant>,
     slot: u64,
+    /// Slots that passed without a frame (the renderer had not taken the last).
+    skipped: u64,
     /// The camera held still: every frame at time 0, fresh sensor noise.
     still: bool,
 }
@@ -245,6 +247,7 @@ impl DemoCamera {
             frame: 0,
             start: None,
             slot: 0,
+            skipped: 0,
             format: None,
             still: false,
         })
@@ -379,6 +382,15 @@ impl LiveSource for DemoCamera {
         self.start.get_or_insert_with(Instant::now);
         Ok(())
     }
+    /// Rendering a frame costs a core ~12-16 ms at 640x480; on demand the
+    /// scene renders what the renderer takes, and the slots it misses show
+    /// as dropped frames, as a webcam's would.
+    fn on_demand(&self) -> bool {
+        true
+    }
+    fn skipped(&self) -> u64 {
+        self.skipped
+    }
     fn next(&mut self) -> Result<CapturedFrame, SourceError> {
         if self.paced {
             // A sensor clock: frames on a fixed grid of periods; a slot
@@ -388,7 +400,9 @@ impl LiveSource for DemoCamera {
             let origin = *self.start.get_or_insert(now);
             let period = 1.0 / self.fps;
             let elapsed = now.duration_since(origin).as_secs_f64();
-            self.slot = (self.slot + 1).max((elapsed / period).ceil() as u64);
+            let slot = (self.slot + 1).max((elapsed / period).ceil() as u64);
+            self.skipped += slot - self.slot - 1;
+            self.slot = slot;
             let due = origin + Duration::from_secs_f64(self.slot as f64 * period);
             if due > now {
                 std::thread::sleep(due - now);

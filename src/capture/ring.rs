@@ -18,6 +18,8 @@ pub struct RingStats {
 pub struct FrameRing<T> {
     inner: Mutex<(VecDeque<T>, RingStats, bool)>,
     ready: Condvar,
+    /// Signalled when the consumer empties the ring (on-demand producers).
+    taken: Condvar,
     capacity: usize,
 }
 
@@ -30,6 +32,7 @@ impl<T> FrameRing<T> {
                 false,
             )),
             ready: Condvar::new(),
+            taken: Condvar::new(),
             capacity: capacity.max(1),
         }
     }
@@ -63,7 +66,29 @@ impl<T> FrameRing<T> {
         g.0.clear();
         g.1.dropped += older;
         g.1.taken += 1;
+        drop(g);
+        self.taken.notify_all();
         Some(newest)
+    }
+
+    /// Waits up to `timeout` until the ring is empty (or closed); whether it is.
+    pub fn wait_taken(&self, timeout: Duration) -> bool {
+        let g = self.lock();
+        let (g, _) = self
+            .taken
+            .wait_timeout_while(g, timeout, |s| !s.0.is_empty() && !s.2)
+            .unwrap_or_else(|e| e.into_inner());
+        g.0.is_empty()
+    }
+
+    /// Counts `n` frames a producer's clock passed without making them:
+    /// captured and dropped, as if overwritten unseen.
+    pub fn skip(&self, n: u64) {
+        if n > 0 {
+            let mut g = self.lock();
+            g.1.pushed += n;
+            g.1.dropped += n;
+        }
     }
 
     /// Waits up to `timeout` for a frame, then takes the newest.
@@ -81,6 +106,7 @@ impl<T> FrameRing<T> {
     pub fn close(&self) {
         self.lock().2 = true;
         self.ready.notify_all();
+        self.taken.notify_all();
     }
 
     pub fn stats(&self) -> RingStats {

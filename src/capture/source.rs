@@ -100,6 +100,17 @@ pub trait LiveSource: Send {
     fn open(&mut self) -> Result<(), SourceError>;
     /// The next frame; blocks until one is there (or the source fails).
     fn next(&mut self) -> Result<CapturedFrame, SourceError>;
+    /// A synthetic source that makes a frame only once the last one was
+    /// taken: on a machine whose cores also run the renderer (lavapipe), the
+    /// demo scene would otherwise spend them on frames nobody shows.
+    fn on_demand(&self) -> bool {
+        false
+    }
+    /// Frame slots of its clock that passed unmade so far (on demand): they
+    /// count as captured and dropped, as a camera's would.
+    fn skipped(&self) -> u64 {
+        0
+    }
 }
 
 /// What the capture thread reports to the window and the log.
@@ -151,6 +162,7 @@ impl CaptureThread {
             .name("capture".into())
             .spawn(move || {
                 let mut open = opened;
+                let mut skipped = 0;
                 if opened {
                     set(CaptureStatus::Running);
                 }
@@ -168,8 +180,14 @@ impl CaptureThread {
                             }
                         }
                     }
+                    if source.on_demand() && !r.wait_taken(Duration::from_millis(50)) {
+                        continue;
+                    }
                     match source.next() {
                         Ok(f) => {
+                            let s = source.skipped();
+                            r.skip(s.saturating_sub(skipped));
+                            skipped = s;
                             r.push(f);
                         }
                         Err(e) => {
@@ -262,5 +280,11 @@ impl LiveSource for Unplugging {
         }
         self.sent += 1;
         self.inner.next()
+    }
+    fn on_demand(&self) -> bool {
+        self.inner.on_demand()
+    }
+    fn skipped(&self) -> u64 {
+        self.inner.skipped()
     }
 }
