@@ -70,27 +70,31 @@ pub fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
     ]
 }
 
-/// RGB to BT.601 limited-range YCbCr, the inverse of [`yuv_to_rgb`] up to rounding.
-fn rgb_to_yuv(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
-    let y = 0.299 * r + 0.587 * g + 0.114 * b;
-    (
-        16.0 + y * (219.0 / 255.0),
-        128.0 + (b - y) / 1.772 * (224.0 / 255.0),
-        128.0 + (r - y) / 1.402 * (224.0 / 255.0),
-    )
-}
-
 /// Packs an RGBA frame into a camera format (the demo camera's output, so
 /// the native upload and GPU conversion run without a webcam). Chroma is the
 /// mean over each 2x1 (YUYV) or 2x2 (NV12) block, as sensors subsample.
+/// Integer BT.601 limited range with 16-bit coefficients (within one
+/// step of the float matrix, see the test): a frame every 33 ms on the cores
+/// the renderer shares.
 pub fn from_rgba(format: PixelFormat, f: &Frame) -> Option<Vec<u8>> {
     let (w, h) = (f.width as usize, f.height as usize);
     let mut out = vec![0u8; format.frame_bytes(w, h)?];
     let px = |x: usize, y: usize| {
         let i = (y.min(h - 1) * w + x.min(w - 1)) * 4;
-        [f.rgba[i] as f32, f.rgba[i + 1] as f32, f.rgba[i + 2] as f32]
+        [f.rgba[i] as i32, f.rgba[i + 1] as i32, f.rgba[i + 2] as i32]
     };
-    let q = |v: f32| v.round().clamp(0.0, 255.0) as u8;
+    // Rows of 219/255 (Y) and 224/255 (U, V) times the luma and colour
+    // difference weights, scaled by 2^16; each chroma row sums to zero.
+    let luma =
+        |p: [i32; 3]| (((16829 * p[0] + 33039 * p[1] + 6416 * p[2] + (1 << 15)) >> 16) + 16) as u8;
+    // `s`: the sum of 2^k pixels' channels.
+    let chroma = |s: [i32; 3], k: u32| {
+        let round = 1 << (15 + k);
+        let u = (-9714 * s[0] - 19070 * s[1] + 28784 * s[2] + round) >> (16 + k);
+        let v = (28784 * s[0] - 24103 * s[1] - 4681 * s[2] + round) >> (16 + k);
+        ((u + 128).clamp(0, 255) as u8, (v + 128).clamp(0, 255) as u8)
+    };
+    let add = |a: [i32; 3], b: [i32; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
     match format {
         PixelFormat::Rgb24 | PixelFormat::Bgr24 => {
             for (o, p) in out.chunks_exact_mut(3).zip(f.rgba.chunks_exact(4)) {
@@ -106,38 +110,30 @@ pub fn from_rgba(format: PixelFormat, f: &Frame) -> Option<Vec<u8>> {
             for y in 0..h {
                 for x2 in 0..w.div_ceil(2) {
                     let (a, b) = (px(2 * x2, y), px(2 * x2 + 1, y));
-                    let (ya, ua, va) = rgb_to_yuv(a[0], a[1], a[2]);
-                    let (yb, ub, vb) = rgb_to_yuv(b[0], b[1], b[2]);
+                    let (u, v) = chroma(add(a, b), 1);
                     let m = y * row + x2 * 4;
-                    out[m..m + 4].copy_from_slice(&[
-                        q(ya),
-                        q((ua + ub) / 2.0),
-                        q(yb),
-                        q((va + vb) / 2.0),
-                    ]);
+                    out[m..m + 4].copy_from_slice(&[luma(a), u, luma(b), v]);
                 }
             }
         }
         PixelFormat::Nv12 => {
             for y in 0..h {
                 for x in 0..w {
-                    let p = px(x, y);
-                    out[y * w + x] = q(rgb_to_yuv(p[0], p[1], p[2]).0);
+                    out[y * w + x] = luma(px(x, y));
                 }
             }
             let cw = w.div_ceil(2) * 2;
             for cy in 0..h.div_ceil(2) {
                 for cx in 0..w.div_ceil(2) {
-                    let (mut u, mut v) = (0.0, 0.0);
-                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                        let p = px(2 * cx + dx, 2 * cy + dy);
-                        let (_, pu, pv) = rgb_to_yuv(p[0], p[1], p[2]);
-                        u += pu / 4.0;
-                        v += pv / 4.0;
-                    }
+                    let (x, y) = (2 * cx, 2 * cy);
+                    let s = add(
+                        add(px(x, y), px(x + 1, y)),
+                        add(px(x, y + 1), px(x + 1, y + 1)),
+                    );
+                    let (u, v) = chroma(s, 2);
                     let c = w * h + cy * cw + cx * 2;
-                    out[c] = q(u);
-                    out[c + 1] = q(v);
+                    out[c] = u;
+                    out[c + 1] = v;
                 }
             }
         }
@@ -246,4 +242,72 @@ pub fn to_rgba(
         }
     }
     Ok(f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// BT.601 limited range, in floats: what `from_rgba` approximates.
+    fn rgb_to_yuv(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
+        let y = 0.299 * r + 0.587 * g + 0.114 * b;
+        (
+            16.0 + y * (219.0 / 255.0),
+            128.0 + (b - y) / 1.772 * (224.0 / 255.0),
+            128.0 + (r - y) / 1.402 * (224.0 / 255.0),
+        )
+    }
+
+    #[test]
+    fn the_integer_encoder_is_within_a_step_of_the_float_matrix() {
+        // Every 8th level of each channel, in 2x2 blocks of two colours.
+        let levels: Vec<u8> = (0..=255).step_by(8).chain([255]).collect();
+        let mut f = Frame::new(
+            levels.len() as u32 * 2,
+            (levels.len() * levels.len()) as u32 * 2,
+        );
+        let w = f.width as usize;
+        let mut colours = Vec::new();
+        for (i, &r) in levels.iter().enumerate() {
+            for (j, &g) in levels.iter().enumerate() {
+                for (k, &b) in levels.iter().enumerate() {
+                    let (x, y) = (k * 2, (i * levels.len() + j) * 2);
+                    let other = [b, r, g];
+                    for (dx, dy, c) in [
+                        (0, 0, [r, g, b]),
+                        (1, 0, other),
+                        (0, 1, [r, g, b]),
+                        (1, 1, other),
+                    ] {
+                        let o = ((y + dy) * w + x + dx) * 4;
+                        f.rgba[o..o + 4].copy_from_slice(&[c[0], c[1], c[2], 255]);
+                    }
+                    colours.push((x, y, [r, g, b], other));
+                }
+            }
+        }
+        let yuv = |c: [u8; 3]| rgb_to_yuv(c[0] as f32, c[1] as f32, c[2] as f32);
+        let close = |got: u8, want: f32, what: &str| {
+            assert!(
+                (got as f32 - want).abs() <= 1.0,
+                "{what}: {got} against {want}"
+            );
+        };
+        let yuyv = from_rgba(PixelFormat::Yuyv, &f).unwrap();
+        let nv12 = from_rgba(PixelFormat::Nv12, &f).unwrap();
+        let h = f.height as usize;
+        for (x, y, a, b) in colours {
+            let (ya, ua, va) = yuv(a);
+            let (yb, ub, vb) = yuv(b);
+            let m = (y * w + x) * 2;
+            close(yuyv[m], ya, "YUYV Y0");
+            close(yuyv[m + 2], yb, "YUYV Y1");
+            close(yuyv[m + 1], (ua + ub) / 2.0, "YUYV U");
+            close(yuyv[m + 3], (va + vb) / 2.0, "YUYV V");
+            close(nv12[y * w + x], ya, "NV12 Y");
+            let c = w * h + (y / 2) * w + x;
+            close(nv12[c], (ua + ub) / 2.0, "NV12 U");
+            close(nv12[c + 1], (va + vb) / 2.0, "NV12 V");
+        }
+    }
 }
