@@ -382,3 +382,27 @@ fn the_demo_camera_renders_on_demand_and_counts_missed_slots() {
     assert!(s.dropped >= 9, "the slots passed while waiting: {s:?}");
     t.stop();
 }
+
+/// Just in time: against a consumer that takes a frame every 300 ms, the
+/// on-demand demo times its frame to be ready shortly before the next take,
+/// so a frame is about as old when taken as a webcam's newest (not the
+/// ~270 ms it would sit in the ring if rendered right after a take).
+#[test]
+fn the_demo_camera_makes_its_frame_just_in_time() {
+    use npr_ar::capture::demo::DemoCamera;
+    let cam = DemoCamera::new(160, 120, 20.0, true).unwrap();
+    let t = CaptureThread::start(Box::new(cam), 2, Duration::from_millis(5));
+    let mut ages = Vec::new();
+    for i in 0..10 {
+        std::thread::sleep(Duration::from_millis(300));
+        let f = t.ring.wait_newest(Duration::from_secs(5)).expect("a frame");
+        if i >= 3 {
+            ages.push(f.captured.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    t.stop();
+    ages.sort_by(f64::total_cmp);
+    let median = ages[ages.len() / 2];
+    eprintln!("frame ages at take, ms: {ages:?}");
+    assert!(median < 170.0, "median age {median:.0} ms: {ages:?}");
+}

@@ -54,6 +54,10 @@ pub struct DemoCamera {
     slot: u64,
     /// Slots that passed without a frame (the renderer had not taken the last).
     skipped: u64,
+    /// When the renderer is expected to take the next frame (on demand).
+    take_due: Option<Instant>,
+    /// Seconds to render and encode a frame, smoothed.
+    render_s: Option<f64>,
     /// The camera held still: every frame at time 0, fresh sensor noise.
     still: bool,
 }
@@ -248,6 +252,8 @@ impl DemoCamera {
             start: None,
             slot: 0,
             skipped: 0,
+            take_due: None,
+            render_s: None,
             format: None,
             still: false,
         })
@@ -391,6 +397,9 @@ impl LiveSource for DemoCamera {
     fn skipped(&self) -> u64 {
         self.skipped
     }
+    fn expect_take(&mut self, at: Instant) {
+        self.take_due = Some(at);
+    }
     fn next(&mut self) -> Result<CapturedFrame, SourceError> {
         if self.paced {
             // A sensor clock: frames on a fixed grid of periods; a slot
@@ -400,7 +409,14 @@ impl LiveSource for DemoCamera {
             let origin = *self.start.get_or_insert(now);
             let period = 1.0 / self.fps;
             let elapsed = now.duration_since(origin).as_secs_f64();
-            let slot = (self.slot + 1).max((elapsed / period).ceil() as u64);
+            let mut slot = (self.slot + 1).max((elapsed / period).ceil() as u64);
+            if let (Some(take), Some(render)) = (self.take_due.take(), self.render_s) {
+                // On demand: the latest slot whose frame is ready before the
+                // renderer comes for it, so that it is as fresh as a
+                // webcam's newest frame (3 ms to spare).
+                let ready = take.saturating_duration_since(origin).as_secs_f64() - render - 0.003;
+                slot = slot.max((ready / period).floor() as u64);
+            }
             self.skipped += slot - self.slot - 1;
             self.slot = slot;
             let due = origin + Duration::from_secs_f64(self.slot as f64 * period);
@@ -408,6 +424,10 @@ impl LiveSource for DemoCamera {
                 std::thread::sleep(due - now);
             }
         }
+        // Frame n shows the scene at n periods, whatever slots were skipped:
+        // sequence n has a known truth (tests compare tracked poses with
+        // it); behind a slow renderer the scene moves slower.
+        let started = Instant::now();
         let (frame, _, _) = self.render(self.frame)?;
         self.frame += 1;
         let pixels = match self.format.and_then(|f| Some((f, from_rgba(f, &frame)?))) {
@@ -419,6 +439,8 @@ impl LiveSource for DemoCamera {
             },
             None => Pixels::Rgba(frame),
         };
+        let took = started.elapsed().as_secs_f64();
+        self.render_s = Some(self.render_s.map_or(took, |r| 0.8 * r + 0.2 * took));
         Ok(CapturedFrame {
             pixels,
             captured: Instant::now(),

@@ -13,6 +13,8 @@ pub struct RingStats {
     pub taken: u64,
     /// Frames that were never taken (overwritten or skipped for a newer one).
     pub dropped: u64,
+    /// When a frame was last taken.
+    pub last_taken: Option<std::time::Instant>,
 }
 
 pub struct FrameRing<T> {
@@ -66,6 +68,7 @@ impl<T> FrameRing<T> {
         g.0.clear();
         g.1.dropped += older;
         g.1.taken += 1;
+        g.1.last_taken = Some(std::time::Instant::now());
         drop(g);
         self.taken.notify_all();
         Some(newest)

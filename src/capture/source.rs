@@ -111,6 +111,8 @@ pub trait LiveSource: Send {
     fn skipped(&self) -> u64 {
         0
     }
+    /// On demand: when the consumer is expected to take the next frame.
+    fn expect_take(&mut self, _at: Instant) {}
 }
 
 /// What the capture thread reports to the window and the log.
@@ -163,6 +165,7 @@ impl CaptureThread {
             .spawn(move || {
                 let mut open = opened;
                 let mut skipped = 0;
+                let mut cadence = Cadence::default();
                 if opened {
                     set(CaptureStatus::Running);
                 }
@@ -180,8 +183,13 @@ impl CaptureThread {
                             }
                         }
                     }
-                    if source.on_demand() && !r.wait_taken(Duration::from_millis(50)) {
-                        continue;
+                    if source.on_demand() {
+                        if !r.wait_taken(Duration::from_millis(50)) {
+                            continue;
+                        }
+                        if let Some(at) = cadence.next_take(r.stats().last_taken) {
+                            source.expect_take(at);
+                        }
                     }
                     match source.next() {
                         Ok(f) => {
@@ -232,6 +240,31 @@ impl CaptureThread {
 impl Drop for CaptureThread {
     fn drop(&mut self) {
         self.shutdown();
+    }
+}
+
+/// The consumer's rhythm, from the times it took frames: when it will take
+/// the next (an on-demand source makes that frame just in time).
+#[derive(Default)]
+struct Cadence {
+    last: Option<Instant>,
+    interval: Option<f64>,
+}
+
+impl Cadence {
+    fn next_take(&mut self, taken: Option<Instant>) -> Option<Instant> {
+        let taken = taken?;
+        if let Some(last) = self.last.filter(|l| *l != taken) {
+            // A pause (a second or more) says nothing about the rhythm.
+            let d = taken.duration_since(last).as_secs_f64();
+            if d < 1.0 {
+                self.interval = Some(self.interval.map_or(d, |i| 0.7 * i + 0.3 * d));
+            }
+        }
+        self.last = Some(taken);
+        // Early rather than late: intervals vary, and a consumer that finds
+        // nothing waits, where a webcam's ring would have a frame.
+        Some(taken + Duration::from_secs_f64(0.85 * self.interval?))
     }
 }
 
@@ -286,5 +319,8 @@ impl LiveSource for Unplugging {
     }
     fn skipped(&self) -> u64 {
         self.inner.skipped()
+    }
+    fn expect_take(&mut self, at: Instant) {
+        self.inner.expect_take(at)
     }
 }
