@@ -95,6 +95,12 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
     assert_eq!(s["frames"], 120);
     assert!(s["frame_ms"]["p50"].as_f64().unwrap() > 0.0);
     assert!(s["latency_ms"]["p99"].as_f64().unwrap() > 0.0);
+    // What the frame's CPU time is made of, per thread group (Linux /proc).
+    let cpu = &s["cpu_ms_per_frame"];
+    for group in ["capture", "tracking", "render thread"] {
+        assert!(cpu[group].as_f64().unwrap() > 0.0, "{group}: {cpu}");
+    }
+    assert!(o.stderr.contains("CPU per frame"), "{}", o.stderr);
     let passes: Vec<&str> = s["passes"]
         .as_array()
         .unwrap()

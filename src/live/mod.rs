@@ -8,6 +8,7 @@
 #![forbid(unsafe_code)]
 
 pub mod calibration;
+pub mod cpu;
 mod driver;
 mod events;
 pub mod keys;
@@ -495,6 +496,8 @@ struct App<'o> {
     /// Quit was asked for without a window (headless, `--keys-at`).
     quit: bool,
     started: Instant,
+    /// CPU time per thread group at the start (the summary's CPU per frame).
+    cpu_start: cpu::CpuSample,
 }
 
 /// The files a run writes, created at the start and committed when written.
@@ -740,6 +743,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         error: None,
         quit: false,
         started: Instant::now(),
+        cpu_start: cpu::CpuSample::now(),
     };
     let Some(event_loop) = event_loop else {
         // Headless: the loop without window events.

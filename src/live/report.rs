@@ -34,6 +34,8 @@ impl App<'_> {
         mut self,
         loop_error: Option<anyhow::Error>,
     ) -> Result<super::LiveSummary> {
+        // While the capture and tracking threads still run.
+        let cpu = super::cpu::CpuSample::now().per_frame_since(&self.cpu_start, self.frames);
         // Live parameter changes not yet saved go to --save-style.
         if self.tuner.edited && self.o.save_style.is_some() && self.error.is_none() {
             match self.save_style() {
@@ -131,6 +133,16 @@ impl App<'_> {
                 100.0 * s["share"].as_f64().unwrap_or(0.0)
             ));
         }
+        if !cpu.is_empty() {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            text.push_str(&format!(
+                "\nCPU per frame ({cores} cores, {:.1} ms of core time per frame at p50):",
+                cores as f64 * f50
+            ));
+            for (group, ms) in &cpu {
+                text.push_str(&format!(" {group} {ms:.2} ms;"));
+            }
+        }
         if let (Some((n, path)), Some(_)) = (&shot_at, &outputs.screenshot) {
             text.push_str(&format!(
                 "\n--screenshot-at {n} was not reached ({frames} frames); {path} was not written"
@@ -183,6 +195,7 @@ impl App<'_> {
                 "readback_bytes_per_frame": per_frame(counters.readback_bytes),
                 "barriers_per_frame": per_frame(counters.barriers),
                 "render_thread_cpu_ms": {"p50": c50, "p95": c95},
+                "cpu_ms_per_frame": cpu.iter().cloned().collect::<BTreeMap<String, f64>>(),
                 "screenshot": shot,
                 "outputs": streamed,
             });
