@@ -595,8 +595,7 @@ impl FilterChain {
                         in_picture = false;
                     }
                     let size = (t.width, t.height, t.stride);
-                    self.blocks[k]
-                        .record_buffers(ctx, pyramid, fr, ping, views, cur, size, stage)?;
+                    self.blocks[k].record_buffers(ctx, pyramid, fr, ping, views, cur, size)?;
                     cur = 1 - cur;
                 } else {
                     if !in_picture {
@@ -635,25 +634,7 @@ impl FilterChain {
             // A one-pass iteration reads its input as src_at: no copy.
             let copies_original = pass.step.filter.passes(&pass.step.params) > 1;
             match &t.storage {
-                Storage::Buffers { ping, .. } => {
-                    if pass.step.filter.original {
-                        if pass.subpass == 0 && copies_original {
-                            fr.buffer(&ping[cur], Access::TransferRead);
-                            fr.buffer(&ping[2], Access::TransferWrite);
-                            fr.rec().copy_buffer(&ping[cur], &ping[2], ping[2].size());
-                        }
-                        fr.buffer(&ping[2], Access::ComputeRead);
-                    }
-                    fr.buffer(&ping[cur], Access::ComputeRead);
-                    fr.buffer(&ping[other], Access::ComputeWrite);
-                    let rec = fr.rec();
-                    rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
-                    rec.push_constants(&self.layout, &push);
-                    rec.dispatch(
-                        t.width.div_ceil(BUFFER_BLOCK.0),
-                        t.height.div_ceil(BUFFER_BLOCK.1),
-                    );
-                }
+                Storage::Buffers { ping, .. } => self.dispatch_buffers(fr, t, ping, d, cur),
                 Storage::Images(ping) => {
                     if pass.step.filter.original {
                         if pass.subpass == 0 && copies_original {
@@ -690,6 +671,85 @@ impl FilterChain {
             fr.mark(format!("{stage} readback"), 0);
         }
         Ok(())
+    }
+
+    /// One dispatch of the compute-buffer path: target `cur` to 1 - cur.
+    fn dispatch_buffers(
+        &self,
+        fr: &mut FrameRecorder<'_, '_>,
+        t: &Targets,
+        ping: &[Buffer],
+        d: &Dispatch,
+        cur: usize,
+    ) {
+        let pass = &self.passes[d.pass];
+        let other = 1 - cur;
+        // A one-pass iteration reads its input as src_at: no copy.
+        let copies_original = pass.step.filter.passes(&pass.step.params) > 1;
+        if pass.step.filter.original {
+            if pass.subpass == 0 && copies_original {
+                fr.buffer(&ping[cur], Access::TransferRead);
+                fr.buffer(&ping[2], Access::TransferWrite);
+                fr.rec().copy_buffer(&ping[cur], &ping[2], ping[2].size());
+            }
+            fr.buffer(&ping[2], Access::ComputeRead);
+        }
+        fr.buffer(&ping[cur], Access::ComputeRead);
+        fr.buffer(&ping[other], Access::ComputeWrite);
+        let push = self.push_block(t, pass);
+        let rec = fr.rec();
+        rec.bind(&self.pipelines[d.pipeline], t.sets[cur]);
+        rec.push_constants(&self.layout, &push);
+        rec.dispatch(
+            t.width.div_ceil(BUFFER_BLOCK.0),
+            t.height.div_ceil(BUFFER_BLOCK.1),
+        );
+    }
+
+    /// Runs the chain on the compute-buffer path straight from `src`, a
+    /// packed `width`x`height` picture in this path's layout (a pyramid
+    /// block's small picture): a buffer copy in, no image on either side.
+    /// Returns the target that holds the result ([`FilterChain::packed_target`]),
+    /// or None where the chain needs its picture as an image (history
+    /// steps, blocks) or runs on another path: then use [`FilterChain::record`].
+    pub(super) fn record_packed(
+        &mut self,
+        ctx: &Context,
+        fr: &mut FrameRecorder<'_, '_>,
+        src: &Buffer,
+        width: u32,
+        height: u32,
+    ) -> Result<Option<usize>> {
+        let direct = self.path == ExecPath::ComputeBuffer
+            && self.histories.is_empty()
+            && self.blocks.is_empty();
+        if !direct || self.dispatches.is_empty() {
+            return Ok(None);
+        }
+        let slot = fr.slot();
+        self.prepare(ctx, slot, width, height)?;
+        let t = self.targets[slot].as_ref().expect("prepared");
+        let Storage::Buffers { ping, .. } = &t.storage else {
+            return Ok(None);
+        };
+        fr.buffer(src, Access::TransferRead);
+        fr.buffer(&ping[0], Access::TransferWrite);
+        fr.rec()
+            .copy_buffer(src, &ping[0], src.size().min(ping[0].size()));
+        let mut cur = 0;
+        for d in &self.dispatches {
+            self.dispatch_buffers(fr, t, ping, d, cur);
+            cur = 1 - cur;
+        }
+        Ok(Some(cur))
+    }
+
+    /// Target `k` of the frame slot's compute-buffer storage, and its texels.
+    pub(super) fn packed_target(&self, slot: usize, k: usize) -> Option<(&Buffer, &BufferView)> {
+        match &self.targets.get(slot)?.as_ref()?.storage {
+            Storage::Buffers { ping, views } => Some((&ping[k], &views[k])),
+            Storage::Images(_) => None,
+        }
     }
 
     /// Creates the slot's size-dependent resources.

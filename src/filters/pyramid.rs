@@ -6,8 +6,8 @@
 //! where the full frame has them while the block costs a quarter or a
 //! sixteenth of its full-resolution passes. On the compute-buffer path the
 //! two run on the chain's packed buffers (`glsl/pyramid/*_buffer.glsl`):
-//! there the picture stays in the chain, and only the small picture is
-//! copied to an image for the block's own chain.
+//! there the picture stays in the chain, and the block's own chain runs on
+//! the small packed picture.
 #![forbid(unsafe_code)]
 
 use super::chain::{FilterChain, FilterError, BUFFER_BLOCK};
@@ -86,21 +86,23 @@ impl PyramidPass {
 }
 
 /// The compute-buffer path's resources of one frame slot: the block's
-/// picture packed (down's output, then up's guide), an image of it for the
-/// block's own chain to filter, its result packed again, and the sets for
-/// either direction of the chain's ping-pong buffers.
+/// picture packed (down's output, the block's chain's input, then up's
+/// guide) and the sets for either direction of the chain's ping-pong
+/// buffers.
 struct BufferSlot {
     /// The chain's buffers these sets read and write (ids).
     ping: [u64; 2],
     width: u32,
     height: u32,
+    /// The block's picture: size and row pitch.
+    small: (u32, u32),
     small_stride: u32,
-    small: Image,
     packed: (Buffer, BufferView),
-    result: (Buffer, BufferView),
-    /// `down[k]` reads the chain's buffer k, `up[k]` writes buffer 1 - k.
+    /// `down[k]` reads the chain's buffer k.
     down: Vec<(DescriptorPool, vk::DescriptorSet)>,
-    up: Vec<(DescriptorPool, vk::DescriptorSet)>,
+    /// Up sets, made as first needed: (the chain's buffer k read, the id of
+    /// the block's chain's buffer holding its result, the set writing 1 - k).
+    up: Vec<(usize, u64, (DescriptorPool, vk::DescriptorSet))>,
 }
 
 /// One frame slot's low-resolution images and sets (for one picture).
@@ -267,36 +269,14 @@ impl Block {
             "pyramid picture (packed)",
             vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
         )?;
-        let result = packed(
-            "pyramid result (packed)",
-            vk::BufferUsageFlags::TRANSFER_DST,
-        )?;
-        let small = ctx.create_image(
-            "pyramid picture",
-            sw,
-            sh,
-            vk::Format::R8G8B8A8_UNORM,
-            PICTURE_USAGE,
-        )?;
         let mut down = Vec::new();
-        let mut up = Vec::new();
-        for k in 0..2 {
+        for view in &views[..2] {
             down.push(ctx.create_one_set(
                 "pyramid down (buffers)",
                 &layouts[0].0,
                 &[
-                    Binding::TexelBuffer(&views[k]),
+                    Binding::TexelBuffer(view),
                     Binding::StorageBuffer(&small_packed.0),
-                ],
-            )?);
-            up.push(ctx.create_one_set(
-                "pyramid up (buffers)",
-                &layouts[1].0,
-                &[
-                    Binding::TexelBuffer(&views[k]),
-                    Binding::StorageBuffer(&ping[1 - k]),
-                    Binding::TexelBuffer(&small_packed.1),
-                    Binding::TexelBuffer(&result.1),
                 ],
             )?);
         }
@@ -304,20 +284,18 @@ impl Block {
             ping: ids,
             width,
             height,
+            small: (sw, sh),
             small_stride,
-            small,
             packed: small_packed,
-            result,
             down,
-            up,
+            up: Vec::new(),
         });
         Ok(())
     }
 
     /// Records the block on the compute-buffer path: from the chain's
-    /// buffer `cur` (rows of `stride` pixels) into buffer 1 - cur. Only the
-    /// low-resolution picture is copied to an image and back, for the
-    /// block's own chain.
+    /// buffer `cur` (rows of `stride` pixels) into buffer 1 - cur, the
+    /// block's own chain on the low-resolution picture's buffer.
     #[allow(clippy::too_many_arguments)]
     pub fn record_buffers(
         &mut self,
@@ -328,13 +306,12 @@ impl Block {
         views: &[BufferView],
         cur: usize,
         (width, height, stride): (u32, u32, u32),
-        stage: &str,
     ) -> Result<(), FilterError> {
         let slot = fr.slot();
         self.prepare_buffers(ctx, pass, slot, ping, views, width, height)?;
         let s = self.buffer_slots[slot].as_ref().expect("prepared");
         let layouts = pass.buffer_passes(self.factor);
-        let (sw, sh) = (s.small.width, s.small.height);
+        let (sw, sh) = s.small;
         let push = |v: [u32; 7]| {
             let mut out = Vec::with_capacity(BUFFER_PUSH_BYTES as usize);
             for x in v.into_iter().chain([0]) {
@@ -353,21 +330,44 @@ impl Block {
             );
             rec.dispatch(sw.div_ceil(BUFFER_BLOCK.0), sh.div_ceil(BUFFER_BLOCK.1));
         }
-        fr.buffer(&s.packed.0, Access::TransferRead);
-        fr.image_discard(&s.small, Access::TransferWrite);
-        fr.rec()
-            .copy_buffer_to_image(&s.packed.0, &s.small, s.small_stride);
-        self.chain.record(ctx, fr, &s.small, stage)?;
-        fr.image(&s.small, Access::TransferRead);
-        fr.buffer(&s.result.0, Access::TransferWrite);
-        fr.rec()
-            .copy_image_to_buffer(&s.small, &s.result.0, s.small_stride);
+        let Block {
+            chain,
+            buffer_slots,
+            ..
+        } = self;
+        let s = buffer_slots[slot].as_mut().expect("prepared");
+        // The block's chain runs on the small packed picture itself.
+        let Some(k) = chain.record_packed(ctx, fr, &s.packed.0, sw, sh)? else {
+            return Err(FilterError::Unsupported(
+                "a reduced-resolution block's steps off the compute-buffer path".into(),
+            ));
+        };
+        let (result, texels) = chain.packed_target(slot, k).expect("recorded");
+        let key = (cur, result.id);
+        let i = match s.up.iter().position(|(c, id, _)| (*c, *id) == key) {
+            Some(i) => i,
+            None => {
+                let set = ctx.create_one_set(
+                    "pyramid up (buffers)",
+                    &layouts[1].0,
+                    &[
+                        Binding::TexelBuffer(&views[cur]),
+                        Binding::StorageBuffer(&ping[1 - cur]),
+                        Binding::TexelBuffer(&s.packed.1),
+                        Binding::TexelBuffer(texels),
+                    ],
+                )?;
+                s.up.push((cur, result.id, set));
+                s.up.len() - 1
+            }
+        };
+        let up_set = s.up[i].2 .1;
+        fr.buffer(result, Access::ComputeRead);
         fr.buffer(&ping[cur], Access::ComputeRead);
         fr.buffer(&s.packed.0, Access::ComputeRead);
-        fr.buffer(&s.result.0, Access::ComputeRead);
         fr.buffer(&ping[1 - cur], Access::ComputeWrite);
         let rec = fr.rec();
-        rec.bind(&layouts[1].1, s.up[cur].1);
+        rec.bind(&layouts[1].1, up_set);
         rec.push_constants(
             &layouts[1].0,
             &push([width, height, stride, self.factor, sw, sh, s.small_stride]),
