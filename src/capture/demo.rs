@@ -388,7 +388,7 @@ impl LiveSource for DemoCamera {
         self.start.get_or_insert_with(Instant::now);
         Ok(())
     }
-    /// Rendering a frame costs a core ~12-16 ms at 640x480; on demand the
+    /// Rendering a frame costs a core 8-12 ms at 640x480; on demand the
     /// scene renders what the renderer takes, and the slots it misses show
     /// as dropped frames, as a webcam's would.
     fn on_demand(&self) -> bool {
