@@ -630,12 +630,12 @@ impl FilterChain {
                 in_picture = false;
             }
             let other = 1 - cur;
-            let push = self.push_block(t, pass);
-            // A one-pass iteration reads its input as src_at: no copy.
-            let copies_original = pass.step.filter.passes(&pass.step.params) > 1;
             match &t.storage {
                 Storage::Buffers { ping, .. } => self.dispatch_buffers(fr, t, ping, d, cur),
                 Storage::Images(ping) => {
+                    let push = self.push_block(t, pass);
+                    // A one-pass iteration reads its input as src_at: no copy.
+                    let copies_original = pass.step.filter.passes(&pass.step.params) > 1;
                     if pass.step.filter.original {
                         if pass.subpass == 0 && copies_original {
                             fr.image(&ping[cur], Access::TransferRead);
@@ -711,7 +711,7 @@ impl FilterChain {
     /// block's small picture): a buffer copy in, no image on either side.
     /// Returns the target that holds the result ([`FilterChain::packed_target`]),
     /// or None where the chain needs its picture as an image (history
-    /// steps, blocks) or runs on another path: then use [`FilterChain::record`].
+    /// steps, blocks) or runs on another path (a block's chain never does).
     pub(super) fn record_packed(
         &mut self,
         ctx: &Context,
