@@ -14,36 +14,6 @@ vec4 orig_at(ivec2 q) { return packed_at(orig, q); }
 #include "../include/separable.glsl"
 
 #ifdef NPR_SEPARABLE
-// Pixels x .. x + BW - 1 of row y (in the image). A run inside the row
-// takes BW / 4 + 1 fetches: rows start on whole texels (the stride is a
-// multiple of 8), so the run's offset in its first texel is x & 3, the same
-// in every lane of a row of invocations, and picking the words is a select.
-// A run over the row's ends clamps pixel by pixel.
-void load_run(int x, int y, out vec4 v[BW]) {
-    if (x >= 0 && x + BW - 1 <= pc.size.x - 1) {
-        int t = (y * pc.stride + x) >> 2;
-        int s = x & 3;
-        uint w[BW + 4];
-        [[unroll]] for (int k = 0; k <= BW / 4; k++) {
-            // The last texel holds nothing of the run when s == 0 and may
-            // lie past the buffer's end: fetch a valid one instead.
-            uvec4 q = texelFetch(src, min(t + k, textureSize(src) - 1));
-            w[4 * k] = q.x;
-            w[4 * k + 1] = q.y;
-            w[4 * k + 2] = q.z;
-            w[4 * k + 3] = q.w;
-        }
-        [[unroll]] for (int k = 0; k < BW; k++) {
-            uint a = s == 0 ? w[k] : (s == 1 ? w[k + 1] : (s == 2 ? w[k + 2] : w[k + 3]));
-            v[k] = npr_unpack(a);
-        }
-    } else {
-        [[unroll]] for (int k = 0; k < BW; k++) {
-            v[k] = src_at(ivec2(x + k, y));
-        }
-    }
-}
-
 // The pixels x0 .. x0 + BW - 1 of row y, x0 a multiple of BW: two fetches.
 // The padding right of the image comes along unclamped; it only reaches
 // padding pixels of the output (a pass along y), which nothing reads.
@@ -58,9 +28,14 @@ void load_cols(int x0, int y, out vec4 v[BW]) {
     }
 }
 
-// A 1-D pass: per row, the taps of its BW pixels from runs of BW pixels
-// (a run along x shifted by the tap, or the row the tap lies on along y).
-void sep_block(ivec2 o, int d) {
+// A 1-D pass along x: per row, the taps at -i and +i of its BW pixels are
+// two runs of BW pixels that slide one pixel outwards a tap, so a tap
+// loads two pixels. Loading both runs anew took 2.1x (dog) and 1.7x
+// (bilateral) the instructions; a row's window loaded once with the taps
+// unrolled (the radius a pipeline constant) took 2.7x and 1.7x fewer
+// again, but compiled 3x longer, once per radius: a stall on every key
+// that changes sigma in `live`.
+void sep_block_x(ivec2 o) {
     int r = sep_radius();
     int last = pc.size.y - 1;
     for (int j = 0; j < BH; j++) {
@@ -68,6 +43,51 @@ void sep_block(ivec2 o, int d) {
         int yc = min(y, last);
         vec4 c[BW];
         load_cols(o.x, yc, c);
+        // Past the row's end the runs must hold its last pixel (they
+        // become the taps of the pixels before it), not the padding.
+        [[unroll]] for (int k = 1; k < BW; k++) {
+            if (o.x + k > pc.size.x - 1) {
+                c[k] = c[k - 1];
+            }
+        }
+        SepAcc a[BW];
+        [[unroll]] for (int k = 0; k < BW; k++) {
+            a[k] = sep_begin(ivec2(o.x + k, y), c[k]);
+        }
+        SepKernel kn = sep_kernel();
+        vec4 lo[BW] = c;
+        vec4 hi[BW] = c;
+        for (int i = 1; i <= r; i++) {
+            sep_next(kn);
+            [[unroll]] for (int k = BW - 1; k > 0; k--) {
+                lo[k] = lo[k - 1];
+            }
+            lo[0] = src_at(ivec2(o.x - i, yc));
+            [[unroll]] for (int k = 0; k < BW - 1; k++) {
+                hi[k] = hi[k + 1];
+            }
+            hi[BW - 1] = src_at(ivec2(o.x + BW - 1 + i, yc));
+            [[unroll]] for (int k = 0; k < BW; k++) {
+                sep_pair(a[k], kn, lo[k], hi[k]);
+            }
+        }
+        vec4 out_row[BW];
+        [[unroll]] for (int k = 0; k < BW; k++) {
+            out_row[k] = sep_end(ivec2(o.x + k, y), a[k], kn);
+        }
+        store_row(o.x, y, out_row);
+    }
+}
+
+// Along y: per row, the rows at -i and +i (two rows at a time, sharing
+// half the loads, took more instructions: twice the sums in registers).
+void sep_block_y(ivec2 o) {
+    int r = sep_radius();
+    int last = pc.size.y - 1;
+    for (int j = 0; j < BH; j++) {
+        int y = o.y + j;
+        vec4 c[BW];
+        load_cols(o.x, min(y, last), c);
         SepAcc a[BW];
         [[unroll]] for (int k = 0; k < BW; k++) {
             a[k] = sep_begin(ivec2(o.x + k, y), c[k]);
@@ -77,13 +97,8 @@ void sep_block(ivec2 o, int d) {
             sep_next(kn);
             vec4 lo[BW];
             vec4 hi[BW];
-            if (d == 1) {
-                load_run(o.x - i, yc, lo);
-                load_run(o.x + i, yc, hi);
-            } else {
-                load_cols(o.x, clamp(y - i, 0, last), lo);
-                load_cols(o.x, min(y + i, last), hi);
-            }
+            load_cols(o.x, clamp(y - i, 0, last), lo);
+            load_cols(o.x, min(y + i, last), hi);
             [[unroll]] for (int k = 0; k < BW; k++) {
                 sep_pair(a[k], kn, lo[k], hi[k]);
             }
@@ -102,8 +117,12 @@ void main() {
     ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(BW, BH);
 #ifdef NPR_SEPARABLE
     int d = sep_dir();
-    if (d != 0) {
-        sep_block(o, d);
+    if (d == 1) {
+        sep_block_x(o);
+        return;
+    }
+    if (d == 2) {
+        sep_block_y(o);
         return;
     }
 #endif
