@@ -254,10 +254,14 @@ impl FilterChain {
                 ],
                 vk::ShaderStageFlags::COMPUTE,
             ),
+            // Then input and iteration's input again, a pixel per texel
+            // (single-pixel fetches of sampling filters).
             ExecPath::ComputeBuffer => (
                 &[
                     vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                     vk::DescriptorType::STORAGE_BUFFER,
+                    vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                    vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                     vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                 ],
                 vk::ShaderStageFlags::COMPUTE,
@@ -780,7 +784,7 @@ impl FilterChain {
             let info = ctx.info();
             let padded =
                 stride as u64 * height.div_ceil(BUFFER_BLOCK.1) as u64 * BUFFER_BLOCK.1 as u64;
-            if padded / 4 > info.max_texel_buffer_elements as u64
+            if padded > info.max_texel_buffer_elements as u64
                 || padded * 4 > info.max_storage_buffer_range as u64
             {
                 return Err(FilterError::Unsupported(format!(
@@ -827,7 +831,7 @@ impl FilterChain {
                 (vk::DescriptorType::STORAGE_IMAGE, 2),
             ],
             ExecPath::ComputeBuffer => &[
-                (vk::DescriptorType::UNIFORM_TEXEL_BUFFER, 4),
+                (vk::DescriptorType::UNIFORM_TEXEL_BUFFER, 8),
                 (vk::DescriptorType::STORAGE_BUFFER, 2),
             ],
             ExecPath::Fragment => &[(vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 4)],
@@ -857,6 +861,15 @@ impl FilterChain {
                         vk::Format::R32G32B32A32_UINT,
                     )?);
                 }
+                // views[3 + k]: buffer k again, a pixel per texel. A lane
+                // fetching one pixel then loads a word, not four and a pick.
+                for k in 0..3 {
+                    views.push(ctx.create_texel_view(
+                        &format!("ping-pong buffer {k} pixels"),
+                        &ping[k],
+                        vk::Format::R32_UINT,
+                    )?);
+                }
                 for k in 0..2 {
                     t.sets.push(ctx.create_descriptor_set(
                         &format!("{k}->{}", 1 - k),
@@ -866,6 +879,8 @@ impl FilterChain {
                             Binding::TexelBuffer(&views[k]),
                             Binding::StorageBuffer(&ping[1 - k]),
                             Binding::TexelBuffer(&views[2]),
+                            Binding::TexelBuffer(&views[3 + k]),
+                            Binding::TexelBuffer(&views[5]),
                         ],
                     )?);
                 }
