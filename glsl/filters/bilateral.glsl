@@ -45,14 +45,19 @@ void sep_next(inout SepKernel k) {
     k.step *= k.grow;
 }
 
+// Each pixel's Lab decoded once, not once per tap.
+#define NPR_SEP_LOAD
+vec4 sep_load(vec4 v) {
+    return vec4(npr_lab_decode(v), 0.0);
+}
+
 SepAcc sep_begin(ivec2 p, vec4 centre) {
-    vec3 lc = npr_lab_decode(centre);
-    return SepAcc(lc, lc, 1.0);
+    return SepAcc(centre.xyz, centre.xyz, 1.0);
 }
 
 void sep_pair(inout SepAcc acc, SepKernel k, vec4 lo, vec4 hi) {
-    vec3 a = npr_lab_decode(lo);
-    vec3 b = npr_lab_decode(hi);
+    vec3 a = lo.xyz;
+    vec3 b = hi.xyz;
     vec3 da = a - acc.lc;
     vec3 db = b - acc.lc;
     float wa = k.g * exp(k.kr * dot(da, da));

@@ -169,12 +169,18 @@ vec2 dog_pair(vec4 e) {
     return pc.exact8 != 0 ? vec2(npr_decode16(e.rg), npr_decode16(e.ba)) : e.rg;
 }
 
+// Each pixel decoded once, not once per tap.
+#define NPR_SEP_LOAD
+vec4 sep_load(vec4 v) {
+    return vec4(dog_pair(v), 0.0, 0.0);
+}
+
 SepAcc sep_begin(ivec2 p, vec4 centre) {
-    return SepAcc(dog_pair(centre));
+    return SepAcc(centre.xy);
 }
 
 void sep_pair(inout SepAcc a, SepKernel k, vec4 lo, vec4 hi) {
-    a.sum += k.g * (dog_pair(lo) + dog_pair(hi));
+    a.sum += k.g * (lo.xy + hi.xy);
 }
 
 vec4 sep_end(ivec2 p, SepAcc a, SepKernel k) {

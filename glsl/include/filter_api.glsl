@@ -32,6 +32,9 @@
 //   struct SepAcc      a pixel's sums
 //   SepKernel sep_kernel()                  before tap 1
 //   void sep_next(inout SepKernel k)        on to tap i (i = 1 .. radius)
+//   vec4 sep_load(vec4 v)   optional (#define NPR_SEP_LOAD): a pixel of
+//                      the pass's input as sep_begin and sep_pair take it
+//                      (decoded), once per pixel loaded, not per tap
 //   SepAcc sep_begin(ivec2 p, vec4 centre)
 //   void sep_pair(inout SepAcc a, SepKernel k, vec4 lo, vec4 hi)
 //                      the taps at p - i dir and p + i dir

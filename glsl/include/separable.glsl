@@ -3,13 +3,17 @@
 // src_at. The packed-buffer path runs the same sep_* calls in the same
 // order, loading each row run once for the pixels of a row (its own main).
 #ifdef NPR_SEPARABLE
+#ifndef NPR_SEP_LOAD
+vec4 sep_load(vec4 v) { return v; }
+#endif
+
 vec4 sep_pixel(ivec2 p, ivec2 dir) {
-    SepAcc a = sep_begin(p, src_at(p));
+    SepAcc a = sep_begin(p, sep_load(src_at(p)));
     SepKernel k = sep_kernel();
     int r = sep_radius();
     for (int i = 1; i <= r; i++) {
         sep_next(k);
-        sep_pair(a, k, src_at(p - dir * i), src_at(p + dir * i));
+        sep_pair(a, k, sep_load(src_at(p - dir * i)), sep_load(src_at(p + dir * i)));
     }
     return sep_end(p, a, k);
 }

@@ -56,6 +56,7 @@ void sep_block_x(ivec2 o) {
         }
         SepAcc a[BW];
         [[unroll]] for (int k = 0; k < BW; k++) {
+            c[k] = sep_load(c[k]);
             a[k] = sep_begin(ivec2(o.x + k, y), c[k]);
         }
         SepKernel kn = sep_kernel();
@@ -66,11 +67,11 @@ void sep_block_x(ivec2 o) {
             [[unroll]] for (int k = BW - 1; k > 0; k--) {
                 lo[k] = lo[k - 1];
             }
-            lo[0] = src_at(ivec2(o.x - i, yc));
+            lo[0] = sep_load(src_at(ivec2(o.x - i, yc)));
             [[unroll]] for (int k = 0; k < BW - 1; k++) {
                 hi[k] = hi[k + 1];
             }
-            hi[BW - 1] = src_at(ivec2(o.x + BW - 1 + i, yc));
+            hi[BW - 1] = sep_load(src_at(ivec2(o.x + BW - 1 + i, yc)));
             [[unroll]] for (int k = 0; k < BW; k++) {
                 sep_pair(a[k], kn, lo[k], hi[k]);
             }
@@ -94,7 +95,7 @@ void sep_block_y(ivec2 o) {
         load_cols(o.x, min(y, last), c);
         SepAcc a[BW];
         [[unroll]] for (int k = 0; k < BW; k++) {
-            a[k] = sep_begin(ivec2(o.x + k, y), c[k]);
+            a[k] = sep_begin(ivec2(o.x + k, y), sep_load(c[k]));
         }
         SepKernel kn = sep_kernel();
         for (int i = 1; i <= r; i++) {
@@ -104,7 +105,7 @@ void sep_block_y(ivec2 o) {
             load_cols(o.x, clamp(y - i, 0, last), lo);
             load_cols(o.x, min(y + i, last), hi);
             [[unroll]] for (int k = 0; k < BW; k++) {
-                sep_pair(a[k], kn, lo[k], hi[k]);
+                sep_pair(a[k], kn, sep_load(lo[k]), sep_load(hi[k]));
             }
         }
         vec4 out_row[BW];
