@@ -863,10 +863,10 @@ impl FilterChain {
                 }
                 // views[3 + k]: buffer k again, a pixel per texel. A lane
                 // fetching one pixel then loads a word, not four and a pick.
-                for k in 0..3 {
+                for (k, buffer) in ping.iter().enumerate() {
                     views.push(ctx.create_texel_view(
                         &format!("ping-pong buffer {k} pixels"),
-                        &ping[k],
+                        buffer,
                         vk::Format::R32_UINT,
                     )?);
                 }
