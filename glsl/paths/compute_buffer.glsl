@@ -3,12 +3,12 @@
 #include "../include/buffer_io.glsl"
 #ifdef NPR_SAMPLE
 // The pass's input and the step's input (sampling filters that declare
-// `original`) as views of a pixel per texel (R32_UINT; binding 2 is the
-// step's input four pixels per texel, unused here): a lane fetching one
-// pixel loads one word. Fetching its four-pixel texel and picking one
-// took kuwahara 12% more instructions and 1.3x the time at 640x480.
-layout(set = 0, binding = 3) uniform usamplerBuffer src_px;
-layout(set = 0, binding = 4) uniform usamplerBuffer orig_px;
+// `original`) as views of a pixel per texel (R32_UINT): a lane fetching
+// one pixel loads one word. Fetching its four-pixel texel (binding 0's
+// view) and picking one took kuwahara 12% more instructions and 1.3x the
+// time at 640x480.
+layout(set = 0, binding = 2) uniform usamplerBuffer src_px;
+layout(set = 0, binding = 3) uniform usamplerBuffer orig_px;
 vec4 packed_at(usamplerBuffer b, ivec2 q) {
     q = clamp(q, ivec2(0), pc.size - 1);
     return npr_unpack(texelFetch(b, q.y * pc.stride + q.x).x);

@@ -254,13 +254,13 @@ impl FilterChain {
                 ],
                 vk::ShaderStageFlags::COMPUTE,
             ),
-            // Then input and iteration's input again, a pixel per texel
-            // (single-pixel fetches of sampling filters).
+            // Input (four pixels per texel), output, then input and the
+            // iteration's input a pixel per texel (single-pixel fetches of
+            // sampling filters).
             ExecPath::ComputeBuffer => (
                 &[
                     vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                     vk::DescriptorType::STORAGE_BUFFER,
-                    vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                     vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                     vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
                 ],
@@ -831,7 +831,7 @@ impl FilterChain {
                 (vk::DescriptorType::STORAGE_IMAGE, 2),
             ],
             ExecPath::ComputeBuffer => &[
-                (vk::DescriptorType::UNIFORM_TEXEL_BUFFER, 8),
+                (vk::DescriptorType::UNIFORM_TEXEL_BUFFER, 6),
                 (vk::DescriptorType::STORAGE_BUFFER, 2),
             ],
             ExecPath::Fragment => &[(vk::DescriptorType::COMBINED_IMAGE_SAMPLER, 4)],
@@ -855,14 +855,18 @@ impl FilterChain {
                         usage,
                         MemoryLocation::GpuOnly,
                     )?);
+                }
+                // views[k]: ping-pong buffer k, four pixels per texel (the
+                // rows the passes load). views[2 + k]: buffer k, a pixel per
+                // texel: a lane fetching one pixel loads a word, not four
+                // and a pick.
+                for (k, buffer) in ping[..2].iter().enumerate() {
                     views.push(ctx.create_texel_view(
                         &format!("ping-pong buffer {k} texels"),
-                        &ping[k],
+                        buffer,
                         vk::Format::R32G32B32A32_UINT,
                     )?);
                 }
-                // views[3 + k]: buffer k again, a pixel per texel. A lane
-                // fetching one pixel then loads a word, not four and a pick.
                 for (k, buffer) in ping.iter().enumerate() {
                     views.push(ctx.create_texel_view(
                         &format!("ping-pong buffer {k} pixels"),
@@ -878,9 +882,8 @@ impl FilterChain {
                         &[
                             Binding::TexelBuffer(&views[k]),
                             Binding::StorageBuffer(&ping[1 - k]),
-                            Binding::TexelBuffer(&views[2]),
-                            Binding::TexelBuffer(&views[3 + k]),
-                            Binding::TexelBuffer(&views[5]),
+                            Binding::TexelBuffer(&views[2 + k]),
+                            Binding::TexelBuffer(&views[4]),
                         ],
                     )?);
                 }
