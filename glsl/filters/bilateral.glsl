@@ -51,6 +51,15 @@ vec4 sep_load(vec4 v) {
     return vec4(npr_lab_decode(v), 0.0);
 }
 
+// The same from a packed pixel, in both passes (mask 3; packed buffers are
+// 8-bit, exact8): L's 16 bits and a, b straight from its bytes, not
+// through 8-bit floats.
+#define NPR_SEP_LOAD_WORD 3
+vec4 sep_load_word(uint w) {
+    return vec4(npr_word16(w) * 100.0, float((w >> 16u) & 0xFFu) - 128.0, float(w >> 24u) - 128.0,
+                0.0);
+}
+
 SepAcc sep_begin(ivec2 p, vec4 centre) {
     return SepAcc(centre.xyz, centre.xyz, 1.0);
 }

@@ -175,6 +175,18 @@ vec4 sep_load(vec4 v) {
     return vec4(dog_pair(v), 0.0, 0.0);
 }
 
+// On packed buffers pass 1 (along x: mask 1) takes the lightness straight
+// from a pixel's bytes, not through 8-bit floats. Pass 2 keeps sep_load:
+// decoding its two blurs from words there (163 -> 109 instructions a
+// pixel) put a few pixels of 640x480 one step apart from the other paths
+// (the same integers and one multiply each; the compiler's handling of
+// the sums around them must differ), and the paths give the same bytes.
+#define NPR_SEP_LOAD_WORD 1
+vec4 sep_load_word(uint w) {
+    float l = npr_word16(w);
+    return vec4(l, l, 0.0, 0.0);
+}
+
 SepAcc sep_begin(ivec2 p, vec4 centre) {
     return SepAcc(centre.xy);
 }

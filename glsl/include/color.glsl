@@ -57,6 +57,11 @@ float npr_decode16(vec2 e) {
     vec2 b = floor(e * 255.0 + 0.5);
     return (b.x * 256.0 + b.y) * (1.0 / 65535.0);
 }
+// The same from the first two bytes of a packed pixel (packed buffers),
+// without the 8-bit floats.
+float npr_word16(uint w) {
+    return float(((w & 0xFFu) << 8u) | ((w >> 8u) & 0xFFu)) * (1.0 / 65535.0);
+}
 
 // Lab in an intermediate: with 8-bit targets L at 16 bits (r, g) and a, b
 // in whole units (b, a channels, offset 128); plain floats otherwise.

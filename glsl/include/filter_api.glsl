@@ -35,6 +35,12 @@
 //   vec4 sep_load(vec4 v)   optional (#define NPR_SEP_LOAD): a pixel of
 //                      the pass's input as sep_begin and sep_pair take it
 //                      (decoded), once per pixel loaded, not per tap
+//   vec4 sep_load_word(uint w)   optional, packed buffers only: the same
+//                      from the pixel's packed RGBA8 word (bytes r, g, b, a
+//                      from the low end), skipping the 8-bit floats; it
+//                      must give sep_load's bits. `#define
+//                      NPR_SEP_LOAD_WORD m` names the passes that use it
+//                      (m: 1 along x, 2 along y, 3 both)
 //   SepAcc sep_begin(ivec2 p, vec4 centre)
 //   void sep_pair(inout SepAcc a, SepKernel k, vec4 lo, vec4 hi)
 //                      the taps at p - i dir and p + i dir

@@ -18,18 +18,43 @@ vec4 orig_at(ivec2 q) { return packed_at(orig_px, q); }
 #include "../include/separable.glsl"
 
 #ifdef NPR_SEPARABLE
+// A pixel of the pass's input from its packed word: the filter's
+// sep_load_word in the passes its NPR_SEP_LOAD_WORD mask names (1: along
+// x, 2: along y), else sep_load of the unpacked floats.
+#ifndef NPR_SEP_LOAD_WORD
+#define NPR_SEP_LOAD_WORD 0
+#endif
+#if (NPR_SEP_LOAD_WORD & 1) != 0
+vec4 sep_word_x(uint w) { return sep_load_word(w); }
+#else
+vec4 sep_word_x(uint w) { return sep_load(npr_unpack(w)); }
+#endif
 // The pixels x0 .. x0 + BW - 1 of row y, x0 a multiple of BW: two fetches.
 // The padding right of the image comes along unclamped; it only reaches
 // padding pixels of the output (a pass along y), which nothing reads.
-void load_cols(int x0, int y, out vec4 v[BW]) {
+void load_cols(int x0, int y, out uint v[BW]) {
     int t = (y * pc.stride + x0) >> 2;
     [[unroll]] for (int k = 0; k < BW / 4; k++) {
         uvec4 q = texelFetch(src, t + k);
-        v[4 * k] = npr_unpack(q.x);
-        v[4 * k + 1] = npr_unpack(q.y);
-        v[4 * k + 2] = npr_unpack(q.z);
-        v[4 * k + 3] = npr_unpack(q.w);
+        v[4 * k] = q.x;
+        v[4 * k + 1] = q.y;
+        v[4 * k + 2] = q.z;
+        v[4 * k + 3] = q.w;
     }
+}
+
+// The same unpacked, for a pass along y that decodes floats.
+void load_cols4(int x0, int y, out vec4 v[BW]) {
+    uint w[BW];
+    load_cols(x0, y, w);
+    [[unroll]] for (int k = 0; k < BW; k++) {
+        v[k] = npr_unpack(w[k]);
+    }
+}
+
+uint word_at(ivec2 q) {
+    q = clamp(q, ivec2(0), pc.size - 1);
+    return texelFetch(src_px, q.y * pc.stride + q.x).x;
 }
 
 // A 1-D pass along x: per row, the taps at -i and +i of its BW pixels are
@@ -45,18 +70,19 @@ void sep_block_x(ivec2 o) {
     for (int j = 0; j < BH; j++) {
         int y = o.y + j;
         int yc = min(y, last);
-        vec4 c[BW];
-        load_cols(o.x, yc, c);
+        uint w[BW];
+        load_cols(o.x, yc, w);
         // Past the row's end the runs must hold its last pixel (they
         // become the taps of the pixels before it), not the padding.
         [[unroll]] for (int k = 1; k < BW; k++) {
             if (o.x + k > pc.size.x - 1) {
-                c[k] = c[k - 1];
+                w[k] = w[k - 1];
             }
         }
         SepAcc a[BW];
+        vec4 c[BW];
         [[unroll]] for (int k = 0; k < BW; k++) {
-            c[k] = sep_load(c[k]);
+            c[k] = sep_word_x(w[k]);
             a[k] = sep_begin(ivec2(o.x + k, y), c[k]);
         }
         SepKernel kn = sep_kernel();
@@ -67,11 +93,11 @@ void sep_block_x(ivec2 o) {
             [[unroll]] for (int k = BW - 1; k > 0; k--) {
                 lo[k] = lo[k - 1];
             }
-            lo[0] = sep_load(src_at(ivec2(o.x - i, yc)));
+            lo[0] = sep_word_x(word_at(ivec2(o.x - i, yc)));
             [[unroll]] for (int k = 0; k < BW - 1; k++) {
                 hi[k] = hi[k + 1];
             }
-            hi[BW - 1] = sep_load(src_at(ivec2(o.x + BW - 1 + i, yc)));
+            hi[BW - 1] = sep_word_x(word_at(ivec2(o.x + BW - 1 + i, yc)));
             [[unroll]] for (int k = 0; k < BW; k++) {
                 sep_pair(a[k], kn, lo[k], hi[k]);
             }
@@ -91,21 +117,35 @@ void sep_block_y(ivec2 o) {
     int last = pc.size.y - 1;
     for (int j = 0; j < BH; j++) {
         int y = o.y + j;
-        vec4 c[BW];
+#if (NPR_SEP_LOAD_WORD & 2) != 0
+        uint c[BW];
         load_cols(o.x, min(y, last), c);
+#define SEP_Y(v) sep_load_word(v)
+#else
+        vec4 c[BW];
+        load_cols4(o.x, min(y, last), c);
+#define SEP_Y(v) sep_load(v)
+#endif
         SepAcc a[BW];
         [[unroll]] for (int k = 0; k < BW; k++) {
-            a[k] = sep_begin(ivec2(o.x + k, y), sep_load(c[k]));
+            a[k] = sep_begin(ivec2(o.x + k, y), SEP_Y(c[k]));
         }
         SepKernel kn = sep_kernel();
         for (int i = 1; i <= r; i++) {
             sep_next(kn);
-            vec4 lo[BW];
-            vec4 hi[BW];
+#if (NPR_SEP_LOAD_WORD & 2) != 0
+            uint lo[BW];
+            uint hi[BW];
             load_cols(o.x, clamp(y - i, 0, last), lo);
             load_cols(o.x, min(y + i, last), hi);
+#else
+            vec4 lo[BW];
+            vec4 hi[BW];
+            load_cols4(o.x, clamp(y - i, 0, last), lo);
+            load_cols4(o.x, min(y + i, last), hi);
+#endif
             [[unroll]] for (int k = 0; k < BW; k++) {
-                sep_pair(a[k], kn, sep_load(lo[k]), sep_load(hi[k]));
+                sep_pair(a[k], kn, SEP_Y(lo[k]), SEP_Y(hi[k]));
             }
         }
         vec4 out_row[BW];
