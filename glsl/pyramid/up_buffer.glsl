@@ -13,6 +13,8 @@ layout(push_constant) uniform Params {
     int small_stride;
 } pc;
 #include "../include/buffer_io.glsl"
+// The low-resolution guide and result as views of a pixel per texel
+// (R32_UINT): a cell is one word, not a four-pixel texel and a pick.
 layout(set = 0, binding = 2) uniform usamplerBuffer guide;
 layout(set = 0, binding = 3) uniform usamplerBuffer small;
 
@@ -48,8 +50,8 @@ void main() {
             } else {
                 [[unroll]] for (int k = 0; k < CX; k++) {
                     int a = r0 + cells[k];
-                    g0[k] = npr_unpack(texelFetch(guide, a >> 2)[a & 3]).rgb;
-                    s0[k] = npr_unpack(texelFetch(small, a >> 2)[a & 3]).rgb;
+                    g0[k] = npr_unpack(texelFetch(guide, a).x).rgb;
+                    s0[k] = npr_unpack(texelFetch(small, a).x).rgb;
                 }
             }
             have0 = r0;
@@ -57,8 +59,8 @@ void main() {
         if (r1 != have1) {
             [[unroll]] for (int k = 0; k < CX; k++) {
                 int b = r1 + cells[k];
-                g1[k] = npr_unpack(texelFetch(guide, b >> 2)[b & 3]).rgb;
-                s1[k] = npr_unpack(texelFetch(small, b >> 2)[b & 3]).rgb;
+                g1[k] = npr_unpack(texelFetch(guide, b).x).rgb;
+                s1[k] = npr_unpack(texelFetch(small, b).x).rgb;
             }
             have1 = r1;
         }

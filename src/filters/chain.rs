@@ -748,10 +748,11 @@ impl FilterChain {
         Ok(Some(cur))
     }
 
-    /// Target `k` of the frame slot's compute-buffer storage, and its texels.
+    /// Target `k` of the frame slot's compute-buffer storage, and its view of
+    /// a pixel per texel (R32_UINT).
     pub(super) fn packed_target(&self, slot: usize, k: usize) -> Option<(&Buffer, &BufferView)> {
         match &self.targets.get(slot)?.as_ref()?.storage {
-            Storage::Buffers { ping, views } => Some((&ping[k], &views[k])),
+            Storage::Buffers { ping, views } => Some((&ping[k], &views[2 + k])),
             Storage::Images(_) => None,
         }
     }

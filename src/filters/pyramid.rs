@@ -262,7 +262,8 @@ impl Block {
             |name: &str, usage: vk::BufferUsageFlags| -> gpu::Result<(Buffer, BufferView)> {
                 let usage = usage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
                 let b = ctx.create_buffer(name, bytes, usage, MemoryLocation::GpuOnly)?;
-                let v = ctx.create_texel_view(name, &b, vk::Format::R32G32B32A32_UINT)?;
+                // A pixel per texel: the way up fetches single cells.
+                let v = ctx.create_texel_view(name, &b, vk::Format::R32_UINT)?;
                 Ok((b, v))
             };
         let small_packed = packed(
@@ -342,7 +343,7 @@ impl Block {
                 "a reduced-resolution block's steps off the compute-buffer path".into(),
             ));
         };
-        let (result, texels) = chain.packed_target(slot, k).expect("recorded");
+        let (result, pixels) = chain.packed_target(slot, k).expect("recorded");
         let key = (cur, result.id);
         let i = match s.up.iter().position(|(c, id, _)| (*c, *id) == key) {
             Some(i) => i,
@@ -354,7 +355,7 @@ impl Block {
                         Binding::TexelBuffer(&views[cur]),
                         Binding::StorageBuffer(&ping[1 - cur]),
                         Binding::TexelBuffer(&s.packed.1),
-                        Binding::TexelBuffer(texels),
+                        Binding::TexelBuffer(pixels),
                     ],
                 )?;
                 s.up.push((cur, result.id, set));
