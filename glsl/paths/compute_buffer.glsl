@@ -29,6 +29,11 @@ vec4 sep_word_x(uint w) { return sep_load_word(w); }
 #else
 vec4 sep_word_x(uint w) { return sep_load(npr_unpack(w)); }
 #endif
+#if (NPR_SEP_LOAD_WORD & 2) != 0
+vec4 sep_word_y(uint w) { return sep_load_word(w); }
+#else
+vec4 sep_word_y(uint w) { return sep_load(npr_unpack(w)); }
+#endif
 // The pixels x0 .. x0 + BW - 1 of row y, x0 a multiple of BW: two fetches.
 // The padding right of the image comes along unclamped; it only reaches
 // padding pixels of the output (a pass along y), which nothing reads.
@@ -40,15 +45,6 @@ void load_cols(int x0, int y, out uint v[BW]) {
         v[4 * k + 1] = q.y;
         v[4 * k + 2] = q.z;
         v[4 * k + 3] = q.w;
-    }
-}
-
-// The same unpacked, for a pass along y that decodes floats.
-void load_cols4(int x0, int y, out vec4 v[BW]) {
-    uint w[BW];
-    load_cols(x0, y, w);
-    [[unroll]] for (int k = 0; k < BW; k++) {
-        v[k] = npr_unpack(w[k]);
     }
 }
 
@@ -117,35 +113,21 @@ void sep_block_y(ivec2 o) {
     int last = pc.size.y - 1;
     for (int j = 0; j < BH; j++) {
         int y = o.y + j;
-#if (NPR_SEP_LOAD_WORD & 2) != 0
         uint c[BW];
         load_cols(o.x, min(y, last), c);
-#define SEP_Y(v) sep_load_word(v)
-#else
-        vec4 c[BW];
-        load_cols4(o.x, min(y, last), c);
-#define SEP_Y(v) sep_load(v)
-#endif
         SepAcc a[BW];
         [[unroll]] for (int k = 0; k < BW; k++) {
-            a[k] = sep_begin(ivec2(o.x + k, y), SEP_Y(c[k]));
+            a[k] = sep_begin(ivec2(o.x + k, y), sep_word_y(c[k]));
         }
         SepKernel kn = sep_kernel();
         for (int i = 1; i <= r; i++) {
             sep_next(kn);
-#if (NPR_SEP_LOAD_WORD & 2) != 0
             uint lo[BW];
             uint hi[BW];
             load_cols(o.x, clamp(y - i, 0, last), lo);
             load_cols(o.x, min(y + i, last), hi);
-#else
-            vec4 lo[BW];
-            vec4 hi[BW];
-            load_cols4(o.x, clamp(y - i, 0, last), lo);
-            load_cols4(o.x, min(y + i, last), hi);
-#endif
             [[unroll]] for (int k = 0; k < BW; k++) {
-                sep_pair(a[k], kn, SEP_Y(lo[k]), SEP_Y(hi[k]));
+                sep_pair(a[k], kn, sep_word_y(lo[k]), sep_word_y(hi[k]));
             }
         }
         vec4 out_row[BW];
