@@ -7,7 +7,10 @@ vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
     vec3 gy = 2.0 * (t.rgb - b.rgb) + tl.rgb + tr.rgb - bl.rgb - br.rgb;
     vec3 s = abs(gx) + abs(gy);
     float g = 0.3 * s.r + 0.59 * s.g + 0.11 * s.b;
-    if (g >= P(0)) {
+    // On 8-bit pixels g lies on a grid of 1/25500; half a step of slack
+    // decides a tie (g exactly at the threshold) as "at" however the sum
+    // rounds (lavapipe and the CPU reference once put a tie either side).
+    if (g >= P(0) - 0.5 / 25500.0) {
         return vec4(0.0, 0.0, 0.0, c.a);
     }
     int background = int(P(1));

@@ -101,7 +101,7 @@ pub fn sobel(n: &[Px; 9], x: u32, y: u32, threshold: f32, background: u32) -> Px
         s[k] = gx.abs() + gy.abs();
     }
     let g = 0.3 * s[0] + 0.59 * s[1] + 0.11 * s[2];
-    if g >= threshold {
+    if g >= threshold - 0.5 / 25500.0 {
         return [0.0, 0.0, 0.0, c[3]];
     }
     match background {
