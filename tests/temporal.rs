@@ -71,11 +71,12 @@ fn temporal_matches_its_reference_on_every_path() {
             for (i, (a, e)) in actual.iter().zip(&expected).enumerate() {
                 let d = diff(a, e);
                 let fraction = d.differing_pixels as f64 / d.pixels as f64;
-                // Half-float histories (lavapipe truncates to half, as the
-                // reference does): a rounding step may still fall either
-                // side. Measured: max 1 on at most 0.3% of pixels.
+                // The histories round to unorm16 as the reference does; a
+                // float sum an ulp apart may still put a rounding step
+                // either side. Measured: max 1 on at most 2 of 307,200
+                // pixels (the rgba16f histories before: 0.3%).
                 eprintln!("{path:?} frame {i}: {d:?}");
-                if d.max > 1 || fraction > 0.005 {
+                if d.max > 1 || fraction > 0.001 {
                     dump_failure(&format!("temporal-{path:?}-{i}"), a, e);
                     panic!("{toml} frame {i} on {path:?}: {d:?}");
                 }

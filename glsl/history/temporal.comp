@@ -13,66 +13,162 @@
 // average and a slow drift (exposure) is followed, not frozen.
 //
 // The input history is read at neighbours, so it is double-buffered by
-// frame parity (read one, write the other); the output history is read and
-// written only at its own pixel. Histories are rgba16f: a running average
-// in 8 bits would stall a level or two off.
+// frame parity (read one, write the other), and so is the output history.
+// Histories keep 16 bits a channel (a running average in 8 bits would stall
+// a level or two off) as unorm16 rounded to nearest, in buffers: lavapipe's
+// image loads and rgba16f conversions cost more than the blend (223
+// instructions a pixel with rgba16f images). Reads fetch R32G32B32A32_UINT
+// texels (the chain's input: four packed RGBA8 pixels; a history: two
+// pixels of red | green << 16 and blue); stores write a texel's worth.
+// Rows of both are `stride` pixels, a multiple of SW, so an invocation's
+// pixels start a texel.
 // One invocation does a row of SW pixels: the 3x3 sums share the
-// (SW + 2) x 3 differences it loads once (image loads are what lavapipe
-// makes expensive), added in the per-pixel order (dy, then dx).
+// (SW + 2) x 3 differences it loads once, added in the per-pixel order
+// (dy, then dx).
 layout(local_size_x = 16, local_size_y = 16) in;
 const int SW = 8;
 
 layout(rgba8, binding = 0) uniform image2D picture;
-layout(rgba8, binding = 1) uniform readonly image2D chain_input;
-layout(rgba16f, binding = 2) uniform readonly image2D input_history;
-layout(rgba16f, binding = 3) uniform writeonly image2D input_history_next;
-layout(rgba16f, binding = 4) uniform image2D output_history;
+layout(binding = 1) uniform usamplerBuffer chain_input;
+layout(binding = 2) uniform usamplerBuffer input_history;
+layout(std430, binding = 3) writeonly buffer InputHistoryNext {
+    uvec4 input_history_next[];
+};
+layout(binding = 4) uniform usamplerBuffer output_history;
+layout(std430, binding = 5) writeonly buffer OutputHistoryNext {
+    uvec4 output_history_next[];
+};
 
 layout(push_constant) uniform Params {
     ivec2 size;
+    // Pixels a row in the chain's input and the histories.
+    int stride;
     // 0 on the first frame (and after a resize): no history yet.
     int primed;
     float strength;
     float threshold;
 } pc;
 
+// Signed conversions both ways: float-to-unsigned is slow on x86.
+uvec2 pack16(vec3 c) {
+    ivec3 q = ivec3(c * 65535.0 + 0.5);
+    return uvec2(uint(q.r) | (uint(q.g) << 16u), uint(q.b));
+}
+
+vec3 unpack16(uvec2 w) {
+    return vec3(ivec3(int(w.x & 0xFFFFu), int(w.x >> 16u), int(w.y))) * (1.0 / 65535.0);
+}
+
+vec3 unpack_rgb8(uint v) {
+    return vec3(ivec3((uvec3(v) >> uvec3(0u, 8u, 16u)) & 0xFFu)) * (1.0 / 255.0);
+}
+
+// Pixels x0 - 1 .. x0 + SW of row y, clamped to the image: the chain's
+// input in `c`, the input history in `h`.
+void load_rows(int x0, int y, out vec3 c[SW + 2], out vec3 h[SW + 2]) {
+    int row = y * pc.stride;
+    int last = row + pc.stride - 1;
+    int ci = (row + x0) / 4;
+    uvec4 cl = texelFetch(chain_input, max(ci - 1, row / 4));
+    uvec4 cr = texelFetch(chain_input, min(ci + SW / 4, last / 4));
+    c[0] = unpack_rgb8(cl.w);
+    c[SW + 1] = unpack_rgb8(cr.x);
+    [[unroll]] for (int k = 0; k < SW / 4; k++) {
+        uvec4 t = texelFetch(chain_input, ci + k);
+        c[1 + 4 * k] = unpack_rgb8(t.x);
+        c[2 + 4 * k] = unpack_rgb8(t.y);
+        c[3 + 4 * k] = unpack_rgb8(t.z);
+        c[4 + 4 * k] = unpack_rgb8(t.w);
+    }
+    int hi = (row + x0) / 2;
+    uvec4 hl = texelFetch(input_history, max(hi - 1, row / 2));
+    uvec4 hr = texelFetch(input_history, min(hi + SW / 2, last / 2));
+    h[0] = unpack16(hl.zw);
+    h[SW + 1] = unpack16(hr.xy);
+    [[unroll]] for (int k = 0; k < SW / 2; k++) {
+        uvec4 t = texelFetch(input_history, hi + k);
+        h[1 + 2 * k] = unpack16(t.xy);
+        h[2 + 2 * k] = unpack16(t.zw);
+    }
+    // Clamp at the edges: pixel 0 stands for -1, the last for those past it.
+    if (x0 == 0) {
+        c[0] = c[1];
+        h[0] = h[1];
+    }
+    [[unroll]] for (int i = 1; i < SW + 2; i++) {
+        if (x0 - 1 + i > pc.size.x - 1) {
+            c[i] = c[i - 1];
+            h[i] = h[i - 1];
+        }
+    }
+}
+
+// Stores SW history pixels of row y from x0.
+void store_input_history(int x0, int y, vec3 v[SW]) {
+    int base = (y * pc.stride + x0) / 2;
+    [[unroll]] for (int k = 0; k < SW / 2; k++) {
+        input_history_next[base + k] = uvec4(pack16(v[2 * k]), pack16(v[2 * k + 1]));
+    }
+}
+
+void store_output_history(int x0, int y, vec3 v[SW]) {
+    int base = (y * pc.stride + x0) / 2;
+    [[unroll]] for (int k = 0; k < SW / 2; k++) {
+        output_history_next[base + k] = uvec4(pack16(v[2 * k]), pack16(v[2 * k + 1]));
+    }
+}
+
 void main() {
     ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(SW, 1);
     if (o.x >= pc.size.x || o.y >= pc.size.y) {
         return;
     }
+    vec3 now[SW];
+    float alpha[SW];
+    [[unroll]] for (int k = 0; k < SW; k++) {
+        // Past the right edge: the last pixel (the histories' padding).
+        vec4 v = imageLoad(picture, ivec2(min(o.x + k, pc.size.x - 1), o.y));
+        now[k] = v.rgb;
+        alpha[k] = v.a;
+    }
+    vec3 c[SW + 2];
+    vec3 h[SW + 2];
     if (pc.primed == 0) {
-        for (int k = 0; k < SW; k++) {
-            ivec2 p = o + ivec2(k, 0);
-            if (p.x < pc.size.x) {
-                imageStore(input_history_next, p, vec4(imageLoad(chain_input, p).rgb, 1.0));
-                imageStore(output_history, p, imageLoad(picture, p));
-            }
+        load_rows(o.x, o.y, c, h);
+        vec3 seen[SW];
+        [[unroll]] for (int k = 0; k < SW; k++) {
+            seen[k] = c[k + 1];
         }
+        store_input_history(o.x, o.y, seen);
+        store_output_history(o.x, o.y, now);
         return;
     }
     // diff[dy + 1][i]: input - history at (o.x - 1 + i, o.y + dy), clamped.
     vec3 diff[3][SW + 2];
+    vec3 seen[SW];
     vec3 hist[SW];
-    vec3 seen_row[SW];
     [[unroll]] for (int dy = -1; dy <= 1; dy++) {
-        int y = clamp(o.y + dy, 0, pc.size.y - 1);
+        load_rows(o.x, clamp(o.y + dy, 0, pc.size.y - 1), c, h);
         [[unroll]] for (int i = 0; i < SW + 2; i++) {
-            ivec2 q = ivec2(clamp(o.x - 1 + i, 0, pc.size.x - 1), y);
-            vec3 h = imageLoad(input_history, q).rgb;
-            vec3 c = imageLoad(chain_input, q).rgb;
-            diff[dy + 1][i] = c - h;
-            if (dy == 0 && i >= 1 && i <= SW) {
-                hist[i - 1] = h;
-                seen_row[i - 1] = c;
+            diff[dy + 1][i] = c[i] - h[i];
+        }
+        if (dy == 0) {
+            [[unroll]] for (int k = 0; k < SW; k++) {
+                seen[k] = c[k + 1];
+                hist[k] = h[k + 1];
             }
         }
     }
+    vec3 kept[SW];
+    int ob = (o.y * pc.stride + o.x) / 2;
+    [[unroll]] for (int k = 0; k < SW / 2; k++) {
+        uvec4 t = texelFetch(output_history, ob + k);
+        kept[2 * k] = unpack16(t.xy);
+        kept[2 * k + 1] = unpack16(t.zw);
+    }
+    vec3 out_rgb[SW];
+    vec3 next_input[SW];
     [[unroll]] for (int k = 0; k < SW; k++) {
-        ivec2 p = o + ivec2(k, 0);
-        if (p.x >= pc.size.x) {
-            break;
-        }
         vec3 d = vec3(0.0);
         [[unroll]] for (int dy = 0; dy < 3; dy++) {
             [[unroll]] for (int dx = 0; dx < 3; dx++) {
@@ -82,12 +178,13 @@ void main() {
         d = abs(d) * (1.0 / 9.0);
         float change = max(d.r, max(d.g, d.b));
         float w = pc.strength * (1.0 - smoothstep(0.5 * pc.threshold, pc.threshold, change));
-        vec4 now = imageLoad(picture, p);
-        vec3 seen = seen_row[k];
-        vec4 kept = imageLoad(output_history, p);
-        vec4 out_px = vec4(mix(now.rgb, kept.rgb, w), now.a);
-        imageStore(picture, p, out_px);
-        imageStore(output_history, p, out_px);
-        imageStore(input_history_next, p, vec4(mix(seen, hist[k], w), 1.0));
+        out_rgb[k] = mix(now[k], kept[k], w);
+        next_input[k] = mix(seen[k], hist[k], w);
+        ivec2 p = o + ivec2(k, 0);
+        if (p.x < pc.size.x) {
+            imageStore(picture, p, vec4(out_rgb[k], alpha[k]));
+        }
     }
+    store_output_history(o.x, o.y, out_rgb);
+    store_input_history(o.x, o.y, next_input);
 }

@@ -18,7 +18,7 @@
 //! and frame slot. [`FilterChain::run`] wraps that in a one-frame round trip.
 
 use super::pyramid::{Block, PyramidPass};
-use super::temporal::{TemporalHistory, TemporalPass};
+use super::temporal::{ChainInput, TemporalHistory, TemporalPass};
 use super::{Precision, Step};
 use crate::frame::Frame;
 use crate::gpu::{
@@ -120,7 +120,7 @@ struct Targets {
     /// `sets[k]` reads target k and writes target 1-k.
     sets: Vec<vk::DescriptorSet>,
     /// A copy of the chain's input, for history steps (None without them).
-    input: Option<Image>,
+    input: Option<ChainInput>,
 }
 
 impl Targets {
@@ -571,9 +571,7 @@ impl FilterChain {
         let label = |d: &Dispatch| format!("{stage}: {}", self.passes[d.pass].step.filter.name);
         if let Some(input) = &t.input {
             // History steps compare the chain's input with the last frame's.
-            fr.image(picture, Access::TransferRead);
-            fr.image_discard(input, Access::TransferWrite);
-            fr.rec().blit(picture, input);
+            input.record_copy(fr, picture);
         }
         t.upload(fr, picture, 0);
         if self.marks {
@@ -810,13 +808,7 @@ impl FilterChain {
             input: None,
         };
         if !self.histories.is_empty() {
-            t.input = Some(ctx.create_image(
-                "chain input",
-                width,
-                height,
-                vk::Format::R8G8B8A8_UNORM,
-                vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_DST,
-            )?);
+            t.input = Some(ChainInput::new(ctx, width, height)?);
         }
         // On error everything made so far goes with the half-made targets.
         self.fill_targets(ctx, &mut t)?;

@@ -6,13 +6,73 @@
 #![forbid(unsafe_code)]
 
 use crate::gpu::{
-    self, vk, Access, Binding, Context, DescriptorPool, FrameRecorder, Image, Pipeline,
-    PipelineLayout,
+    self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
+    MemoryLocation, Pipeline, PipelineLayout,
 };
 use std::collections::HashMap;
 
-const PUSH_BYTES: u32 = 20;
-const HISTORY_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
+const PUSH_BYTES: u32 = 24;
+/// Pixels an invocation does in a row; rows are padded to a multiple.
+const ROW_PIXELS: u32 = 8;
+/// A history pixel: red | green << 16, then blue, as unorm16.
+const HISTORY_PIXEL_BYTES: u64 = 8;
+
+/// Pixels a row of the chain's input copy and of the histories.
+fn stride(width: u32) -> u32 {
+    width.div_ceil(ROW_PIXELS) * ROW_PIXELS
+}
+
+/// A buffer the shader reads through an R32G32B32A32_UINT view.
+struct TexelBuffer {
+    buffer: Buffer,
+    view: BufferView,
+}
+
+impl TexelBuffer {
+    fn new(
+        ctx: &Context,
+        name: &str,
+        bytes: u64,
+        usage: vk::BufferUsageFlags,
+    ) -> gpu::Result<Self> {
+        let info = ctx.info();
+        if bytes / 16 > info.max_texel_buffer_elements as u64 {
+            return Err(gpu::GpuError::Unsupported(format!(
+                "the temporal step's {name} ({bytes} bytes) exceeds the texel buffer limit of {}",
+                info.name
+            )));
+        }
+        let usage = usage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
+        let buffer = ctx.create_buffer(name, bytes, usage, MemoryLocation::GpuOnly)?;
+        let view = ctx.create_texel_view(name, &buffer, vk::Format::R32G32B32A32_UINT)?;
+        Ok(TexelBuffer { buffer, view })
+    }
+}
+
+/// The chain's input as packed RGBA8 rows, copied before the first step
+/// for the temporal steps to compare (one per frame slot).
+pub struct ChainInput(TexelBuffer);
+
+impl ChainInput {
+    pub fn new(ctx: &Context, width: u32, height: u32) -> gpu::Result<ChainInput> {
+        let bytes = stride(width) as u64 * height as u64 * 4;
+        let usage = vk::BufferUsageFlags::TRANSFER_DST;
+        Ok(ChainInput(TexelBuffer::new(
+            ctx,
+            "chain input",
+            bytes,
+            usage,
+        )?))
+    }
+
+    /// Records the copy of `picture` (RGBA8, the size this was made for).
+    pub fn record_copy(&self, fr: &mut FrameRecorder<'_, '_>, picture: &Image) {
+        fr.image(picture, Access::TransferRead);
+        fr.buffer(&self.0.buffer, Access::TransferWrite);
+        fr.rec()
+            .copy_image_to_buffer(picture, &self.0.buffer, stride(picture.width));
+    }
+}
 
 /// The pipeline, shared by every temporal step of a chain.
 pub struct TemporalPass {
@@ -24,7 +84,14 @@ impl TemporalPass {
     pub fn new(ctx: &Context) -> gpu::Result<TemporalPass> {
         let (layout, pipeline) = ctx.create_compute_pass(
             "temporal",
-            &[vk::DescriptorType::STORAGE_IMAGE; 5],
+            &[
+                vk::DescriptorType::STORAGE_IMAGE,
+                vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                vk::DescriptorType::STORAGE_BUFFER,
+                vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                vk::DescriptorType::STORAGE_BUFFER,
+            ],
             PUSH_BYTES,
             "temporal.comp",
         )?;
@@ -32,11 +99,18 @@ impl TemporalPass {
     }
 }
 
+/// The input and the output history by frame parity (read one, write the
+/// other), and the size they were made for.
+struct Histories {
+    input: [TexelBuffer; 2],
+    output: [TexelBuffer; 2],
+    size: (u32, u32),
+}
+
 /// One temporal step's state across frames.
 #[derive(Default)]
 pub struct TemporalHistory {
-    /// Input history by frame parity, then the output history.
-    images: Option<[Image; 3]>,
+    buffers: Option<Histories>,
     /// Frames recorded since the history was (re)made.
     frames: u64,
     /// Descriptor sets by (picture, chain input, parity).
@@ -45,7 +119,7 @@ pub struct TemporalHistory {
 
 impl TemporalHistory {
     /// Records the step over `picture` (RGBA8 storage), comparing `input`
-    /// (the chain's input, same size) with its history. `params` are the
+    /// (the chain's input, copied at its size) with its history. `params` are the
     /// step's strength and threshold.
     pub fn record(
         &mut self,
@@ -53,32 +127,37 @@ impl TemporalHistory {
         pass: &TemporalPass,
         fr: &mut FrameRecorder<'_, '_>,
         picture: &Image,
-        input: &Image,
+        input: &ChainInput,
         params: [f32; 2],
     ) -> gpu::Result<()> {
         let (w, h) = (picture.width, picture.height);
-        if self
-            .images
-            .as_ref()
-            .is_some_and(|i| (i[0].width, i[0].height) != (w, h))
-        {
-            // A new size starts a new history; the old images are released
+        if self.buffers.as_ref().is_some_and(|b| b.size != (w, h)) {
+            // A new size starts a new history; the old buffers are released
             // once the frames using them have finished.
             *self = TemporalHistory::default();
         }
-        if self.images.is_none() {
-            let usage = vk::ImageUsageFlags::STORAGE;
-            let make = |name: &str| ctx.create_image(name, w, h, HISTORY_FORMAT, usage);
-            self.images = Some([
-                make("temporal input history 0")?,
-                make("temporal input history 1")?,
-                make("temporal output history")?,
-            ]);
+        if self.buffers.is_none() {
+            let bytes = stride(w) as u64 * h as u64 * HISTORY_PIXEL_BYTES;
+            let make = |name: &str| {
+                TexelBuffer::new(ctx, name, bytes, vk::BufferUsageFlags::STORAGE_BUFFER)
+            };
+            self.buffers = Some(Histories {
+                input: [
+                    make("temporal input history 0")?,
+                    make("temporal input history 1")?,
+                ],
+                output: [
+                    make("temporal output history 0")?,
+                    make("temporal output history 1")?,
+                ],
+                size: (w, h),
+            });
         }
-        let images = self.images.as_ref().expect("made");
+        let b = self.buffers.as_ref().expect("made");
         let parity = (self.frames % 2) as usize;
-        let (read, write) = (&images[parity], &images[1 - parity]);
-        let key = (picture.id(), input.id(), parity);
+        let read = [&b.input[parity], &b.output[parity]];
+        let write = [&b.input[1 - parity], &b.output[1 - parity]];
+        let key = (picture.id(), input.0.buffer.id, parity);
         let set = match self.sets.entry(key) {
             std::collections::hash_map::Entry::Occupied(e) => e.get().1,
             std::collections::hash_map::Entry::Vacant(e) => {
@@ -87,10 +166,11 @@ impl TemporalHistory {
                     &pass.layout,
                     &[
                         Binding::StorageImage(picture),
-                        Binding::StorageImage(input),
-                        Binding::StorageImage(read),
-                        Binding::StorageImage(write),
-                        Binding::StorageImage(&images[2]),
+                        Binding::TexelBuffer(&input.0.view),
+                        Binding::TexelBuffer(&read[0].view),
+                        Binding::StorageBuffer(&write[0].buffer),
+                        Binding::TexelBuffer(&read[1].view),
+                        Binding::StorageBuffer(&write[1].buffer),
                     ],
                 )?;
                 e.insert(made).1
@@ -98,18 +178,15 @@ impl TemporalHistory {
         };
         let primed = self.frames > 0;
         fr.image(picture, Access::ComputeReadWrite);
-        fr.image(input, Access::ComputeStorageRead);
-        if primed {
-            fr.image(read, Access::ComputeStorageRead);
-            fr.image(&images[2], Access::ComputeReadWrite);
-        } else {
-            // Unread on this frame, but bound: it must be in its layout.
-            fr.image_discard(read, Access::ComputeStorageRead);
-            fr.image_discard(&images[2], Access::ComputeWrite);
+        fr.buffer(&input.0.buffer, Access::ComputeRead);
+        for b in read {
+            fr.buffer(&b.buffer, Access::ComputeRead);
         }
-        fr.image_discard(write, Access::ComputeWrite);
+        for b in write {
+            fr.buffer(&b.buffer, Access::ComputeWrite);
+        }
         let mut push = Vec::with_capacity(PUSH_BYTES as usize);
-        for v in [w as i32, h as i32, primed as i32] {
+        for v in [w as i32, h as i32, stride(w) as i32, primed as i32] {
             push.extend_from_slice(&v.to_le_bytes());
         }
         for v in params {
@@ -119,7 +196,7 @@ impl TemporalHistory {
         rec.bind(&pass.pipeline, set);
         rec.push_constants(&pass.layout, &push);
         // 16x16 invocations of 8 pixels in a row (glsl/history/temporal.comp).
-        rec.dispatch(w.div_ceil(16 * 8), h.div_ceil(16));
+        rec.dispatch(w.div_ceil(16 * ROW_PIXELS), h.div_ceil(16));
         self.frames += 1;
         Ok(())
     }

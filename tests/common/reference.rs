@@ -1098,15 +1098,10 @@ pub fn run(frame: &Frame, steps: &[Step]) -> Frame {
     f
 }
 
-/// Rounds to the nearest half float (values in [0, 1]), as an rgba16f
-/// history stores them.
-fn half(x: f32) -> f32 {
-    if x <= 0.0 {
-        return 0.0;
-    }
-    let e = x.log2().floor().max(-14.0);
-    let ulp = 2f32.powi(e as i32 - 10);
-    (x / ulp).floor() * ulp
+/// Rounds to the nearest unorm16 (values in [0, 1]), as the history
+/// buffers store them (glsl/history/temporal.comp's pack16 and unpack16).
+fn unorm16(x: f32) -> f32 {
+    (x * 65535.0 + 0.5) as i32 as f32 * (1.0 / 65535.0)
 }
 
 /// The `temporal` step's state across frames (written from its
@@ -1125,8 +1120,8 @@ impl Temporal {
         let seen: Vec<[f32; 3]> = load(input).iter().map(|p| [p[0], p[1], p[2]]).collect();
         let now = load(styled);
         if self.output.is_empty() {
-            self.input = seen.iter().map(|c| c.map(half)).collect();
-            self.output = now.iter().map(|c| c.map(half)).collect();
+            self.input = seen.iter().map(|c| c.map(unorm16)).collect();
+            self.output = now.iter().map(|c| c.map(unorm16)).collect();
             return styled.clone();
         }
         let mut out = Vec::with_capacity(now.len());
@@ -1159,10 +1154,10 @@ impl Temporal {
                     now[i][3],
                 ];
                 out.push(o);
-                next_input.push([0, 1, 2].map(|k| half(mix(seen[i][k], self.input[i][k]))));
+                next_input.push([0, 1, 2].map(|k| unorm16(mix(seen[i][k], self.input[i][k]))));
             }
         }
-        self.output = out.iter().map(|c| c.map(half)).collect();
+        self.output = out.iter().map(|c| c.map(unorm16)).collect();
         self.input = next_input;
         store(w, h, &out)
     }
