@@ -104,6 +104,7 @@ fn run(cli: Cli) -> Result<()> {
         validate: cli.validate,
         device: cli.device.clone(),
         presentation: None,
+        no_int64: false,
     };
     match cli.command {
         Command::Stylize(o) => {

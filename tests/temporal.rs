@@ -3,7 +3,9 @@
 //! a moving edge. Under validation with synchronization validation.
 mod common;
 
-use common::{diff, dump_failure, finish, reference, validating_context};
+use common::{
+    diff, dump_failure, finish, reference, validating_context, validating_context_without_int64,
+};
 use npr_ar::demo;
 use npr_ar::filters::{FilterChain, PathChoice};
 use npr_ar::frame::Frame;
@@ -47,6 +49,15 @@ fn flicker(frames: &[Frame]) -> f64 {
 #[test]
 fn temporal_matches_its_reference_on_every_path() {
     let ctx = validating_context();
+    // Without 64-bit integers the step stores its histories 32 bits at a
+    // time (glsl/history/temporal.comp, not temporal64.comp).
+    let narrow = validating_context_without_int64();
+    let runs = [
+        (&ctx, PathChoice::ComputeBuffer, ""),
+        (&ctx, PathChoice::ComputeImage, ""),
+        (&ctx, PathChoice::Fragment, ""),
+        (&narrow, PathChoice::ComputeImage, " without int64"),
+    ];
     let cases = [
         // After a filter, on the moving demo (640x480).
         (
@@ -61,12 +72,8 @@ fn temporal_matches_its_reference_on_every_path() {
         let s = steps(toml);
         let frames: Vec<Frame> = (0..6).map(|i| demo::scene(w, h, i as f32, 7)).collect();
         let expected = reference::run_sequence(&frames, &s);
-        for path in [
-            PathChoice::ComputeBuffer,
-            PathChoice::ComputeImage,
-            PathChoice::Fragment,
-        ] {
-            let actual = gpu_sequence(&ctx, &s, path, &frames);
+        for (ctx, path, what) in runs {
+            let actual = gpu_sequence(ctx, &s, path, &frames);
             assert_eq!(actual.len(), frames.len());
             for (i, (a, e)) in actual.iter().zip(&expected).enumerate() {
                 let d = diff(a, e);
@@ -75,14 +82,15 @@ fn temporal_matches_its_reference_on_every_path() {
                 // float sum an ulp apart may still put a rounding step
                 // either side. Measured: max 1 on at most 2 of 307,200
                 // pixels (the rgba16f histories before: 0.3%).
-                eprintln!("{path:?} frame {i}: {d:?}");
+                eprintln!("{path:?}{what} frame {i}: {d:?}");
                 if d.max > 1 || fraction > 0.001 {
                     dump_failure(&format!("temporal-{path:?}-{i}"), a, e);
-                    panic!("{toml} frame {i} on {path:?}: {d:?}");
+                    panic!("{toml} frame {i} on {path:?}{what}: {d:?}");
                 }
             }
         }
     }
+    finish(narrow);
     finish(ctx);
 }
 

@@ -82,6 +82,12 @@ pub struct TemporalPass {
 
 impl TemporalPass {
     pub fn new(ctx: &Context) -> gpu::Result<TemporalPass> {
+        // 64-bit stores where the device has them (glsl/history/temporal.glsl).
+        let module = if ctx.info().shader_int64 {
+            "temporal64.comp"
+        } else {
+            "temporal.comp"
+        };
         let (layout, pipeline) = ctx.create_compute_pass(
             "temporal",
             &[
@@ -93,7 +99,7 @@ impl TemporalPass {
                 vk::DescriptorType::STORAGE_BUFFER,
             ],
             PUSH_BYTES,
-            "temporal.comp",
+            module,
         )?;
         Ok(TemporalPass { layout, pipeline })
     }
@@ -195,8 +201,8 @@ impl TemporalHistory {
         let rec = fr.rec();
         rec.bind(&pass.pipeline, set);
         rec.push_constants(&pass.layout, &push);
-        // 16x16 invocations of 8 pixels in a row (glsl/history/temporal.comp).
-        rec.dispatch(w.div_ceil(16 * ROW_PIXELS), h.div_ceil(16));
+        // 16x4 invocations of 8x4 pixels (glsl/history/temporal.comp).
+        rec.dispatch(w.div_ceil(16 * ROW_PIXELS), h.div_ceil(4 * 4));
         self.frames += 1;
         Ok(())
     }

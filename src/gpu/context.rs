@@ -17,6 +17,9 @@ pub struct ContextOptions {
     /// The display a window will present to: adds the surface extensions
     /// to the instance and `VK_KHR_swapchain` to the device.
     pub presentation: Option<raw_window_handle::RawDisplayHandle>,
+    /// Leave `shaderInt64` off as a device without it would (tests of the
+    /// fallbacks).
+    pub no_int64: bool,
 }
 
 /// What the program needs to know about the chosen device.
@@ -363,7 +366,8 @@ impl Context {
             .collect();
         let chosen = choose(&candidates, options.device.as_deref())?;
         let queue_family = chosen.queue_family.unwrap();
-        let info = chosen.info.clone();
+        let mut info = chosen.info.clone();
+        info.shader_int64 &= !options.no_int64;
 
         let priorities = [1.0f32];
         let queues = [vk::DeviceQueueCreateInfo::default()

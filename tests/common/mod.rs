@@ -13,8 +13,17 @@ use npr_ar::gpu::{Context, ContextOptions};
 pub fn validating_context() -> Context {
     Context::new(&ContextOptions {
         validate: true,
-        device: None,
-        presentation: None,
+        ..Default::default()
+    })
+    .expect("Vulkan context (lavapipe)")
+}
+
+/// The same device with `shaderInt64` left off, as on devices without it.
+pub fn validating_context_without_int64() -> Context {
+    Context::new(&ContextOptions {
+        validate: true,
+        no_int64: true,
+        ..Default::default()
     })
     .expect("Vulkan context (lavapipe)")
 }

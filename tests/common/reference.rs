@@ -1132,15 +1132,21 @@ impl Temporal {
         };
         for y in 0..h as i32 {
             for x in 0..w as i32 {
+                // Column sums over dy first, then the three along x (the
+                // shader's order).
                 let mut d = [0.0f32; 3];
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let qx = (x + dx).clamp(0, w as i32 - 1) as usize;
+                for dx in -1..=1 {
+                    let qx = (x + dx).clamp(0, w as i32 - 1) as usize;
+                    let mut column = [0.0f32; 3];
+                    for dy in -1..=1 {
                         let qy = (y + dy).clamp(0, h as i32 - 1) as usize;
                         let q = qy * w as usize + qx;
                         for k in 0..3 {
-                            d[k] += seen[q][k] - self.input[q][k];
+                            column[k] += seen[q][k] - self.input[q][k];
                         }
+                    }
+                    for k in 0..3 {
+                        d[k] += column[k];
                     }
                 }
                 let change = d.iter().fold(0.0f32, |m, v| m.max(v.abs() / 9.0));
