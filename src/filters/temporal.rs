@@ -201,7 +201,7 @@ impl TemporalHistory {
         let rec = fr.rec();
         rec.bind(&pass.pipeline, set);
         rec.push_constants(&pass.layout, &push);
-        // 16x4 invocations of 8x4 pixels (glsl/history/temporal.comp).
+        // 16x4 invocations of 8x4 pixels (glsl/history/temporal.glsl).
         rec.dispatch(w.div_ceil(16 * ROW_PIXELS), h.div_ceil(4 * 4));
         self.frames += 1;
         Ok(())
