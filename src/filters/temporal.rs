@@ -36,9 +36,12 @@ impl TexelBuffer {
         usage: vk::BufferUsageFlags,
     ) -> gpu::Result<Self> {
         let info = ctx.info();
-        if bytes / 16 > info.max_texel_buffer_elements as u64 {
+        let stored = usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER);
+        if bytes / 16 > info.max_texel_buffer_elements as u64
+            || (stored && bytes > info.max_storage_buffer_range as u64)
+        {
             return Err(gpu::GpuError::Unsupported(format!(
-                "the temporal step's {name} ({bytes} bytes) exceeds the texel buffer limit of {}",
+                "the temporal step's {name} ({bytes} bytes) exceeds the texel/storage buffer limits of {}",
                 info.name
             )));
         }
