@@ -105,6 +105,7 @@ fn run(cli: Cli) -> Result<()> {
         device: cli.device.clone(),
         presentation: None,
         no_int64: false,
+        storage_range_cap: None,
     };
     match cli.command {
         Command::Stylize(o) => {

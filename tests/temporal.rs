@@ -50,13 +50,20 @@ fn flicker(frames: &[Frame]) -> f64 {
 fn temporal_matches_its_reference_on_every_path() {
     let ctx = validating_context();
     // Without 64-bit integers the step stores its histories 32 bits at a
-    // time (glsl/history/temporal.comp, not temporal64.comp).
-    let narrow = validating_context_without_int64();
+    // time (glsl/history/temporal.comp, not temporal64.comp); with a
+    // storage range of 96 KiB it writes them in bands of 16 rows at 640
+    // pixels and 32 at 333 (as lavapipe's 128 MiB bands frames past
+    // 4096x4096).
+    let narrow = validating_context_without_int64(Some(96 << 10));
     let runs = [
         (&ctx, PathChoice::ComputeBuffer, ""),
         (&ctx, PathChoice::ComputeImage, ""),
         (&ctx, PathChoice::Fragment, ""),
-        (&narrow, PathChoice::ComputeImage, " without int64"),
+        (
+            &narrow,
+            PathChoice::ComputeImage,
+            " without int64, in bands",
+        ),
     ];
     let cases = [
         // After a filter, on the moving demo (640x480).

@@ -54,6 +54,9 @@ layout(push_constant) uniform Params {
     int primed;
     float strength;
     float threshold;
+    // The first row of this dispatch's band: the history stores' buffer
+    // ranges start there (temporal.rs band_rows).
+    int band_y0;
 } pc;
 
 // Signed conversions both ways: float-to-unsigned is slow on x86.
@@ -126,21 +129,21 @@ uvec4 history_word(vec3 v[SW], int k) {
 
 // Stores SW history pixels of row y from x0.
 void store_input_history(int x0, int y, vec3 v[SW]) {
-    int base = (y * pc.stride + x0) / PER_WORD;
+    int base = ((y - pc.band_y0) * pc.stride + x0) / PER_WORD;
     [[unroll]] for (int k = 0; k < SW / PER_WORD; k++) {
         input_history_next[base + k] = history_word(v, k);
     }
 }
 
 void store_output_history(int x0, int y, vec3 v[SW]) {
-    int base = (y * pc.stride + x0) / PER_WORD;
+    int base = ((y - pc.band_y0) * pc.stride + x0) / PER_WORD;
     [[unroll]] for (int k = 0; k < SW / PER_WORD; k++) {
         output_history_next[base + k] = history_word(v, k);
     }
 }
 
 void main() {
-    ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(SW, SH);
+    ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(SW, SH) + ivec2(0, pc.band_y0);
     if (o.x >= pc.size.x || o.y >= pc.size.y) {
         return;
     }

@@ -11,7 +11,9 @@ use crate::gpu::{
 };
 use std::collections::HashMap;
 
-const PUSH_BYTES: u32 = 24;
+const PUSH_BYTES: u32 = 28;
+/// Rows a workgroup covers; a band of rows is a multiple.
+const GROUP_ROWS: u32 = 16;
 /// Pixels an invocation does in a row; rows are padded to a multiple.
 const ROW_PIXELS: u32 = 8;
 /// A history pixel: red | green << 16, then blue, as unorm16.
@@ -36,12 +38,9 @@ impl TexelBuffer {
         usage: vk::BufferUsageFlags,
     ) -> gpu::Result<Self> {
         let info = ctx.info();
-        let stored = usage.contains(vk::BufferUsageFlags::STORAGE_BUFFER);
-        if bytes / 16 > info.max_texel_buffer_elements as u64
-            || (stored && bytes > info.max_storage_buffer_range as u64)
-        {
+        if bytes / 16 > info.max_texel_buffer_elements as u64 {
             return Err(gpu::GpuError::Unsupported(format!(
-                "the temporal step's {name} ({bytes} bytes) exceeds the texel/storage buffer limits of {}",
+                "the temporal step's {name} ({bytes} bytes) exceeds the texel buffer limit of {}",
                 info.name
             )));
         }
@@ -109,11 +108,30 @@ impl TemporalPass {
 }
 
 /// The input and the output history by frame parity (read one, write the
-/// other), and the size they were made for.
+/// other), the size they were made for, and the rows a band writes.
 struct Histories {
     input: [TexelBuffer; 2],
     output: [TexelBuffer; 2],
     size: (u32, u32),
+    band_rows: u32,
+}
+
+/// Rows one dispatch may write: a storage-buffer descriptor may span at
+/// most maxStorageBufferRange (lavapipe: 128 MiB, 4096x4096 of history),
+/// so larger frames are written in bands of whole workgroups. A band
+/// starts at a multiple of 16 rows of 8-pixel multiples, 1 KiB aligned
+/// (the offset alignment is at most 256 bytes).
+fn band_rows(ctx: &Context, width: u32, height: u32) -> gpu::Result<u32> {
+    let info = ctx.info();
+    let row_bytes = stride(width) as u64 * HISTORY_PIXEL_BYTES;
+    let fit = (info.max_storage_buffer_range as u64 / row_bytes) as u32 / GROUP_ROWS * GROUP_ROWS;
+    if fit == 0 {
+        return Err(gpu::GpuError::Unsupported(format!(
+            "a temporal history row of {width} pixels exceeds {}'s storage buffer range",
+            info.name
+        )));
+    }
+    Ok(fit.min(height.div_ceil(GROUP_ROWS) * GROUP_ROWS))
 }
 
 /// One temporal step's state across frames.
@@ -122,8 +140,8 @@ pub struct TemporalHistory {
     buffers: Option<Histories>,
     /// Frames recorded since the history was (re)made.
     frames: u64,
-    /// Descriptor sets by (picture, chain input, parity).
-    sets: HashMap<(u64, u64, usize), (DescriptorPool, vk::DescriptorSet)>,
+    /// Descriptor sets by (picture, chain input, parity), one per band.
+    sets: HashMap<(u64, u64, usize), Vec<(DescriptorPool, vk::DescriptorSet)>>,
 }
 
 impl TemporalHistory {
@@ -160,6 +178,7 @@ impl TemporalHistory {
                     make("temporal output history 1")?,
                 ],
                 size: (w, h),
+                band_rows: band_rows(ctx, w, h)?,
             });
         }
         let b = self.buffers.as_ref().expect("made");
@@ -167,45 +186,58 @@ impl TemporalHistory {
         let read = [&b.input[parity], &b.output[parity]];
         let write = [&b.input[1 - parity], &b.output[1 - parity]];
         let key = (picture.id(), input.0.buffer.id, parity);
-        let set = match self.sets.entry(key) {
-            std::collections::hash_map::Entry::Occupied(e) => e.get().1,
+        let bands: Vec<u32> = (0..h).step_by(b.band_rows as usize).collect();
+        let row_bytes = stride(w) as u64 * HISTORY_PIXEL_BYTES;
+        let sets = match self.sets.entry(key) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::hash_map::Entry::Vacant(e) => {
-                let made = ctx.create_one_set(
-                    "temporal",
-                    &pass.layout,
-                    &[
-                        Binding::StorageImage(picture),
-                        Binding::TexelBuffer(&input.0.view),
-                        Binding::TexelBuffer(&read[0].view),
-                        Binding::StorageBuffer(&write[0].buffer),
-                        Binding::TexelBuffer(&read[1].view),
-                        Binding::StorageBuffer(&write[1].buffer),
-                    ],
-                )?;
-                e.insert(made).1
+                let mut made = Vec::with_capacity(bands.len());
+                for &y0 in &bands {
+                    let offset = y0 as u64 * row_bytes;
+                    let range = (b.band_rows.min(h - y0)) as u64 * row_bytes;
+                    made.push(ctx.create_one_set(
+                        "temporal",
+                        &pass.layout,
+                        &[
+                            Binding::StorageImage(picture),
+                            Binding::TexelBuffer(&input.0.view),
+                            Binding::TexelBuffer(&read[0].view),
+                            Binding::StorageBufferRange(&write[0].buffer, offset, range),
+                            Binding::TexelBuffer(&read[1].view),
+                            Binding::StorageBufferRange(&write[1].buffer, offset, range),
+                        ],
+                    )?);
+                }
+                e.insert(made)
             }
         };
         let primed = self.frames > 0;
-        fr.image(picture, Access::ComputeReadWrite);
-        fr.buffer(&input.0.buffer, Access::ComputeRead);
-        for b in read {
-            fr.buffer(&b.buffer, Access::ComputeRead);
+        for (&y0, &(_, set)) in bands.iter().zip(sets.iter()) {
+            // Bands write their own rows; the recorder still orders them
+            // (one image, whole buffers).
+            fr.image(picture, Access::ComputeReadWrite);
+            fr.buffer(&input.0.buffer, Access::ComputeRead);
+            for b in read {
+                fr.buffer(&b.buffer, Access::ComputeRead);
+            }
+            for b in write {
+                fr.buffer(&b.buffer, Access::ComputeWrite);
+            }
+            let mut push = Vec::with_capacity(PUSH_BYTES as usize);
+            for v in [w as i32, h as i32, stride(w) as i32, primed as i32] {
+                push.extend_from_slice(&v.to_le_bytes());
+            }
+            for v in params {
+                push.extend_from_slice(&v.to_le_bytes());
+            }
+            push.extend_from_slice(&(y0 as i32).to_le_bytes());
+            let rows = b.band_rows.min(h - y0);
+            let rec = fr.rec();
+            rec.bind(&pass.pipeline, set);
+            rec.push_constants(&pass.layout, &push);
+            // 16x4 invocations of 8x4 pixels (glsl/history/temporal.glsl).
+            rec.dispatch(w.div_ceil(16 * ROW_PIXELS), rows.div_ceil(GROUP_ROWS));
         }
-        for b in write {
-            fr.buffer(&b.buffer, Access::ComputeWrite);
-        }
-        let mut push = Vec::with_capacity(PUSH_BYTES as usize);
-        for v in [w as i32, h as i32, stride(w) as i32, primed as i32] {
-            push.extend_from_slice(&v.to_le_bytes());
-        }
-        for v in params {
-            push.extend_from_slice(&v.to_le_bytes());
-        }
-        let rec = fr.rec();
-        rec.bind(&pass.pipeline, set);
-        rec.push_constants(&pass.layout, &push);
-        // 16x4 invocations of 8x4 pixels (glsl/history/temporal.glsl).
-        rec.dispatch(w.div_ceil(16 * ROW_PIXELS), h.div_ceil(4 * 4));
         self.frames += 1;
         Ok(())
     }

@@ -20,6 +20,9 @@ pub struct ContextOptions {
     /// Leave `shaderInt64` off as a device without it would (tests of the
     /// fallbacks).
     pub no_int64: bool,
+    /// Lower the device's maxStorageBufferRange to this (tests of what
+    /// larger frames do on a device with the limit).
+    pub storage_range_cap: Option<u32>,
 }
 
 /// What the program needs to know about the chosen device.
@@ -368,6 +371,9 @@ impl Context {
         let queue_family = chosen.queue_family.unwrap();
         let mut info = chosen.info.clone();
         info.shader_int64 &= !options.no_int64;
+        if let Some(cap) = options.storage_range_cap {
+            info.max_storage_buffer_range = info.max_storage_buffer_range.min(cap);
+        }
 
         let priorities = [1.0f32];
         let queues = [vk::DeviceQueueCreateInfo::default()

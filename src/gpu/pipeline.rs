@@ -52,6 +52,9 @@ pub enum Binding<'a> {
     StorageImage(&'a Image),
     TexelBuffer(&'a BufferView),
     StorageBuffer(&'a Buffer),
+    /// Bytes `offset .. offset + range` of a storage buffer (within the
+    /// device's maxStorageBufferRange; offset aligned to its minimum).
+    StorageBufferRange(&'a Buffer, u64, u64),
     Uniform(&'a Buffer),
 }
 
@@ -227,7 +230,9 @@ impl Context {
                 Binding::Sampled(..) => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
                 Binding::StorageImage(_) => vk::DescriptorType::STORAGE_IMAGE,
                 Binding::TexelBuffer(_) => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
-                Binding::StorageBuffer(_) => vk::DescriptorType::STORAGE_BUFFER,
+                Binding::StorageBuffer(_) | Binding::StorageBufferRange(..) => {
+                    vk::DescriptorType::STORAGE_BUFFER
+                }
                 Binding::Uniform(_) => vk::DescriptorType::UNIFORM_BUFFER,
             };
             match sizes.iter_mut().find(|(k, _)| *k == t) {
@@ -514,6 +519,12 @@ impl Context {
                         .offset(0)
                         .range(vk::WHOLE_SIZE)]
                 }
+                Binding::StorageBufferRange(buf, offset, range) => {
+                    [vk::DescriptorBufferInfo::default()
+                        .buffer(buf.raw)
+                        .offset(*offset)
+                        .range(*range)]
+                }
                 _ => [vk::DescriptorBufferInfo::default()],
             })
             .collect();
@@ -541,7 +552,7 @@ impl Context {
                     Binding::TexelBuffer(_) => w
                         .descriptor_type(vk::DescriptorType::UNIFORM_TEXEL_BUFFER)
                         .texel_buffer_view(&views[i]),
-                    Binding::StorageBuffer(_) => w
+                    Binding::StorageBuffer(_) | Binding::StorageBufferRange(..) => w
                         .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                         .buffer_info(&buffers[i]),
                     Binding::Uniform(_) => w

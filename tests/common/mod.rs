@@ -18,11 +18,13 @@ pub fn validating_context() -> Context {
     .expect("Vulkan context (lavapipe)")
 }
 
-/// The same device with `shaderInt64` left off, as on devices without it.
-pub fn validating_context_without_int64() -> Context {
+/// The same device with `shaderInt64` left off, as on devices without it,
+/// and with maxStorageBufferRange lowered to `range` bytes.
+pub fn validating_context_without_int64(range: Option<u32>) -> Context {
     Context::new(&ContextOptions {
         validate: true,
         no_int64: true,
+        storage_range_cap: range,
         ..Default::default()
     })
     .expect("Vulkan context (lavapipe)")
