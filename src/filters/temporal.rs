@@ -186,13 +186,13 @@ impl TemporalHistory {
         let read = [&b.input[parity], &b.output[parity]];
         let write = [&b.input[1 - parity], &b.output[1 - parity]];
         let key = (picture.id(), input.0.buffer.id, parity);
-        let bands: Vec<u32> = (0..h).step_by(b.band_rows as usize).collect();
+        let bands = (0..h).step_by(b.band_rows as usize);
         let row_bytes = stride(w) as u64 * HISTORY_PIXEL_BYTES;
         let sets = match self.sets.entry(key) {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::hash_map::Entry::Vacant(e) => {
-                let mut made = Vec::with_capacity(bands.len());
-                for &y0 in &bands {
+                let mut made = Vec::new();
+                for y0 in bands.clone() {
                     let offset = y0 as u64 * row_bytes;
                     let range = (b.band_rows.min(h - y0)) as u64 * row_bytes;
                     made.push(ctx.create_one_set(
@@ -212,7 +212,7 @@ impl TemporalHistory {
             }
         };
         let primed = self.frames > 0;
-        for (&y0, &(_, set)) in bands.iter().zip(sets.iter()) {
+        for (y0, &(_, set)) in bands.zip(sets.iter()) {
             // Bands write their own rows; the recorder still orders them
             // (one image, whole buffers).
             fr.image(picture, Access::ComputeReadWrite);
