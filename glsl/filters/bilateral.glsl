@@ -29,8 +29,9 @@ int sep_dir() {
     return NPR_SUBPASS;
 }
 
+// ceil(2 sigma_d), at most 12 (the registry's `radius`).
 int sep_radius() {
-    return min(int(ceil(2.0 * P(0))), 12);
+    return NPR_RADIUS;
 }
 
 SepKernel sep_kernel() {

@@ -143,6 +143,10 @@ int sep_dir() {
     return NPR_VARIANT != 0 ? 0 : NPR_SUBPASS;
 }
 
+// Not NPR_RADIUS: with the taps unrolled (20% fewer instructions) the
+// packed-buffer path's pencil (tau 20) came out one step off the other
+// paths in 39 pixels of 640x480, `precise` sums or not; the paths must
+// give the same bytes.
 int sep_radius() {
     return min(int(ceil(3.0 * P(1) * P(0))), 16);
 }

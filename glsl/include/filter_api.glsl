@@ -27,7 +27,9 @@
 // filter also defines
 //   int sep_dir()      1: this pass runs along x, 2: along y, 0: it is
 //                      filter_sample's (uniform: from pc and P only)
-//   int sep_radius()   taps on each side (uniform)
+//   int sep_radius()   taps on each side (uniform); a built-in may return
+//                      NPR_RADIUS, which its registry entry's `radius`
+//                      computes, so the paths unroll the tap loops
 //   struct SepKernel   what the taps share (weights, by recurrence)
 //   struct SepAcc      a pixel's sums
 //   SepKernel sep_kernel()                  before tap 1
@@ -62,6 +64,11 @@ layout(push_constant) uniform PassParams {
 
 layout(constant_id = 0) const int NPR_SUBPASS = 0;
 layout(constant_id = 1) const int NPR_VARIANT = 0;
+// A separable filter's taps on each side, from its registry entry (0 where
+// it declares none). As a constant the tap loops unroll: on packed buffers
+// a row's runs then move by renaming, not by copies (the bilateral's x pass
+// took 1.45x fewer instructions), and each radius in use gets a pipeline.
+layout(constant_id = 2) const int NPR_RADIUS = 0;
 
 float P(int i) { return pc.p[i / 4][i % 4]; }
 

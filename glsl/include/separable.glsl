@@ -7,13 +7,24 @@
 vec4 sep_load(vec4 v) { return v; }
 #endif
 
+void sep_tap(ivec2 p, ivec2 dir, int i, inout SepKernel k, inout SepAcc a) {
+    sep_next(k);
+    sep_pair(a, k, sep_load(src_at(p - dir * i)), sep_load(src_at(p + dir * i)));
+}
+
 vec4 sep_pixel(ivec2 p, ivec2 dir) {
     SepAcc a = sep_begin(p, sep_load(src_at(p)));
     SepKernel k = sep_kernel();
-    int r = sep_radius();
-    for (int i = 1; i <= r; i++) {
-        sep_next(k);
-        sep_pair(a, k, sep_load(src_at(p - dir * i)), sep_load(src_at(p + dir * i)));
+    // A declared radius unrolls; otherwise (xdog, user filters) a loop.
+    if (NPR_RADIUS > 0) {
+        [[unroll]] for (int i = 1; i <= NPR_RADIUS; i++) {
+            sep_tap(p, dir, i, k, a);
+        }
+    } else {
+        int r = sep_radius();
+        for (int i = 1; i <= r; i++) {
+            sep_tap(p, dir, i, k, a);
+        }
     }
     return sep_end(p, a, k);
 }

@@ -56,10 +56,28 @@ uint word_at(ivec2 q) {
 // A 1-D pass along x: per row, the taps at -i and +i of its BW pixels are
 // two runs of BW pixels that slide one pixel outwards a tap, so a tap
 // loads two pixels. Loading both runs anew took 2.1x (dog) and 1.7x
-// (bilateral) the instructions; a row's window loaded once with the taps
-// unrolled (the radius a pipeline constant) took 2.7x and 1.7x fewer
-// again, but compiled 3x longer, once per radius: a stall on every key
-// that changes sigma in `live`.
+// (bilateral) the instructions. The radius is a pipeline constant
+// (NPR_RADIUS) and the taps unrolled, so the runs slide by renaming
+// registers: as a loop the slide copied both runs every tap. Unrolled to a
+// maximum radius with an early exit instead, the bilateral's x pass took
+// 1.34x the instructions of the loop.
+// Tap i of a row: both runs slide one pixel outwards.
+void sep_tap_x(int i, int x0, int yc, inout SepKernel kn, inout vec4 lo[BW], inout vec4 hi[BW],
+               inout SepAcc a[BW]) {
+    sep_next(kn);
+    [[unroll]] for (int k = BW - 1; k > 0; k--) {
+        lo[k] = lo[k - 1];
+    }
+    lo[0] = sep_word_x(word_at(ivec2(x0 - i, yc)));
+    [[unroll]] for (int k = 0; k < BW - 1; k++) {
+        hi[k] = hi[k + 1];
+    }
+    hi[BW - 1] = sep_word_x(word_at(ivec2(x0 + BW - 1 + i, yc)));
+    [[unroll]] for (int k = 0; k < BW; k++) {
+        sep_pair(a[k], kn, lo[k], hi[k]);
+    }
+}
+
 void sep_block_x(ivec2 o) {
     int r = sep_radius();
     int last = pc.size.y - 1;
@@ -84,18 +102,14 @@ void sep_block_x(ivec2 o) {
         SepKernel kn = sep_kernel();
         vec4 lo[BW] = c;
         vec4 hi[BW] = c;
-        for (int i = 1; i <= r; i++) {
-            sep_next(kn);
-            [[unroll]] for (int k = BW - 1; k > 0; k--) {
-                lo[k] = lo[k - 1];
+        // A declared radius unrolls; otherwise (xdog, user filters) a loop.
+        if (NPR_RADIUS > 0) {
+            [[unroll]] for (int i = 1; i <= NPR_RADIUS; i++) {
+                sep_tap_x(i, o.x, yc, kn, lo, hi, a);
             }
-            lo[0] = sep_word_x(word_at(ivec2(o.x - i, yc)));
-            [[unroll]] for (int k = 0; k < BW - 1; k++) {
-                hi[k] = hi[k + 1];
-            }
-            hi[BW - 1] = sep_word_x(word_at(ivec2(o.x + BW - 1 + i, yc)));
-            [[unroll]] for (int k = 0; k < BW; k++) {
-                sep_pair(a[k], kn, lo[k], hi[k]);
+        } else {
+            for (int i = 1; i <= r; i++) {
+                sep_tap_x(i, o.x, yc, kn, lo, hi, a);
             }
         }
         vec4 out_row[BW];
@@ -108,6 +122,18 @@ void sep_block_x(ivec2 o) {
 
 // Along y: per row, the rows at -i and +i (two rows at a time, sharing
 // half the loads, took more instructions: twice the sums in registers).
+void sep_tap_y(int i, int x0, int y, inout SepKernel kn, inout SepAcc a[BW]) {
+    int last = pc.size.y - 1;
+    sep_next(kn);
+    uint lo[BW];
+    uint hi[BW];
+    load_cols(x0, clamp(y - i, 0, last), lo);
+    load_cols(x0, min(y + i, last), hi);
+    [[unroll]] for (int k = 0; k < BW; k++) {
+        sep_pair(a[k], kn, sep_word_y(lo[k]), sep_word_y(hi[k]));
+    }
+}
+
 void sep_block_y(ivec2 o) {
     int r = sep_radius();
     int last = pc.size.y - 1;
@@ -120,14 +146,13 @@ void sep_block_y(ivec2 o) {
             a[k] = sep_begin(ivec2(o.x + k, y), sep_word_y(c[k]));
         }
         SepKernel kn = sep_kernel();
-        for (int i = 1; i <= r; i++) {
-            sep_next(kn);
-            uint lo[BW];
-            uint hi[BW];
-            load_cols(o.x, clamp(y - i, 0, last), lo);
-            load_cols(o.x, min(y + i, last), hi);
-            [[unroll]] for (int k = 0; k < BW; k++) {
-                sep_pair(a[k], kn, sep_word_y(lo[k]), sep_word_y(hi[k]));
+        if (NPR_RADIUS > 0) {
+            [[unroll]] for (int i = 1; i <= NPR_RADIUS; i++) {
+                sep_tap_y(i, o.x, y, kn, a);
+            }
+        } else {
+            for (int i = 1; i <= r; i++) {
+                sep_tap_y(i, o.x, y, kn, a);
             }
         }
         vec4 out_row[BW];

@@ -397,12 +397,14 @@ impl FilterChain {
                 let fused = path == ExecPath::ComputeBuffer && left >= 2 && !step.filter.sampling;
                 let subpasses = step.filter.passes(&step.params);
                 let variant = step.filter.variant(&step.params);
+                let radius = step.filter.radius(&step.params);
                 if subpasses > 1 {
                     // One dispatch per subpass of the iteration, each with a
                     // pipeline specialized to it.
                     let iteration = step.iterations - left;
                     for subpass in 0..subpasses {
-                        let pipeline = self.key_index((step.filter.name, fused, subpass, variant));
+                        let pipeline =
+                            self.key_index((step.filter.name, fused, subpass, variant, radius));
                         self.dispatches.push(Dispatch {
                             pass: self.passes.len(),
                             count: 1,
@@ -419,7 +421,7 @@ impl FilterChain {
                     left -= 1;
                     continue;
                 }
-                let pipeline = self.key_index((step.filter.name, fused, 0, variant));
+                let pipeline = self.key_index((step.filter.name, fused, 0, variant, radius));
                 let count = if fused { 2 } else { 1 };
                 self.dispatches.push(Dispatch {
                     pass: self.passes.len(),
@@ -457,8 +459,8 @@ impl FilterChain {
         let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
         let (layout, keys) = (&self.layout, &self.keys);
         let built = ctx.build_pipelines(&missing, |&i| {
-            let (name, fused, subpass, variant) = keys[i];
-            let spec = [subpass, variant];
+            let (name, fused, subpass, variant, radius) = keys[i];
+            let spec = [subpass, variant, radius];
             build_pipeline(ctx, path, layout, name, format, fused, &spec)
         });
         match built {
@@ -947,11 +949,12 @@ impl FilterChain {
     }
 }
 
-/// A filter pipeline: (filter, fused pair, subpass, variant). The subpass
-/// and variant are the shaders' specialization constants NPR_SUBPASS and
-/// NPR_VARIANT, so a multi-pass filter gets one pipeline per pass, and a
-/// filter with `variant_by` one per option, with the rest folded away.
-type PipelineKey = (&'static str, bool, u32, u32);
+/// A filter pipeline: (filter, fused pair, subpass, variant, radius). The
+/// subpass, variant and radius are the shaders' specialization constants
+/// NPR_SUBPASS, NPR_VARIANT and NPR_RADIUS, so a multi-pass filter gets one
+/// pipeline per pass, a filter with `variant_by` one per option, with the
+/// rest folded away, and a separable one its tap loops unrolled.
+type PipelineKey = (&'static str, bool, u32, u32, u32);
 
 fn build_pipeline(
     ctx: &Context,

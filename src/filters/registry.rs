@@ -52,6 +52,10 @@ pub struct FilterSpec {
     /// (specialization constant 1): each option gets its own pipeline with
     /// the other options' code folded away.
     pub variant_by: Option<&'static str>,
+    /// A separable filter's taps on each side, from its parameters: the
+    /// shaders' NPR_RADIUS (specialization constant 2), so the tap loops
+    /// are unrolled, one pipeline per radius in use.
+    pub radius: Option<Radius>,
     /// Reads the iteration's input (`orig_at`) beside the previous pass
     /// (copied at the start of iterations of more than one pass).
     pub original: bool,
@@ -65,6 +69,15 @@ pub struct FilterSpec {
     pub user: Option<&'static super::user::UserFilter>,
 }
 
+/// Taps on each side: `min(ceil(factor * of[0] * of[1] ...), max)`, in f32
+/// and in that order (the filter's sep_radius returns it as NPR_RADIUS).
+#[derive(Clone, Copy, Debug)]
+pub struct Radius {
+    pub factor: f32,
+    pub of: &'static [&'static str],
+    pub max: u32,
+}
+
 /// A 3x3 body filter: one pass per iteration.
 /// A 3x3 body filter's defaults (user filters start from it too).
 pub const BODY_SPEC: FilterSpec = BODY;
@@ -76,6 +89,7 @@ const BODY: FilterSpec = FilterSpec {
     subpasses: 1,
     subpasses_by: None,
     variant_by: None,
+    radius: None,
     original: false,
     sampling: false,
     history: false,
@@ -284,6 +298,11 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 3,
         subpasses_by: None,
         variant_by: None,
+        radius: Some(Radius {
+            factor: 2.0,
+            of: &["sigma_d"],
+            max: 12,
+        }),
         original: true,
         sampling: true,
         history: false,
@@ -296,6 +315,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 3,
         subpasses_by: Some(("flow", &[3, 5])),
         variant_by: Some("flow"),
+        radius: None,
         original: true,
         sampling: true,
         history: false,
@@ -308,6 +328,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 3,
         subpasses_by: Some(("flow", &[3, 5])),
         variant_by: Some("flow"),
+        radius: None,
         original: true,
         sampling: true,
         history: false,
@@ -352,6 +373,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses: 4,
         subpasses_by: None,
         variant_by: None,
+        radius: None,
         original: true,
         sampling: true,
         history: false,
@@ -471,6 +493,17 @@ impl FilterSpec {
         self.variant_by
             .and_then(|key| self.slot(key))
             .map_or(0, |s| params[s] as u32)
+    }
+
+    /// NPR_RADIUS with these parameter values (0: none declared; the
+    /// shader's own sep_radius then counts, as in user filters).
+    pub fn radius(&self, params: &[f32]) -> u32 {
+        self.radius.map_or(0, |r| {
+            let v = r.of.iter().fold(r.factor, |v, key| {
+                v * self.slot(key).map_or(1.0, |s| params[s])
+            });
+            (v.ceil() as u32).min(r.max)
+        })
     }
 
     /// Passes per iteration with these parameter values.
