@@ -1,7 +1,9 @@
 // Separable bilateral filter in CIELab (Winnemoeller, Olsen and Gooch 2006,
-// "Real-Time Video Abstraction"). Per iteration: pass 0 converts to Lab
-// once per pixel, pass 1 filters along x, pass 2 along y and converts
-// back. A tap's weight is its distance's Gaussian (sigma_d, pixels, radius
+// "Real-Time Video Abstraction"). Pass 0 converts to Lab once per pixel
+// (first iteration only: `encodes_once` in the registry); per iteration
+// pass 1 filters along x, pass 2 along y, and the last iteration's pass 2
+// converts back, so the iterations run in Lab as the paper's do. A tap's
+// weight is its distance's Gaussian (sigma_d, pixels, radius
 // ceil(2 sigma_d) <= 12) times its Lab difference's (sigma_r, Lab units).
 #define NPR_SAMPLE
 #include "../include/color.glsl"
@@ -78,8 +80,9 @@ void sep_pair(inout SepAcc acc, SepKernel k, vec4 lo, vec4 hi) {
 
 vec4 sep_end(ivec2 p, SepAcc acc, SepKernel k) {
     vec3 lab = acc.sum / acc.wsum;
-    if (NPR_SUBPASS == 1) {
+    if (NPR_SUBPASS == 1 || NPR_HANDS_ON != 0) {
         return npr_lab_encode(lab);
     }
+    // The step's alpha: orig_at is copied at pass 0, which runs once.
     return vec4(npr_lab_to_rgb(lab), orig_at(p).a);
 }

@@ -69,6 +69,12 @@ layout(constant_id = 1) const int NPR_VARIANT = 0;
 // a row's runs then move by renaming, not by copies (the bilateral's x pass
 // took 1.45x fewer instructions), and each radius in use gets a pipeline.
 layout(constant_id = 2) const int NPR_RADIUS = 0;
+// 1 in the last pass of an iteration that hands its encoding straight on
+// to the next (filters that declare `encodes_once`: their pass 0 runs in
+// the first iteration only). A constant, not a push-constant branch: with
+// both endings compiled in, the bilateral's y pass took 17 more
+// instructions a pixel.
+layout(constant_id = 3) const int NPR_HANDS_ON = 0;
 
 float P(int i) { return pc.p[i / 4][i % 4]; }
 

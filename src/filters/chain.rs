@@ -402,9 +402,18 @@ impl FilterChain {
                     // One dispatch per subpass of the iteration, each with a
                     // pipeline specialized to it.
                     let iteration = step.iterations - left;
-                    for subpass in 0..subpasses {
-                        let pipeline =
-                            self.key_index((step.filter.name, fused, subpass, variant, radius));
+                    let first = if step.filter.encodes_once && iteration > 0 {
+                        1
+                    } else {
+                        0
+                    };
+                    for subpass in first..subpasses {
+                        // Hands its encoding on to the next iteration.
+                        let hands_on = step.filter.encodes_once
+                            && subpass == subpasses - 1
+                            && iteration + 1 < step.iterations;
+                        let key = (step.filter.name, fused, subpass, variant, radius, hands_on);
+                        let pipeline = self.key_index(key);
                         self.dispatches.push(Dispatch {
                             pass: self.passes.len(),
                             count: 1,
@@ -421,7 +430,7 @@ impl FilterChain {
                     left -= 1;
                     continue;
                 }
-                let pipeline = self.key_index((step.filter.name, fused, 0, variant, radius));
+                let pipeline = self.key_index((step.filter.name, fused, 0, variant, radius, false));
                 let count = if fused { 2 } else { 1 };
                 self.dispatches.push(Dispatch {
                     pass: self.passes.len(),
@@ -459,8 +468,8 @@ impl FilterChain {
         let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
         let (layout, keys) = (&self.layout, &self.keys);
         let built = ctx.build_pipelines(&missing, |&i| {
-            let (name, fused, subpass, variant, radius) = keys[i];
-            let spec = [subpass, variant, radius];
+            let (name, fused, subpass, variant, radius, hands_on) = keys[i];
+            let spec = [subpass, variant, radius, hands_on as u32];
             build_pipeline(ctx, path, layout, name, format, fused, &spec)
         });
         match built {
@@ -949,12 +958,14 @@ impl FilterChain {
     }
 }
 
-/// A filter pipeline: (filter, fused pair, subpass, variant, radius). The
-/// subpass, variant and radius are the shaders' specialization constants
-/// NPR_SUBPASS, NPR_VARIANT and NPR_RADIUS, so a multi-pass filter gets one
-/// pipeline per pass, a filter with `variant_by` one per option, with the
-/// rest folded away, and a separable one its tap loops unrolled.
-type PipelineKey = (&'static str, bool, u32, u32, u32);
+/// A filter pipeline: (filter, fused pair, subpass, variant, radius, hands
+/// on). These but the fused pair are the shaders' specialization constants
+/// NPR_SUBPASS, NPR_VARIANT, NPR_RADIUS and NPR_HANDS_ON, so a multi-pass
+/// filter gets one pipeline per pass, a filter with `variant_by` one per
+/// option, with the rest folded away, a separable one its tap loops
+/// unrolled, and an `encodes_once` one's last pass a pipeline for the
+/// iterations that hand their encoding on.
+type PipelineKey = (&'static str, bool, u32, u32, u32, bool);
 
 fn build_pipeline(
     ctx: &Context,

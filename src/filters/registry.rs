@@ -56,6 +56,11 @@ pub struct FilterSpec {
     /// shaders' NPR_RADIUS (specialization constant 2), so the tap loops
     /// are unrolled, one pipeline per radius in use.
     pub radius: Option<Radius>,
+    /// Pass 0 only encodes the step's input (bilateral: into Lab) and runs
+    /// in the first iteration alone: the last pass of every iteration but
+    /// the last hands the encoding on (NPR_HANDS_ON, specialization
+    /// constant 3), so the iterations between decode and encode nothing.
+    pub encodes_once: bool,
     /// Reads the iteration's input (`orig_at`) beside the previous pass
     /// (copied at the start of iterations of more than one pass).
     pub original: bool,
@@ -90,6 +95,7 @@ const BODY: FilterSpec = FilterSpec {
     subpasses_by: None,
     variant_by: None,
     radius: None,
+    encodes_once: false,
     original: false,
     sampling: false,
     history: false,
@@ -303,6 +309,7 @@ pub const FILTERS: &[FilterSpec] = &[
             of: &["sigma_d"],
             max: 12,
         }),
+        encodes_once: true,
         original: true,
         sampling: true,
         history: false,
@@ -316,6 +323,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses_by: Some(("flow", &[3, 5])),
         variant_by: Some("flow"),
         radius: None,
+        encodes_once: false,
         original: true,
         sampling: true,
         history: false,
@@ -329,6 +337,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses_by: Some(("flow", &[3, 5])),
         variant_by: Some("flow"),
         radius: None,
+        encodes_once: false,
         original: true,
         sampling: true,
         history: false,
@@ -374,6 +383,7 @@ pub const FILTERS: &[FilterSpec] = &[
         subpasses_by: None,
         variant_by: None,
         radius: None,
+        encodes_once: false,
         original: true,
         sampling: true,
         history: false,

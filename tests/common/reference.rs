@@ -282,7 +282,8 @@ fn lab_decode(e: Px) -> [f32; 3] {
 }
 
 /// One bilateral pass over encoded Lab along x (`horizontal`) or y, as
-/// bilateral.glsl; the y pass converts back to RGB with `orig`'s alpha.
+/// bilateral.glsl: encoded Lab out, or (`to_rgb`) RGB with `orig`'s alpha.
+#[allow(clippy::too_many_arguments)]
 fn bilateral(
     px: &[Px],
     orig: &[Px],
@@ -291,6 +292,7 @@ fn bilateral(
     sd: f32,
     sr: f32,
     horizontal: bool,
+    to_rgb: bool,
 ) -> Vec<Px> {
     let r = ((2.0 * sd).ceil() as i32).min(12);
     let (kd, kr) = (-0.5 / (sd * sd), -0.5 / (sr * sr));
@@ -320,7 +322,7 @@ fn bilateral(
                 wsum += wa + wb;
             }
             let lab = sum.map(|v| v / wsum);
-            out.push(if horizontal {
+            out.push(if !to_rgb {
                 lab_encode(lab)
             } else {
                 let rgb = color::lab_to_rgb(lab);
@@ -967,12 +969,21 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
     let p = &step.params;
     let out = match step.filter.name {
         "bilateral" => {
-            let lab: Vec<Px> = px
+            // Every iteration in Lab (8-bit encoded between passes), back
+            // to RGB once at the end.
+            let mut lab: Vec<Px> = px
                 .iter()
                 .map(|c| lab_encode(color::rgb_to_lab([c[0], c[1], c[2]])))
                 .collect();
-            let x = round8(bilateral(&lab, &px, w, h, p[0], p[1], true));
-            bilateral(&x, &px, w, h, p[0], p[1], false)
+            for it in 0..step.iterations {
+                let x = round8(bilateral(&lab, &px, w, h, p[0], p[1], true, false));
+                let last = it + 1 == step.iterations;
+                lab = bilateral(&x, &px, w, h, p[0], p[1], false, last);
+                if !last {
+                    lab = round8(lab);
+                }
+            }
+            lab
         }
         "dog" | "xdog" if p[6] != 0.0 => flow_dog::run(&px, w, h, p, step.filter.name == "xdog"),
         "dog" | "xdog" => {
@@ -1004,7 +1015,21 @@ fn sampling_pass(frame: &Frame, step: &Step) -> Option<Frame> {
     Some(store(w, h, &out))
 }
 
-/// One pass of `step`'s filter (one iteration, every subpass).
+/// All of `step`'s iterations.
+pub fn iterate(frame: &Frame, step: &Step) -> Frame {
+    if step.filter.encodes_once {
+        // `pass` runs every iteration at once (they share the encoding).
+        return pass(frame, step);
+    }
+    let mut f = frame.clone();
+    for _ in 0..step.iterations {
+        f = pass(&f, step);
+    }
+    f
+}
+
+/// One pass of `step`'s filter (one iteration, every subpass; all of
+/// them for an `encodes_once` filter).
 pub fn pass(frame: &Frame, step: &Step) -> Frame {
     if step.filter.name == "temporal" {
         // A single frame has no history: the picture passes unchanged
@@ -1090,9 +1115,7 @@ pub fn run(frame: &Frame, steps: &[Step]) -> Frame {
             i = end;
             continue;
         }
-        for _ in 0..s.iterations {
-            f = pass(&f, s);
-        }
+        f = iterate(&f, s);
         i += 1;
     }
     f
@@ -1181,9 +1204,7 @@ pub fn run_sequence(frames: &[Frame], steps: &[Step]) -> Vec<Frame> {
                     f = state.step(input, &f, s.params[0], s.params[1]);
                     continue;
                 }
-                for _ in 0..s.iterations {
-                    f = pass(&f, s);
-                }
+                f = iterate(&f, s);
             }
             f
         })
