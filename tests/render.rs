@@ -252,3 +252,56 @@ fn switching_the_mesh_draws_exactly_what_a_new_renderer_draws() {
     assert_eq!(got.rgba, want.rgba);
     finish(ctx);
 }
+
+/// The outline drawn from the back faces near it (the default) against
+/// every back face (the thesis' way), on every bundled model from views all
+/// around and at the widths styles use. Tolerance: 0.5% of the outline's
+/// pixels (measured: at most 5 pixels, 0.2%; all of them single black
+/// pixels where a far back face's line shows through a crack between the
+/// teapot's patches).
+#[test]
+fn outline_from_back_faces_near_it_matches_all_back_faces() {
+    let ctx = validating_context();
+    let (w, h) = (320u32, 240u32);
+    let mut white = Frame::new(w, h);
+    white.rgba.fill(255);
+    let mut worst = (0.0f64, String::new());
+    for name in models::NAMES {
+        let model = models::load(name, 1.0).unwrap();
+        let mut r = ObjectRenderer::new(&ctx, &model.mesh).unwrap();
+        for (yaw, pitch) in [(30.0, 25.0), (120.0, 5.0), (210.0, 60.0), (300.0, -20.0)] {
+            for width in [1.0f32, 2.0, 3.0, 5.0, 8.0] {
+                let mut p = DrawParams::standard(Shading::Toon, width, w, h, 0.35);
+                p.view = camera::orbit(yaw, pitch, 2.6, Vec3::new(0.0, 0.0, 0.35));
+                r.set_all_back_faces(true);
+                let all = r.render(&ctx, &white, &p).unwrap();
+                r.set_all_back_faces(false);
+                let near = r.render(&ctx, &white, &p).unwrap();
+                let outline = count(&all, is_black).max(1);
+                let differ = all
+                    .rgba
+                    .chunks_exact(4)
+                    .zip(near.rgba.chunks_exact(4))
+                    .filter(|(a, b)| a != b)
+                    .count();
+                let tag = format!("{name} yaw {yaw} pitch {pitch} width {width}");
+                let share = differ as f64 / outline as f64;
+                if share > worst.0 {
+                    worst = (share, tag.clone());
+                }
+                if differ > 0 {
+                    save(&format!("contour-{name}-{yaw}-{width}-all"), &all);
+                    save(&format!("contour-{name}-{yaw}-{width}-near"), &near);
+                }
+                eprintln!("{tag}: {differ} of {outline} outline pixels differ");
+                assert!(
+                    differ * 200 <= outline,
+                    "{tag}: {differ} of {outline} differ"
+                );
+            }
+        }
+        drop(r);
+    }
+    eprintln!("worst: {:.4} of the outline ({})", worst.0, worst.1);
+    finish(ctx);
+}

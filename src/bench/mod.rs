@@ -554,12 +554,16 @@ fn measure_objects(
             let mesh = models::load(name, 1.0)?.mesh;
             let mut renderer = ObjectRenderer::new(ctx, &mesh)?;
             let result = (|| -> Result<()> {
-                for (shading, silhouette, fallback) in [
-                    (crate::style::Shading::Toon, 0.0, false),
-                    (crate::style::Shading::Toon, 3.0, false),
-                    (crate::style::Shading::Toon, 3.0, true),
-                    (crate::style::Shading::Gooch, 3.0, false),
+                // Wide lines from the back faces near the outline (the
+                // default), then from all of them (the thesis' way).
+                for (shading, silhouette, fallback, all) in [
+                    (crate::style::Shading::Toon, 0.0, false, false),
+                    (crate::style::Shading::Toon, 3.0, false, false),
+                    (crate::style::Shading::Toon, 3.0, false, true),
+                    (crate::style::Shading::Toon, 3.0, true, false),
+                    (crate::style::Shading::Gooch, 3.0, false, false),
                 ] {
+                    renderer.set_all_back_faces(all);
                     let p = crate::scene::renderer::DrawParams {
                         force_fallback: fallback,
                         ..crate::scene::renderer::DrawParams::standard(
@@ -577,6 +581,7 @@ fn measure_objects(
                         "none".to_string()
                     } else {
                         match renderer.outline_method(&p) {
+                            OutlineMethod::WideLines if all => "lines, all backs".into(),
                             OutlineMethod::WideLines => "wide lines".into(),
                             OutlineMethod::OffsetBackFaces => "offset back faces".into(),
                         }

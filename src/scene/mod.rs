@@ -3,6 +3,7 @@
 #![forbid(unsafe_code)]
 
 pub mod camera;
+pub mod contour;
 pub mod gltf_io;
 pub mod layout;
 pub mod mesh;

@@ -7,6 +7,7 @@
 //! filled, once per offset on a disc of the line's radius in screen space:
 //! the shifted copies stick out past the outline by the same amount.
 
+use super::contour::Contour;
 use super::mesh::Mesh;
 use crate::frame::Frame;
 use crate::gpu::{
@@ -80,11 +81,20 @@ const UBO_BYTES: u64 = 2 * 64 + 6 * 16;
 /// Uniform buffers and descriptor sets: one per frame slot.
 const SLOTS: usize = 3;
 
+/// Wide-line silhouettes up to this width draw only the back faces near
+/// the outline (see contour.rs); wider ones reach further in: all of them.
+const CONTOUR_MAX_WIDTH: f32 = 8.0;
+
 /// The model's vertex and index buffers.
 struct Geometry {
     vertices: Buffer,
     indices: Buffer,
     count: u32,
+    contour: Contour,
+    /// Per frame slot: the back faces the outline draws this frame
+    /// (written by the host, like the uniforms).
+    outline_indices: Vec<Buffer>,
+    scratch: Vec<u32>,
 }
 
 /// Built field by field; a half-built renderer is dropped like a whole one.
@@ -103,6 +113,9 @@ pub struct ObjectRenderer {
     depth: Vec<Option<Image>>,
     round_trip: Option<RoundTrip>,
     max_line_width: f32,
+    /// Wide-line silhouettes from every back face, as the thesis drew them
+    /// (tests and `bench --objects` compare the two).
+    all_back_faces: bool,
 }
 
 fn spirv(name: &str) -> gpu::Result<&'static [u8]> {
@@ -136,10 +149,22 @@ fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
         &index_bytes,
         vk::BufferUsageFlags::INDEX_BUFFER,
     )?;
+    let mut outline_indices = Vec::with_capacity(SLOTS);
+    for i in 0..SLOTS {
+        outline_indices.push(ctx.create_buffer(
+            &format!("outline indices {i}"),
+            index_bytes.len() as u64,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?);
+    }
     Ok(Geometry {
         vertices,
         indices,
         count: mesh.indices.len() as u32,
+        contour: Contour::new(mesh),
+        outline_indices,
+        scratch: Vec::with_capacity(mesh.indices.len()),
     })
 }
 
@@ -169,6 +194,7 @@ impl ObjectRenderer {
             depth: Vec::new(),
             round_trip: None,
             max_line_width: ctx.info().line_width_range[1],
+            all_back_faces: false,
         };
         // On an error what was built goes with `r`.
         r.build(ctx, mesh)?;
@@ -274,6 +300,12 @@ impl ObjectRenderer {
         Ok(())
     }
 
+    /// Wide-line silhouettes from every back face (true), or from those
+    /// near the outline only (false, the default: the same picture).
+    pub fn set_all_back_faces(&mut self, all: bool) {
+        self.all_back_faces = all;
+    }
+
     /// Which outline method `params` gets on this device.
     pub fn outline_method(&self, params: &DrawParams) -> OutlineMethod {
         if params.force_fallback
@@ -329,8 +361,27 @@ impl ObjectRenderer {
             OutlineMethod::OffsetBackFaces => disc_offsets(params.silhouette * 0.5, w, h),
             OutlineMethod::WideLines => Vec::new(),
         };
-        let depth = self.depth[slot].as_ref().expect("prepared");
+        let g = self.geometry.as_mut().expect("built");
+        // The back faces near the outline, where that is all it needs.
+        let contour = method == OutlineMethod::WideLines
+            && params.silhouette > 0.0
+            && params.silhouette <= CONTOUR_MAX_WIDTH
+            && !self.all_back_faces;
+        let mut outline_count = g.count;
+        if contour {
+            let eye = params.view.inverse().transform_point3(Vec3::ZERO);
+            let mvp = params.proj * params.view;
+            g.contour
+                .outline_faces(eye, mvp, (w, h), params.silhouette, &mut g.scratch);
+            outline_count = g.scratch.len() as u32;
+            let bytes: Vec<u8> = g.scratch.iter().flat_map(|i| i.to_le_bytes()).collect();
+            // The slot's previous frame has finished (its fence).
+            g.outline_indices[slot].mapped_mut().expect("host-visible")[..bytes.len()]
+                .copy_from_slice(&bytes);
+            fr.buffer(&g.outline_indices[slot], Access::HostWrite);
+        }
         let g = self.geometry.as_ref().expect("built");
+        let depth = self.depth[slot].as_ref().expect("prepared");
         let set = self.sets[slot];
         fr.buffer(&self.ubos[slot], Access::HostWrite);
         fr.image(picture, Access::ColorAttachmentLoad);
@@ -352,7 +403,12 @@ impl ObjectRenderer {
                     rec.bind(self.outline_lines.as_ref().expect("wide lines"), set);
                     rec.set_line_width(params.silhouette);
                     rec.push_constants(&self.layout, &[0u8; 8]);
-                    rec.draw_indexed(g.count);
+                    if contour {
+                        rec.bind_geometry(&g.vertices, &g.outline_indices[slot]);
+                    }
+                    if outline_count > 0 {
+                        rec.draw_indexed(outline_count);
+                    }
                 }
                 OutlineMethod::OffsetBackFaces => {
                     rec.bind(self.outline_offset.as_ref().expect("built"), set);

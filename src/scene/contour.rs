@@ -1,0 +1,255 @@
+//! Which back faces can draw a visible piece of the outline. The thesis'
+//! silhouette (Raskar and Cohen) draws every back face as wide lines behind
+//! the front faces; only lines at the outline get past the depth test, yet
+//! lavapipe rasterizes them all: on the 6400-triangle teapot at 640x480 the
+//! lines took 11 of the object's 14 ms. A back face's lines can only show
+//! where it meets the outline or where it is seen through an opening of the
+//! surface, so each frame draws the back faces next to a contour edge
+//! (between a front and a back face, or on the mesh's border), their
+//! neighbours, those seen nearly edge-on (they crowd the outline in thin
+//! slivers), and those whose picture overlaps the picture of a border loop
+//! (what an opening such as the teapot's lid gap shows), and no others.
+#![forbid(unsafe_code)]
+
+use super::mesh::Mesh;
+use glam::{Mat4, Vec3, Vec4Swizzles};
+
+/// No triangle across this edge (a border, or an edge of three or more).
+const NONE: u32 = u32::MAX;
+
+/// A back face this close to edge-on (the cosine between its normal and the
+/// ray to it) is drawn wherever it is. 0.35 drew 3.6x the icosphere's faces
+/// for no pixel more.
+const EDGE_ON: f32 = 0.1;
+
+pub struct Contour {
+    /// Per triangle: its corners' indices, its normal by winding (not
+    /// normalized) and its first corner, in object space.
+    corners: Vec<[u32; 3]>,
+    normals: Vec<Vec3>,
+    points: Vec<Vec3>,
+    /// Per triangle, the triangles across its three edges.
+    neighbours: Vec<[u32; 3]>,
+    /// Per triangle, its corners' welded ids; the welded positions.
+    welded: Vec<[u32; 3]>,
+    positions: Vec<Vec3>,
+    /// The welded ids of each loop of border edges (an opening).
+    loops: Vec<Vec<u32>>,
+    /// Per welded position, this frame: its pixel position (None behind the eye).
+    screen: Vec<Option<[f32; 2]>>,
+    back: Vec<bool>,
+    near: Vec<bool>,
+}
+
+impl Contour {
+    pub fn new(mesh: &Mesh) -> Contour {
+        let n = mesh.indices.len() / 3;
+        // Corners welded by position: split normals or colours must not
+        // cut the surface into pieces.
+        let mut ids = std::collections::HashMap::new();
+        let mut positions = Vec::new();
+        // On a grid of 1e-5 of the model's size: a seam generated from both
+        // ends of a parameter range (cos 0 against cos 2 pi) welds too.
+        let b = mesh.bounds();
+        let cell = ((b.max - b.min).max_element() * 1e-5).max(f32::MIN_POSITIVE);
+        let welded: Vec<u32> = mesh
+            .vertices
+            .iter()
+            .map(|v| {
+                let key = v.position.map(|x| (x / cell).round() as i64);
+                let next = ids.len() as u32;
+                *ids.entry(key).or_insert_with(|| {
+                    positions.push(Vec3::from(v.position));
+                    next
+                })
+            })
+            .collect();
+        let mut corners = Vec::with_capacity(n);
+        let mut normals = Vec::with_capacity(n);
+        let mut points = Vec::with_capacity(n);
+        for t in mesh.indices.chunks_exact(3) {
+            let p = |i: usize| Vec3::from(mesh.vertices[t[i] as usize].position);
+            corners.push([t[0], t[1], t[2]]);
+            normals.push((p(1) - p(0)).cross(p(2) - p(0)));
+            points.push(p(0));
+        }
+        // Edge (welded, low id first) -> the triangles and their edge slot.
+        let mut edges: std::collections::HashMap<(u32, u32), Vec<(u32, u8)>> =
+            std::collections::HashMap::with_capacity(n * 2);
+        for (t, c) in corners.iter().enumerate() {
+            for e in 0..3 {
+                let a = welded[c[e] as usize];
+                let b = welded[c[(e + 1) % 3] as usize];
+                if a != b {
+                    edges
+                        .entry((a.min(b), a.max(b)))
+                        .or_default()
+                        .push((t as u32, e as u8));
+                }
+            }
+        }
+        let mut neighbours = vec![[NONE; 3]; n];
+        // Border edges joined into loops (union-find over welded ids).
+        let mut parent: Vec<u32> = (0..positions.len() as u32).collect();
+        fn root(parent: &mut [u32], mut a: u32) -> u32 {
+            while parent[a as usize] != a {
+                parent[a as usize] = parent[parent[a as usize] as usize];
+                a = parent[a as usize];
+            }
+            a
+        }
+        let mut border = Vec::new();
+        for (&(a, b), tris) in &edges {
+            if let [(t0, e0), (t1, e1)] = tris[..] {
+                neighbours[t0 as usize][e0 as usize] = t1;
+                neighbours[t1 as usize][e1 as usize] = t0;
+            } else {
+                let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+                parent[ra as usize] = rb;
+                border.push(a);
+                border.push(b);
+            }
+        }
+        let mut by_root: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+        for a in border {
+            let r = root(&mut parent, a);
+            by_root.entry(r).or_default().push(a);
+        }
+        let loops = by_root
+            .into_values()
+            .map(|mut v| {
+                v.sort_unstable();
+                v.dedup();
+                v
+            })
+            .collect();
+        let welded_corners = corners
+            .iter()
+            .map(|c| c.map(|i| welded[i as usize]))
+            .collect();
+        let screen = vec![None; positions.len()];
+        Contour {
+            corners,
+            normals,
+            points,
+            neighbours,
+            welded: welded_corners,
+            positions,
+            loops,
+            screen,
+            back: vec![false; n],
+            near: vec![false; n],
+        }
+    }
+
+    /// The corner indices of the back faces whose lines of `width` pixels
+    /// may show in a `size` picture drawn with `mvp` (object to clip space),
+    /// seen from `eye` (object space), into `out`.
+    pub fn outline_faces(
+        &mut self,
+        eye: Vec3,
+        mvp: Mat4,
+        size: (u32, u32),
+        width: f32,
+        out: &mut Vec<u32>,
+    ) {
+        out.clear();
+        let n = self.corners.len();
+        for t in 0..n {
+            self.back[t] = self.normals[t].dot(self.points[t] - eye) >= 0.0;
+        }
+        // Back faces on the contour, then a ring of back faces around them.
+        for t in 0..n {
+            self.near[t] = self.back[t]
+                && self.neighbours[t]
+                    .iter()
+                    .any(|&u| u == NONE || !self.back[u as usize]);
+        }
+        let contour = self.near.clone();
+        for t in 0..n {
+            if self.back[t] && !contour[t] {
+                self.near[t] = self.neighbours[t]
+                    .iter()
+                    .any(|&u| u != NONE && contour[u as usize]);
+            }
+        }
+        // The pictures of the openings, widened by the line.
+        let openings = self.opening_boxes(mvp, size, width);
+        for t in 0..n {
+            if !self.back[t] {
+                continue;
+            }
+            let ray = self.points[t] - eye;
+            let edge_on =
+                self.normals[t].dot(ray) <= EDGE_ON * self.normals[t].length() * ray.length();
+            if self.near[t] || edge_on || self.overlaps(t, &openings) {
+                out.extend_from_slice(&self.corners[t]);
+            }
+        }
+    }
+
+    /// Pixel boxes [x0, y0, x1, y1] of the border loops this frame (a loop
+    /// reaching behind the eye covers everything).
+    fn opening_boxes(&mut self, mvp: Mat4, size: (u32, u32), width: f32) -> Vec<[f32; 4]> {
+        if self.loops.is_empty() {
+            return Vec::new();
+        }
+        let (w, h) = (size.0 as f32, size.1 as f32);
+        for (s, p) in self.screen.iter_mut().zip(&self.positions) {
+            let c = mvp * p.extend(1.0);
+            *s = (c.w > 1e-6).then(|| {
+                let ndc = c.xy() / c.w;
+                [(ndc.x * 0.5 + 0.5) * w, (ndc.y * 0.5 + 0.5) * h]
+            });
+        }
+        let pad = width + 1.0;
+        self.loops
+            .iter()
+            .map(|l| {
+                let mut b = [
+                    f32::INFINITY,
+                    f32::INFINITY,
+                    f32::NEG_INFINITY,
+                    f32::NEG_INFINITY,
+                ];
+                for &v in l {
+                    match self.screen[v as usize] {
+                        Some([x, y]) => {
+                            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+                        }
+                        None => {
+                            return [
+                                f32::NEG_INFINITY,
+                                f32::NEG_INFINITY,
+                                f32::INFINITY,
+                                f32::INFINITY,
+                            ]
+                        }
+                    }
+                }
+                [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad]
+            })
+            .collect()
+    }
+
+    fn overlaps(&self, t: usize, boxes: &[[f32; 4]]) -> bool {
+        if boxes.is_empty() {
+            return false;
+        }
+        let mut b = [
+            f32::INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        for &v in &self.welded[t] {
+            match self.screen[v as usize] {
+                Some([x, y]) => b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)],
+                None => return true,
+            }
+        }
+        boxes
+            .iter()
+            .any(|o| b[0] <= o[2] && o[0] <= b[2] && b[1] <= o[3] && o[1] <= b[3])
+    }
+}
