@@ -70,6 +70,8 @@ pub struct GraphicsPipelineDesc<'a> {
     pub attributes: &'a [u32],
     pub cull: vk::CullModeFlags,
     pub polygon_mode: vk::PolygonMode,
+    /// TRIANGLE_LIST, or LINE_LIST for edges given as index pairs.
+    pub topology: vk::PrimitiveTopology,
     pub depth: Option<DepthTest>,
     pub dynamic_line_width: bool,
     pub color_format: vk::Format,
@@ -264,6 +266,7 @@ impl Context {
             attributes: &[],
             cull: vk::CullModeFlags::NONE,
             polygon_mode: vk::PolygonMode::FILL,
+            topology: vk::PrimitiveTopology::TRIANGLE_LIST,
             depth: None,
             dynamic_line_width: false,
             color_format: format,
@@ -338,8 +341,7 @@ impl Context {
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
             .vertex_binding_descriptions(bindings)
             .vertex_attribute_descriptions(&attributes);
-        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let assembly = vk::PipelineInputAssemblyStateCreateInfo::default().topology(d.topology);
         let viewport = vk::PipelineViewportStateCreateInfo::default()
             .viewport_count(1)
             .scissor_count(1);

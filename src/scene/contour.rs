@@ -8,7 +8,9 @@
 //! (between a front and a back face, or on the mesh's border), their
 //! neighbours, those seen nearly edge-on (they crowd the outline in thin
 //! slivers), and those whose picture overlaps the picture of a border loop
-//! (what an opening such as the teapot's lid gap shows), and no others.
+//! (what an opening such as the teapot's lid gap shows), and no others, as
+//! a list of their edges with each edge once (polygon mode LINE draws an
+//! edge of two back faces twice).
 #![forbid(unsafe_code)]
 
 use super::mesh::Mesh;
@@ -30,6 +32,13 @@ pub struct Contour {
     points: Vec<Vec3>,
     /// Per triangle, the triangles across its three edges.
     neighbours: Vec<[u32; 3]>,
+    /// Per triangle, its edges' numbers; per edge, its corner indices (as
+    /// the first triangle to use it winds them) and the last frame that
+    /// drew it.
+    edge_of: Vec<[u32; 3]>,
+    edge_corners: Vec<[u32; 2]>,
+    drawn: Vec<u32>,
+    frame: u32,
     /// Per triangle, its corners' welded ids; the welded positions.
     welded: Vec<[u32; 3]>,
     positions: Vec<Vec3>,
@@ -76,18 +85,25 @@ impl Contour {
         // Edge (welded, low id first) -> the triangles and their edge slot.
         let mut edges: std::collections::HashMap<(u32, u32), Vec<(u32, u8)>> =
             std::collections::HashMap::with_capacity(n * 2);
+        let mut numbers = std::collections::HashMap::with_capacity(n * 2);
+        let mut edge_of = vec![[NONE; 3]; n];
+        let mut edge_corners = Vec::with_capacity(n * 2);
         for (t, c) in corners.iter().enumerate() {
             for e in 0..3 {
-                let a = welded[c[e] as usize];
-                let b = welded[c[(e + 1) % 3] as usize];
+                let (i, j) = (c[e], c[(e + 1) % 3]);
+                let a = welded[i as usize];
+                let b = welded[j as usize];
                 if a != b {
-                    edges
-                        .entry((a.min(b), a.max(b)))
-                        .or_default()
-                        .push((t as u32, e as u8));
+                    let key = (a.min(b), a.max(b));
+                    edges.entry(key).or_default().push((t as u32, e as u8));
+                    edge_of[t][e] = *numbers.entry(key).or_insert_with(|| {
+                        edge_corners.push([i, j]);
+                        edge_corners.len() as u32 - 1
+                    });
                 }
             }
         }
+        let drawn = vec![0; edge_corners.len()];
         let mut neighbours = vec![[NONE; 3]; n];
         // Border edges joined into loops (union-find over welded ids).
         let mut parent: Vec<u32> = (0..positions.len() as u32).collect();
@@ -133,6 +149,10 @@ impl Contour {
             normals,
             points,
             neighbours,
+            edge_of,
+            edge_corners,
+            drawn,
+            frame: 0,
             welded: welded_corners,
             positions,
             loops,
@@ -142,9 +162,10 @@ impl Contour {
         }
     }
 
-    /// The corner indices of the back faces whose lines of `width` pixels
-    /// may show in a `size` picture drawn with `mvp` (object to clip space),
-    /// seen from `eye` (object space), into `out`.
+    /// The edges (pairs of corner indices, each edge once) of the back
+    /// faces whose lines of `width` pixels may show in a `size` picture
+    /// drawn with `mvp` (object to clip space), seen from `eye` (object
+    /// space), into `out`.
     pub fn outline_faces(
         &mut self,
         eye: Vec3,
@@ -154,6 +175,11 @@ impl Contour {
         out: &mut Vec<u32>,
     ) {
         out.clear();
+        self.frame = self.frame.wrapping_add(1);
+        if self.frame == 0 {
+            self.drawn.fill(0);
+            self.frame = 1;
+        }
         let n = self.corners.len();
         for t in 0..n {
             self.back[t] = self.normals[t].dot(self.points[t] - eye) >= 0.0;
@@ -183,7 +209,13 @@ impl Contour {
             let edge_on =
                 self.normals[t].dot(ray) <= EDGE_ON * self.normals[t].length() * ray.length();
             if self.near[t] || edge_on || self.overlaps(t, &openings) {
-                out.extend_from_slice(&self.corners[t]);
+                // Each edge once (two back faces share most of them).
+                for &e in &self.edge_of[t] {
+                    if e != NONE && self.drawn[e as usize] != self.frame {
+                        self.drawn[e as usize] = self.frame;
+                        out.extend_from_slice(&self.edge_corners[e as usize]);
+                    }
+                }
             }
         }
     }

@@ -91,8 +91,8 @@ struct Geometry {
     indices: Buffer,
     count: u32,
     contour: Contour,
-    /// Per frame slot: the back faces the outline draws this frame
-    /// (written by the host, like the uniforms).
+    /// Per frame slot: the edges of the back faces the outline draws this
+    /// frame, as index pairs (written by the host, like the uniforms).
     outline_indices: Vec<Buffer>,
     scratch: Vec<u32>,
 }
@@ -103,6 +103,8 @@ pub struct ObjectRenderer {
     /// Toon, Gooch, Phong.
     fill: Vec<Pipeline>,
     outline_lines: Option<Pipeline>,
+    /// Wide lines from a LINE_LIST of edges (with `outline_lines`).
+    outline_edges: Option<Pipeline>,
     outline_offset: Option<Pipeline>,
     pool: Option<DescriptorPool>,
     /// Per frame slot: the uniforms the host writes while recording.
@@ -186,6 +188,7 @@ impl ObjectRenderer {
             layout,
             fill: Vec::new(),
             outline_lines: None,
+            outline_edges: None,
             outline_offset: None,
             pool: None,
             ubos: Vec::new(),
@@ -214,6 +217,7 @@ impl ObjectRenderer {
                     attributes: &[3, 3, 3],
                     cull,
                     polygon_mode,
+                    topology: vk::PrimitiveTopology::TRIANGLE_LIST,
                     depth: Some(DepthTest {
                         format: DEPTH_FORMAT,
                         compare: depth_compare,
@@ -263,12 +267,26 @@ impl ObjectRenderer {
                 false,
                 true,
             ));
+            // The same lines from the contour's edge list: each edge once.
+            descs.push(GraphicsPipelineDesc {
+                topology: vk::PrimitiveTopology::LINE_LIST,
+                ..desc(
+                    "outline (edges)",
+                    outline,
+                    vk::CullModeFlags::NONE,
+                    vk::PolygonMode::FILL,
+                    vk::CompareOp::LESS_OR_EQUAL,
+                    false,
+                    true,
+                )
+            });
         }
         let made = ctx.build_pipelines(&descs, |d| ctx.create_graphics_pipeline(layout, d))?;
         let mut made = made.into_iter();
         self.fill.extend(made.by_ref().take(3));
         self.outline_offset = made.next();
         self.outline_lines = made.next();
+        self.outline_edges = made.next();
         let pool = self.pool.insert(ctx.create_descriptor_pool(
             "object sets",
             SLOTS as u32,
@@ -400,7 +418,12 @@ impl ObjectRenderer {
         if params.silhouette > 0.0 {
             match method {
                 OutlineMethod::WideLines => {
-                    rec.bind(self.outline_lines.as_ref().expect("wide lines"), set);
+                    let lines = if contour {
+                        &self.outline_edges
+                    } else {
+                        &self.outline_lines
+                    };
+                    rec.bind(lines.as_ref().expect("wide lines"), set);
                     rec.set_line_width(params.silhouette);
                     rec.push_constants(&self.layout, &[0u8; 8]);
                     if contour {
