@@ -305,3 +305,43 @@ fn outline_from_back_faces_near_it_matches_all_back_faces() {
     eprintln!("worst: {:.4} of the outline ({})", worst.0, worst.1);
     finish(ctx);
 }
+
+/// A triangle soup (no two triangles share a corner's position) has three
+/// edges a triangle, more indices than the mesh itself: the outline's
+/// edge list still fits, and draws what all back faces draw.
+#[test]
+fn outline_of_a_triangle_soup() {
+    use npr_ar::scene::mesh::Mesh;
+    let ctx = validating_context();
+    let sphere = models::icosphere(2);
+    let mut soup = Mesh::default();
+    for t in sphere.indices.chunks_exact(3) {
+        let p = |i: usize| Vec3::from(sphere.vertices[t[i] as usize].position);
+        let c = (p(0) + p(1) + p(2)) / 3.0;
+        for (i, &k) in t.iter().enumerate() {
+            let mut v = sphere.vertices[k as usize];
+            // Shrunk towards its centre: no corner welds with a neighbour's.
+            v.position = (c + (p(i) - c) * 0.98).to_array();
+            soup.indices.push(soup.vertices.len() as u32);
+            soup.vertices.push(v);
+        }
+    }
+    let mut r = ObjectRenderer::new(&ctx, &soup).unwrap();
+    let p = params(Shading::Phong, 3.0);
+    r.set_all_back_faces(true);
+    let all = r.render(&ctx, &white(), &p).unwrap();
+    r.set_all_back_faces(false);
+    let near = r.render(&ctx, &white(), &p).unwrap();
+    let outline = count(&all, is_black);
+    assert!(outline > 100, "an outline: {outline}");
+    let differ = all
+        .rgba
+        .chunks_exact(4)
+        .zip(near.rgba.chunks_exact(4))
+        .filter(|(a, b)| a != b)
+        .count();
+    eprintln!("soup: {differ} of {outline} outline pixels differ");
+    assert!(differ * 200 <= outline, "{differ} of {outline} differ");
+    drop(r);
+    finish(ctx);
+}

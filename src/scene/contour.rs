@@ -162,6 +162,12 @@ impl Contour {
         }
     }
 
+    /// The most indices [`Contour::outline_faces`] writes: two per edge (a
+    /// triangle soup has three edges a triangle, twice its index count).
+    pub fn max_indices(&self) -> usize {
+        self.edge_corners.len() * 2
+    }
+
     /// The edges (pairs of corner indices, each edge once) of the back
     /// faces whose lines of `width` pixels may show in a `size` picture
     /// drawn with `mvp` (object to clip space), seen from `eye` (object

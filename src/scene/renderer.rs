@@ -151,11 +151,15 @@ fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
         &index_bytes,
         vk::BufferUsageFlags::INDEX_BUFFER,
     )?;
+    let contour = Contour::new(mesh);
+    // Never empty (a buffer of size 0 is invalid), even if every edge is
+    // degenerate.
+    let outline_bytes = 4 * contour.max_indices().max(2) as u64;
     let mut outline_indices = Vec::with_capacity(SLOTS);
     for i in 0..SLOTS {
         outline_indices.push(ctx.create_buffer(
             &format!("outline indices {i}"),
-            index_bytes.len() as u64,
+            outline_bytes,
             vk::BufferUsageFlags::INDEX_BUFFER,
             MemoryLocation::CpuToGpu,
         )?);
@@ -164,9 +168,9 @@ fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
         vertices,
         indices,
         count: mesh.indices.len() as u32,
-        contour: Contour::new(mesh),
+        scratch: Vec::with_capacity(contour.max_indices()),
+        contour,
         outline_indices,
-        scratch: Vec::with_capacity(mesh.indices.len()),
     })
 }
 
