@@ -84,14 +84,18 @@ const SLOTS: usize = 3;
 /// Wide-line silhouettes up to this width draw only the back faces near
 /// the outline (see contour.rs); wider ones reach further in: all of them.
 const CONTOUR_MAX_WIDTH: f32 = 8.0;
+/// Models up to this size get the contour selection (about 0.12 ms of CPU
+/// a frame for the 6400-triangle teapot, so some 4 ms here); bigger ones
+/// draw every back face rather than spend the render thread's time.
+const CONTOUR_MAX_TRIANGLES: usize = 200_000;
 
 /// The model's vertex and index buffers.
 struct Geometry {
     vertices: Buffer,
     indices: Buffer,
     count: u32,
-    contour: Contour,
-    /// Per frame slot: the edges of the back faces the outline draws this
+    contour: Option<Contour>,
+    /// Per frame slot (none without a contour): the edges of the back faces the outline draws this
     /// frame, as index pairs (written by the host, like the uniforms).
     outline_indices: Vec<Buffer>,
     scratch: Vec<u32>,
@@ -151,12 +155,14 @@ fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
         &index_bytes,
         vk::BufferUsageFlags::INDEX_BUFFER,
     )?;
-    let contour = Contour::new(mesh);
+    // Above CONTOUR_MAX_TRIANGLES every back face is drawn instead.
+    let contour = (mesh.triangle_count() <= CONTOUR_MAX_TRIANGLES).then(|| Contour::new(mesh));
     // Never empty (a buffer of size 0 is invalid), even if every edge is
     // degenerate.
-    let outline_bytes = 4 * contour.max_indices().max(2) as u64;
+    let most = contour.as_ref().map_or(0, Contour::max_indices);
+    let outline_bytes = 4 * most.max(2) as u64;
     let mut outline_indices = Vec::with_capacity(SLOTS);
-    for i in 0..SLOTS {
+    for i in (0..SLOTS).filter(|_| contour.is_some()) {
         outline_indices.push(ctx.create_buffer(
             &format!("outline indices {i}"),
             outline_bytes,
@@ -168,7 +174,7 @@ fn upload_geometry(ctx: &Context, mesh: &Mesh) -> gpu::Result<Geometry> {
         vertices,
         indices,
         count: mesh.indices.len() as u32,
-        scratch: Vec::with_capacity(contour.max_indices()),
+        scratch: Vec::with_capacity(most),
         contour,
         outline_indices,
     })
@@ -385,16 +391,23 @@ impl ObjectRenderer {
         };
         let g = self.geometry.as_mut().expect("built");
         // The back faces near the outline, where that is all it needs.
-        let contour = method == OutlineMethod::WideLines
-            && params.silhouette > 0.0
-            && params.silhouette <= CONTOUR_MAX_WIDTH
-            && !self.all_back_faces;
+        let selection = match &mut g.contour {
+            Some(c)
+                if method == OutlineMethod::WideLines
+                    && params.silhouette > 0.0
+                    && params.silhouette <= CONTOUR_MAX_WIDTH
+                    && !self.all_back_faces =>
+            {
+                Some(c)
+            }
+            _ => None,
+        };
+        let contour = selection.is_some();
         let mut outline_count = g.count;
-        if contour {
+        if let Some(c) = selection {
             let eye = params.view.inverse().transform_point3(Vec3::ZERO);
             let mvp = params.proj * params.view;
-            g.contour
-                .outline_faces(eye, mvp, (w, h), params.silhouette, &mut g.scratch);
+            c.outline_faces(eye, mvp, (w, h), params.silhouette, &mut g.scratch);
             outline_count = g.scratch.len() as u32;
             let bytes: Vec<u8> = g.scratch.iter().flat_map(|i| i.to_le_bytes()).collect();
             // The slot's previous frame has finished (its fence).
