@@ -253,6 +253,15 @@ fn switching_the_mesh_draws_exactly_what_a_new_renderer_draws() {
     finish(ctx);
 }
 
+/// Pixels that differ between two frames of one size.
+fn differing(a: &Frame, b: &Frame) -> usize {
+    a.rgba
+        .chunks_exact(4)
+        .zip(b.rgba.chunks_exact(4))
+        .filter(|(p, q)| p != q)
+        .count()
+}
+
 /// The outline drawn from the back faces near it (the default) against
 /// every back face (the thesis' way), on every bundled model from views all
 /// around and at the widths styles use. Tolerance: 0.5% of the outline's
@@ -278,12 +287,7 @@ fn outline_from_back_faces_near_it_matches_all_back_faces() {
                 r.set_all_back_faces(false);
                 let near = r.render(&ctx, &white, &p).unwrap();
                 let outline = count(&all, is_black).max(1);
-                let differ = all
-                    .rgba
-                    .chunks_exact(4)
-                    .zip(near.rgba.chunks_exact(4))
-                    .filter(|(a, b)| a != b)
-                    .count();
+                let differ = differing(&all, &near);
                 let tag = format!("{name} yaw {yaw} pitch {pitch} width {width}");
                 let share = differ as f64 / outline as f64;
                 if share > worst.0 {
@@ -334,12 +338,7 @@ fn outline_of_a_triangle_soup() {
     let near = r.render(&ctx, &white(), &p).unwrap();
     let outline = count(&all, is_black);
     assert!(outline > 100, "an outline: {outline}");
-    let differ = all
-        .rgba
-        .chunks_exact(4)
-        .zip(near.rgba.chunks_exact(4))
-        .filter(|(a, b)| a != b)
-        .count();
+    let differ = differing(&all, &near);
     eprintln!("soup: {differ} of {outline} outline pixels differ");
     assert!(differ * 200 <= outline, "{differ} of {outline} differ");
     drop(r);
