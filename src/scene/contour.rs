@@ -48,6 +48,10 @@ pub struct Contour {
     screen: Vec<Option<[f32; 2]>>,
     back: Vec<bool>,
     near: Vec<bool>,
+    /// This frame's back faces on the contour itself (before the ring),
+    /// and the openings' pixel boxes: kept so a frame allocates nothing.
+    contour: Vec<bool>,
+    openings: Vec<[f32; 4]>,
 }
 
 impl Contour {
@@ -159,6 +163,8 @@ impl Contour {
             screen,
             back: vec![false; n],
             near: vec![false; n],
+            contour: vec![false; n],
+            openings: Vec::new(),
         }
     }
 
@@ -197,16 +203,18 @@ impl Contour {
                     .iter()
                     .any(|&u| u == NONE || !self.back[u as usize]);
         }
-        let contour = self.near.clone();
+        self.contour.copy_from_slice(&self.near);
         for t in 0..n {
-            if self.back[t] && !contour[t] {
+            if self.back[t] && !self.contour[t] {
                 self.near[t] = self.neighbours[t]
                     .iter()
-                    .any(|&u| u != NONE && contour[u as usize]);
+                    .any(|&u| u != NONE && self.contour[u as usize]);
             }
         }
-        // The pictures of the openings, widened by the line.
-        let openings = self.opening_boxes(mvp, size, width);
+        // The pictures of the openings, widened by the line (the list is
+        // kept between frames, not allocated anew).
+        let mut openings = std::mem::take(&mut self.openings);
+        self.opening_boxes(mvp, size, width, &mut openings);
         for t in 0..n {
             if !self.back[t] {
                 continue;
@@ -224,13 +232,21 @@ impl Contour {
                 }
             }
         }
+        self.openings = openings;
     }
 
     /// Pixel boxes [x0, y0, x1, y1] of the border loops this frame (a loop
     /// reaching behind the eye covers everything).
-    fn opening_boxes(&mut self, mvp: Mat4, size: (u32, u32), width: f32) -> Vec<[f32; 4]> {
+    fn opening_boxes(
+        &mut self,
+        mvp: Mat4,
+        size: (u32, u32),
+        width: f32,
+        boxes: &mut Vec<[f32; 4]>,
+    ) {
+        boxes.clear();
         if self.loops.is_empty() {
-            return Vec::new();
+            return;
         }
         let (w, h) = (size.0 as f32, size.1 as f32);
         for (s, p) in self.screen.iter_mut().zip(&self.positions) {
@@ -241,33 +257,30 @@ impl Contour {
             });
         }
         let pad = width + 1.0;
-        self.loops
-            .iter()
-            .map(|l| {
-                let mut b = [
-                    f32::INFINITY,
-                    f32::INFINITY,
-                    f32::NEG_INFINITY,
-                    f32::NEG_INFINITY,
-                ];
-                for &v in l {
-                    match self.screen[v as usize] {
-                        Some([x, y]) => {
-                            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
-                        }
-                        None => {
-                            return [
-                                f32::NEG_INFINITY,
-                                f32::NEG_INFINITY,
-                                f32::INFINITY,
-                                f32::INFINITY,
-                            ]
-                        }
+        boxes.extend(self.loops.iter().map(|l| {
+            let mut b = [
+                f32::INFINITY,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::NEG_INFINITY,
+            ];
+            for &v in l {
+                match self.screen[v as usize] {
+                    Some([x, y]) => {
+                        b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+                    }
+                    None => {
+                        return [
+                            f32::NEG_INFINITY,
+                            f32::NEG_INFINITY,
+                            f32::INFINITY,
+                            f32::INFINITY,
+                        ]
                     }
                 }
-                [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad]
-            })
-            .collect()
+            }
+            [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad]
+        }));
     }
 
     fn overlaps(&self, t: usize, boxes: &[[f32; 4]]) -> bool {

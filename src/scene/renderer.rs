@@ -409,10 +409,11 @@ impl ObjectRenderer {
             let mvp = params.proj * params.view;
             c.outline_faces(eye, mvp, (w, h), params.silhouette, &mut g.scratch);
             outline_count = g.scratch.len() as u32;
-            let bytes: Vec<u8> = g.scratch.iter().flat_map(|i| i.to_le_bytes()).collect();
             // The slot's previous frame has finished (its fence).
-            g.outline_indices[slot].mapped_mut().expect("host-visible")[..bytes.len()]
-                .copy_from_slice(&bytes);
+            let dst = g.outline_indices[slot].mapped_mut().expect("host-visible");
+            for (d, i) in dst.chunks_exact_mut(4).zip(&g.scratch) {
+                d.copy_from_slice(&i.to_le_bytes());
+            }
             fr.buffer(&g.outline_indices[slot], Access::HostWrite);
         }
         let g = self.geometry.as_ref().expect("built");
