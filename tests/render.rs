@@ -264,7 +264,8 @@ fn differing(a: &Frame, b: &Frame) -> usize {
 
 /// The outline drawn from the back faces near it (the default) against
 /// every back face (the thesis' way), on every bundled model from views all
-/// around and at the widths styles use. Tolerance: 0.5% of the outline's
+/// around and at the widths styles use, as wide lines and as the offset
+/// fallback. Tolerance: 0.5% of the outline's
 /// pixels (measured: at most 5 pixels, 0.2%; all of them single black
 /// pixels where a far back face's line shows through a crack between the
 /// teapot's patches).
@@ -279,23 +280,34 @@ fn outline_from_back_faces_near_it_matches_all_back_faces() {
         let model = models::load(name, 1.0).unwrap();
         let mut r = ObjectRenderer::new(&ctx, &model.mesh).unwrap();
         for (yaw, pitch) in [(30.0, 25.0), (120.0, 5.0), (210.0, 60.0), (300.0, -20.0)] {
-            for width in [1.0f32, 2.0, 3.0, 5.0, 8.0] {
+            // Wide lines at every width; the offset fallback (many draws a
+            // frame, slow on lavapipe) at thin, the styles' and the widest.
+            let cases = [1.0f32, 2.0, 3.0, 5.0, 8.0]
+                .map(|w| (w, false))
+                .into_iter()
+                .chain([1.0f32, 3.0, 8.0].map(|w| (w, true)));
+            for (width, fallback) in cases {
                 let mut p = DrawParams::standard(Shading::Toon, width, w, h, 0.35);
                 p.view = camera::orbit(yaw, pitch, 2.6, Vec3::new(0.0, 0.0, 0.35));
+                p.force_fallback = fallback;
                 r.set_all_back_faces(true);
                 let all = r.render(&ctx, &white, &p).unwrap();
                 r.set_all_back_faces(false);
                 let near = r.render(&ctx, &white, &p).unwrap();
                 let outline = count(&all, is_black).max(1);
                 let differ = differing(&all, &near);
-                let tag = format!("{name} yaw {yaw} pitch {pitch} width {width}");
+                let method = if fallback { "offsets" } else { "lines" };
+                let tag = format!("{name} yaw {yaw} pitch {pitch} width {width} {method}");
                 let share = differ as f64 / outline as f64;
                 if share > worst.0 {
                     worst = (share, tag.clone());
                 }
                 if differ > 0 {
-                    save(&format!("contour-{name}-{yaw}-{width}-all"), &all);
-                    save(&format!("contour-{name}-{yaw}-{width}-near"), &near);
+                    save(&format!("contour-{name}-{yaw}-{width}-{method}-all"), &all);
+                    save(
+                        &format!("contour-{name}-{yaw}-{width}-{method}-near"),
+                        &near,
+                    );
                 }
                 eprintln!("{tag}: {differ} of {outline} outline pixels differ");
                 assert!(
@@ -312,7 +324,8 @@ fn outline_from_back_faces_near_it_matches_all_back_faces() {
 
 /// A triangle soup (no two triangles share a corner's position) has three
 /// edges a triangle, more indices than the mesh itself: the outline's
-/// edge list still fits, and draws what all back faces draw.
+/// edge list still fits, and draws what all back faces draw (so do the
+/// offset fallback's faces).
 #[test]
 fn outline_of_a_triangle_soup() {
     use npr_ar::scene::mesh::Mesh;
@@ -331,16 +344,19 @@ fn outline_of_a_triangle_soup() {
         }
     }
     let mut r = ObjectRenderer::new(&ctx, &soup).unwrap();
-    let p = params(Shading::Phong, 3.0);
-    r.set_all_back_faces(true);
-    let all = r.render(&ctx, &white(), &p).unwrap();
-    r.set_all_back_faces(false);
-    let near = r.render(&ctx, &white(), &p).unwrap();
-    let outline = count(&all, is_black);
-    assert!(outline > 100, "an outline: {outline}");
-    let differ = differing(&all, &near);
-    eprintln!("soup: {differ} of {outline} outline pixels differ");
-    assert!(differ * 200 <= outline, "{differ} of {outline} differ");
+    for fallback in [false, true] {
+        let mut p = params(Shading::Phong, 3.0);
+        p.force_fallback = fallback;
+        r.set_all_back_faces(true);
+        let all = r.render(&ctx, &white(), &p).unwrap();
+        r.set_all_back_faces(false);
+        let near = r.render(&ctx, &white(), &p).unwrap();
+        let outline = count(&all, is_black);
+        assert!(outline > 100, "an outline: {outline}");
+        let differ = differing(&all, &near);
+        eprintln!("soup (fallback {fallback}): {differ} of {outline} outline pixels differ");
+        assert!(differ * 200 <= outline, "{differ} of {outline} differ");
+    }
     drop(r);
     finish(ctx);
 }

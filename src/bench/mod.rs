@@ -554,13 +554,14 @@ fn measure_objects(
             let mesh = models::load(name, 1.0)?.mesh;
             let mut renderer = ObjectRenderer::new(ctx, &mesh)?;
             let result = (|| -> Result<()> {
-                // Wide lines from the back faces near the outline (the
+                // Each method from the back faces near the outline (the
                 // default), then from all of them (the thesis' way).
                 for (shading, silhouette, fallback, all) in [
                     (crate::style::Shading::Toon, 0.0, false, false),
                     (crate::style::Shading::Toon, 3.0, false, false),
                     (crate::style::Shading::Toon, 3.0, false, true),
                     (crate::style::Shading::Toon, 3.0, true, false),
+                    (crate::style::Shading::Toon, 3.0, true, true),
                     (crate::style::Shading::Gooch, 3.0, false, false),
                 ] {
                     renderer.set_all_back_faces(all);
@@ -583,6 +584,7 @@ fn measure_objects(
                         match renderer.outline_method(&p) {
                             OutlineMethod::WideLines if all => "lines, all backs".into(),
                             OutlineMethod::WideLines => "wide lines".into(),
+                            OutlineMethod::OffsetBackFaces if all => "offsets, all backs".into(),
                             OutlineMethod::OffsetBackFaces => "offset back faces".into(),
                         }
                     };

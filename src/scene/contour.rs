@@ -10,7 +10,17 @@
 //! slivers), and those whose picture overlaps the picture of a border loop
 //! (what an opening such as the teapot's lid gap shows), and no others, as
 //! a list of their edges with each edge once (polygon mode LINE draws an
-//! edge of two back faces twice).
+//! edge of two back faces twice), or of the faces themselves for the
+//! fallback that draws them filled at offsets of up to half the width.
+//!
+//! A filled face shows all of its area, not only its edges: where the
+//! surface folds away at the outline, faces several rings behind the
+//! contour project within a pixel of it (the ring rule lost 31 of the
+//! teapot's 938 outline pixels at width 1, four rings still 2). Filled
+//! faces go by the picture instead: the boundary of a mesh's picture lies
+//! on its contour edges' pictures, so a face whose copies reach past it
+//! lies within half the width of one of them. A grid of 4-pixel cells
+//! marks where the contour edges' pictures lie, widened by that much.
 #![forbid(unsafe_code)]
 
 use super::mesh::Mesh;
@@ -19,10 +29,22 @@ use glam::{Mat4, Vec3, Vec4Swizzles};
 /// No triangle across this edge (a border, or an edge of three or more).
 const NONE: u32 = u32::MAX;
 
+/// The outline grid's cells, pixels a side.
+const CELL: f32 = 4.0;
+
 /// A back face this close to edge-on (the cosine between its normal and the
 /// ray to it) is drawn wherever it is. 0.35 drew 3.6x the icosphere's faces
 /// for no pixel more.
 const EDGE_ON: f32 = 0.1;
+
+/// What [`Contour::outline_faces`] lists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Primitives {
+    /// Pairs of corner indices, each edge once (wide lines).
+    Edges,
+    /// The faces' three corner indices (the offset fallback).
+    Triangles,
+}
 
 pub struct Contour {
     /// Per triangle: its corners' indices, its normal by winding (not
@@ -52,6 +74,13 @@ pub struct Contour {
     /// and the openings' pixel boxes: kept so a frame allocates nothing.
     contour: Vec<bool>,
     openings: Vec<[f32; 4]>,
+    /// For filled faces, per CELL-pixel cell of the picture (`cols` a
+    /// row): whether a contour edge's picture, widened, touches it; or
+    /// everywhere (a contour edge reaching behind the eye).
+    cells: Vec<bool>,
+    cols: usize,
+    rows: usize,
+    everywhere: bool,
 }
 
 impl Contour {
@@ -165,25 +194,30 @@ impl Contour {
             near: vec![false; n],
             contour: vec![false; n],
             openings: Vec::new(),
+            cells: Vec::new(),
+            cols: 0,
+            rows: 0,
+            everywhere: false,
         }
     }
 
     /// The most indices [`Contour::outline_faces`] writes: two per edge (a
-    /// triangle soup has three edges a triangle, twice its index count).
+    /// triangle soup has three edges a triangle, twice its index count) or
+    /// three per face.
     pub fn max_indices(&self) -> usize {
-        self.edge_corners.len() * 2
+        (self.edge_corners.len() * 2).max(self.corners.len() * 3)
     }
 
-    /// The edges (pairs of corner indices, each edge once) of the back
-    /// faces whose lines of `width` pixels may show in a `size` picture
-    /// drawn with `mvp` (object to clip space), seen from `eye` (object
-    /// space), into `out`.
+    /// The back faces whose outline of `width` pixels may show in a `size`
+    /// picture drawn with `mvp` (object to clip space), seen from `eye`
+    /// (object space), into `out` as `what` lists them.
     pub fn outline_faces(
         &mut self,
         eye: Vec3,
         mvp: Mat4,
         size: (u32, u32),
         width: f32,
+        what: Primitives,
         out: &mut Vec<u32>,
     ) {
         out.clear();
@@ -211,18 +245,37 @@ impl Contour {
                     .any(|&u| u != NONE && self.contour[u as usize]);
             }
         }
+        // Pixel positions: for the openings' boxes, and the filled faces'
+        // distance to the outline.
+        let filled = what == Primitives::Triangles;
+        if filled || !self.loops.is_empty() {
+            self.project(mvp, size);
+        }
         // The pictures of the openings, widened by the line (the list is
         // kept between frames, not allocated anew).
         let mut openings = std::mem::take(&mut self.openings);
-        self.opening_boxes(mvp, size, width, &mut openings);
+        self.opening_boxes(width, &mut openings);
+        if filled {
+            self.mark_outline(size, width);
+        }
         for t in 0..n {
             if !self.back[t] {
                 continue;
             }
-            let ray = self.points[t] - eye;
-            let edge_on =
-                self.normals[t].dot(ray) <= EDGE_ON * self.normals[t].length() * ray.length();
-            if self.near[t] || edge_on || self.overlaps(t, &openings) {
+            let keep = if filled {
+                self.contour[t] || self.overlaps(t, &openings) || self.near_outline(t)
+            } else {
+                let ray = self.points[t] - eye;
+                let edge_on =
+                    self.normals[t].dot(ray) <= EDGE_ON * self.normals[t].length() * ray.length();
+                self.near[t] || edge_on || self.overlaps(t, &openings)
+            };
+            if !keep {
+                continue;
+            }
+            if filled {
+                out.extend_from_slice(&self.corners[t]);
+            } else {
                 // Each edge once (two back faces share most of them).
                 for &e in &self.edge_of[t] {
                     if e != NONE && self.drawn[e as usize] != self.frame {
@@ -235,19 +288,8 @@ impl Contour {
         self.openings = openings;
     }
 
-    /// Pixel boxes [x0, y0, x1, y1] of the border loops this frame (a loop
-    /// reaching behind the eye covers everything).
-    fn opening_boxes(
-        &mut self,
-        mvp: Mat4,
-        size: (u32, u32),
-        width: f32,
-        boxes: &mut Vec<[f32; 4]>,
-    ) {
-        boxes.clear();
-        if self.loops.is_empty() {
-            return;
-        }
+    /// Each welded position's pixel position this frame.
+    fn project(&mut self, mvp: Mat4, size: (u32, u32)) {
         let (w, h) = (size.0 as f32, size.1 as f32);
         for (s, p) in self.screen.iter_mut().zip(&self.positions) {
             let c = mvp * p.extend(1.0);
@@ -255,6 +297,15 @@ impl Contour {
                 let ndc = c.xy() / c.w;
                 [(ndc.x * 0.5 + 0.5) * w, (ndc.y * 0.5 + 0.5) * h]
             });
+        }
+    }
+
+    /// Pixel boxes [x0, y0, x1, y1] of the border loops this frame (a loop
+    /// reaching behind the eye covers everything), from [`Contour::project`].
+    fn opening_boxes(&self, width: f32, boxes: &mut Vec<[f32; 4]>) {
+        boxes.clear();
+        if self.loops.is_empty() {
+            return;
         }
         let pad = width + 1.0;
         boxes.extend(self.loops.iter().map(|l| {
@@ -281,6 +332,76 @@ impl Contour {
             }
             [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad]
         }));
+    }
+
+    /// Marks the cells that the contour edges' pictures, widened by half
+    /// the line and a pixel, touch (the cells are kept between frames).
+    fn mark_outline(&mut self, size: (u32, u32), width: f32) {
+        self.cols = (size.0 as f32 / CELL).ceil().max(1.0) as usize;
+        self.rows = (size.1 as f32 / CELL).ceil().max(1.0) as usize;
+        self.cells.clear();
+        self.cells.resize(self.cols * self.rows, false);
+        self.everywhere = false;
+        let pad = width * 0.5 + 1.0;
+        for t in 0..self.corners.len() {
+            if !self.contour[t] {
+                continue;
+            }
+            for e in 0..3 {
+                let u = self.neighbours[t][e];
+                if u != NONE && self.back[u as usize] {
+                    continue;
+                }
+                let w = self.welded[t];
+                match (
+                    self.screen[w[e] as usize],
+                    self.screen[w[(e + 1) % 3] as usize],
+                ) {
+                    (Some(a), Some(b)) => {
+                        let (c0, c1) = self.cell_range(
+                            [a[0].min(b[0]) - pad, a[1].min(b[1]) - pad],
+                            [a[0].max(b[0]) + pad, a[1].max(b[1]) + pad],
+                        );
+                        for y in c0[1]..=c1[1] {
+                            self.cells[y * self.cols + c0[0]..=y * self.cols + c1[0]].fill(true);
+                        }
+                    }
+                    _ => {
+                        self.everywhere = true;
+                        return;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The cells a pixel box touches, clamped to the grid: clamping keeps
+    /// boxes that meet meeting, and what lies off the picture is not seen.
+    fn cell_range(&self, lo: [f32; 2], hi: [f32; 2]) -> ([usize; 2], [usize; 2]) {
+        let cell = |v: f32, n: usize| ((v / CELL).floor().max(0.0) as usize).min(n - 1);
+        (
+            [cell(lo[0], self.cols), cell(lo[1], self.rows)],
+            [cell(hi[0], self.cols), cell(hi[1], self.rows)],
+        )
+    }
+
+    /// Whether face `t`'s picture touches a marked cell.
+    fn near_outline(&self, t: usize) -> bool {
+        if self.everywhere {
+            return true;
+        }
+        let mut lo = [f32::INFINITY; 2];
+        let mut hi = [f32::NEG_INFINITY; 2];
+        for &v in &self.welded[t] {
+            let Some([x, y]) = self.screen[v as usize] else {
+                return true;
+            };
+            lo = [lo[0].min(x), lo[1].min(y)];
+            hi = [hi[0].max(x), hi[1].max(y)];
+        }
+        let (c0, c1) = self.cell_range(lo, hi);
+        (c0[1]..=c1[1])
+            .any(|y| self.cells[y * self.cols + c0[0]..=y * self.cols + c1[0]].contains(&true))
     }
 
     fn overlaps(&self, t: usize, boxes: &[[f32; 4]]) -> bool {

@@ -5,9 +5,10 @@
 //!
 //! Without wide lines (or fill-mode LINE) the fallback draws the back faces
 //! filled, once per offset on a disc of the line's radius in screen space:
-//! the shifted copies stick out past the outline by the same amount.
+//! the shifted copies stick out past the outline by the same amount. Both
+//! draw only the back faces near the outline (contour.rs).
 
-use super::contour::Contour;
+use super::contour::{Contour, Primitives};
 use super::mesh::Mesh;
 use crate::frame::Frame;
 use crate::gpu::{
@@ -81,8 +82,8 @@ const UBO_BYTES: u64 = 2 * 64 + 6 * 16;
 /// Uniform buffers and descriptor sets: one per frame slot.
 const SLOTS: usize = 3;
 
-/// Wide-line silhouettes up to this width draw only the back faces near
-/// the outline (see contour.rs); wider ones reach further in: all of them.
+/// Silhouettes up to this width draw only the back faces near the outline
+/// (see contour.rs); wider ones reach further in: all of them.
 const CONTOUR_MAX_WIDTH: f32 = 8.0;
 /// Models up to this size get the contour selection (about 0.12 ms of CPU
 /// a frame for the 6400-triangle teapot, so some 4 ms here); bigger ones
@@ -95,8 +96,9 @@ struct Geometry {
     indices: Buffer,
     count: u32,
     contour: Option<Contour>,
-    /// Per frame slot (none without a contour): the edges of the back faces the outline draws this
-    /// frame, as index pairs (written by the host, like the uniforms).
+    /// Per frame slot (none without a contour): the back faces the outline
+    /// draws this frame, as index pairs of their edges (wide lines) or
+    /// triangles (offsets), written by the host like the uniforms.
     outline_indices: Vec<Buffer>,
     scratch: Vec<u32>,
 }
@@ -328,8 +330,8 @@ impl ObjectRenderer {
         Ok(())
     }
 
-    /// Wide-line silhouettes from every back face (true), or from those
-    /// near the outline only (false, the default: the same picture).
+    /// Silhouettes from every back face (true), or from those near the
+    /// outline only (false, the default: the same picture), either method.
     pub fn set_all_back_faces(&mut self, all: bool) {
         self.all_back_faces = all;
     }
@@ -390,11 +392,11 @@ impl ObjectRenderer {
             OutlineMethod::WideLines => Vec::new(),
         };
         let g = self.geometry.as_mut().expect("built");
-        // The back faces near the outline, where that is all it needs.
+        // The back faces near the outline, where that is all it needs
+        // (either method: the offset copies reach as far as the lines).
         let selection = match &mut g.contour {
             Some(c)
-                if method == OutlineMethod::WideLines
-                    && params.silhouette > 0.0
+                if params.silhouette > 0.0
                     && params.silhouette <= CONTOUR_MAX_WIDTH
                     && !self.all_back_faces =>
             {
@@ -407,7 +409,11 @@ impl ObjectRenderer {
         if let Some(c) = selection {
             let eye = params.view.inverse().transform_point3(Vec3::ZERO);
             let mvp = params.proj * params.view;
-            c.outline_faces(eye, mvp, (w, h), params.silhouette, &mut g.scratch);
+            let what = match method {
+                OutlineMethod::WideLines => Primitives::Edges,
+                OutlineMethod::OffsetBackFaces => Primitives::Triangles,
+            };
+            c.outline_faces(eye, mvp, (w, h), params.silhouette, what, &mut g.scratch);
             outline_count = g.scratch.len() as u32;
             // The slot's previous frame has finished (its fence).
             let dst = g.outline_indices[slot].mapped_mut().expect("host-visible");
@@ -453,12 +459,15 @@ impl ObjectRenderer {
                 }
                 OutlineMethod::OffsetBackFaces => {
                     rec.bind(self.outline_offset.as_ref().expect("built"), set);
-                    for o in &offsets {
+                    if contour {
+                        rec.bind_geometry(&g.vertices, &g.outline_indices[slot]);
+                    }
+                    for o in offsets.iter().filter(|_| outline_count > 0) {
                         let mut b = [0u8; 8];
                         b[..4].copy_from_slice(&o[0].to_le_bytes());
                         b[4..].copy_from_slice(&o[1].to_le_bytes());
                         rec.push_constants(&self.layout, &b);
-                        rec.draw_indexed(g.count);
+                        rec.draw_indexed(outline_count);
                     }
                 }
             }
