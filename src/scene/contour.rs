@@ -262,13 +262,18 @@ impl Contour {
             if !self.back[t] {
                 continue;
             }
+            // Its picture (None: a corner behind the eye, keep it).
+            let face = || self.pixel_box(&self.welded[t]);
             let keep = if filled {
-                self.contour[t] || self.overlaps(t, &openings) || self.near_outline(t)
+                self.contour[t]
+                    || face().is_none_or(|b| overlaps(b, &openings) || self.near_outline(b))
             } else {
                 let ray = self.points[t] - eye;
                 let edge_on =
                     self.normals[t].dot(ray) <= EDGE_ON * self.normals[t].length() * ray.length();
-                self.near[t] || edge_on || self.overlaps(t, &openings)
+                self.near[t]
+                    || edge_on
+                    || (!openings.is_empty() && face().is_none_or(|b| overlaps(b, &openings)))
             };
             if !keep {
                 continue;
@@ -308,30 +313,31 @@ impl Contour {
             return;
         }
         let pad = width + 1.0;
-        boxes.extend(self.loops.iter().map(|l| {
-            let mut b = [
-                f32::INFINITY,
-                f32::INFINITY,
+        boxes.extend(self.loops.iter().map(|l| match self.pixel_box(l) {
+            Some(b) => [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad],
+            None => [
                 f32::NEG_INFINITY,
                 f32::NEG_INFINITY,
-            ];
-            for &v in l {
-                match self.screen[v as usize] {
-                    Some([x, y]) => {
-                        b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
-                    }
-                    None => {
-                        return [
-                            f32::NEG_INFINITY,
-                            f32::NEG_INFINITY,
-                            f32::INFINITY,
-                            f32::INFINITY,
-                        ]
-                    }
-                }
-            }
-            [b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad]
+                f32::INFINITY,
+                f32::INFINITY,
+            ],
         }));
+    }
+
+    /// The pixel box [x0, y0, x1, y1] of welded positions, from
+    /// [`Contour::project`]; None where one lies behind the eye.
+    fn pixel_box(&self, ids: &[u32]) -> Option<[f32; 4]> {
+        let mut b = [
+            f32::INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        for &v in ids {
+            let [x, y] = self.screen[v as usize]?;
+            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
+        }
+        Some(b)
     }
 
     /// Marks the cells that the contour edges' pictures, widened by half
@@ -353,20 +359,15 @@ impl Contour {
                     continue;
                 }
                 let w = self.welded[t];
-                match (
-                    self.screen[w[e] as usize],
-                    self.screen[w[(e + 1) % 3] as usize],
-                ) {
-                    (Some(a), Some(b)) => {
-                        let (c0, c1) = self.cell_range(
-                            [a[0].min(b[0]) - pad, a[1].min(b[1]) - pad],
-                            [a[0].max(b[0]) + pad, a[1].max(b[1]) + pad],
-                        );
+                match self.pixel_box(&[w[e], w[(e + 1) % 3]]) {
+                    Some(b) => {
+                        let (c0, c1) =
+                            self.cell_range([b[0] - pad, b[1] - pad], [b[2] + pad, b[3] + pad]);
                         for y in c0[1]..=c1[1] {
                             self.cells[y * self.cols + c0[0]..=y * self.cols + c1[0]].fill(true);
                         }
                     }
-                    _ => {
+                    None => {
                         self.everywhere = true;
                         return;
                     }
@@ -385,43 +386,20 @@ impl Contour {
         )
     }
 
-    /// Whether face `t`'s picture touches a marked cell.
-    fn near_outline(&self, t: usize) -> bool {
+    /// Whether a face's pixel box touches a marked cell.
+    fn near_outline(&self, b: [f32; 4]) -> bool {
         if self.everywhere {
             return true;
         }
-        let mut lo = [f32::INFINITY; 2];
-        let mut hi = [f32::NEG_INFINITY; 2];
-        for &v in &self.welded[t] {
-            let Some([x, y]) = self.screen[v as usize] else {
-                return true;
-            };
-            lo = [lo[0].min(x), lo[1].min(y)];
-            hi = [hi[0].max(x), hi[1].max(y)];
-        }
-        let (c0, c1) = self.cell_range(lo, hi);
+        let (c0, c1) = self.cell_range([b[0], b[1]], [b[2], b[3]]);
         (c0[1]..=c1[1])
             .any(|y| self.cells[y * self.cols + c0[0]..=y * self.cols + c1[0]].contains(&true))
     }
+}
 
-    fn overlaps(&self, t: usize, boxes: &[[f32; 4]]) -> bool {
-        if boxes.is_empty() {
-            return false;
-        }
-        let mut b = [
-            f32::INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NEG_INFINITY,
-        ];
-        for &v in &self.welded[t] {
-            match self.screen[v as usize] {
-                Some([x, y]) => b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)],
-                None => return true,
-            }
-        }
-        boxes
-            .iter()
-            .any(|o| b[0] <= o[2] && o[0] <= b[2] && b[1] <= o[3] && o[1] <= b[3])
-    }
+/// Whether a pixel box meets one of `boxes`.
+fn overlaps(b: [f32; 4], boxes: &[[f32; 4]]) -> bool {
+    boxes
+        .iter()
+        .any(|o| b[0] <= o[2] && o[0] <= b[2] && b[1] <= o[3] && o[1] <= b[3])
 }
