@@ -293,15 +293,18 @@ impl Contour {
         self.openings = openings;
     }
 
-    /// Each welded position's pixel position this frame.
+    /// Each welded position's pixel position this frame: None behind the
+    /// eye, or where it overflows (treated alike: drawn, never skipped).
     fn project(&mut self, mvp: Mat4, size: (u32, u32)) {
         let (w, h) = (size.0 as f32, size.1 as f32);
         for (s, p) in self.screen.iter_mut().zip(&self.positions) {
             let c = mvp * p.extend(1.0);
-            *s = (c.w > 1e-6).then(|| {
-                let ndc = c.xy() / c.w;
-                [(ndc.x * 0.5 + 0.5) * w, (ndc.y * 0.5 + 0.5) * h]
-            });
+            *s = (c.w > 1e-6)
+                .then(|| {
+                    let ndc = c.xy() / c.w;
+                    [(ndc.x * 0.5 + 0.5) * w, (ndc.y * 0.5 + 0.5) * h]
+                })
+                .filter(|q| q[0].is_finite() && q[1].is_finite());
         }
     }
 
@@ -402,4 +405,38 @@ fn overlaps(b: [f32; 4], boxes: &[[f32; 4]]) -> bool {
     boxes
         .iter()
         .any(|o| b[0] <= o[2] && o[0] <= b[2] && b[1] <= o[3] && o[1] <= b[3])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{camera, models};
+
+    /// Views no frame should give, but a hostile model or pose might: the
+    /// eye inside the mesh, on it, a projection that overflows or is NaN. The
+    /// selection must not panic, and lists only the mesh's own corners.
+    #[test]
+    fn extreme_views_select_without_panicking() {
+        let mesh = models::icosphere(2);
+        let mut c = Contour::new(&mesh);
+        let proj = camera::perspective(30.0, 4.0 / 3.0, 0.1, 100.0);
+        let mut out = Vec::new();
+        for eye in [
+            Vec3::ZERO,
+            Vec3::new(0.0, -1.0, 0.0),
+            Vec3::new(0.0, -6.0, 0.0),
+        ] {
+            let view = camera::look_at(eye, Vec3::new(0.0, 1.0, 0.0), Vec3::Z);
+            for scale in [1.0f32, 1e38, 0.0, f32::NAN] {
+                let mvp = Mat4::from_scale(Vec3::splat(scale)) * proj * view;
+                for what in [Primitives::Edges, Primitives::Triangles] {
+                    for width in [1.0, 8.0] {
+                        c.outline_faces(eye, mvp, (640, 480), width, what, &mut out);
+                        assert!(out.len() <= c.max_indices());
+                        assert!(out.iter().all(|&i| (i as usize) < mesh.vertices.len()));
+                    }
+                }
+            }
+        }
+    }
 }
