@@ -238,16 +238,19 @@ impl Contour {
                     .any(|&u| u == NONE || !self.back[u as usize]);
         }
         self.contour.copy_from_slice(&self.near);
-        for t in 0..n {
-            if self.back[t] && !self.contour[t] {
-                self.near[t] = self.neighbours[t]
-                    .iter()
-                    .any(|&u| u != NONE && self.contour[u as usize]);
+        // (Filled faces go by the picture, not by the ring.)
+        let filled = what == Primitives::Triangles;
+        if !filled {
+            for t in 0..n {
+                if self.back[t] && !self.contour[t] {
+                    self.near[t] = self.neighbours[t]
+                        .iter()
+                        .any(|&u| u != NONE && self.contour[u as usize]);
+                }
             }
         }
         // Pixel positions: for the openings' boxes, and the filled faces'
         // distance to the outline.
-        let filled = what == Primitives::Triangles;
         if filled || !self.loops.is_empty() {
             self.project(mvp, size);
         }
