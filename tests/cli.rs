@@ -486,6 +486,55 @@ fn bench_writes_json() {
     assert!(v["device"]["name"].is_string());
 }
 
+/// `bench --objects` reports what each outline submitted, in counts that
+/// do not swing: the selections submit fewer primitives than all back
+/// faces, the offsets one draw per offset.
+#[test]
+fn bench_objects_counts_the_outline() {
+    let d = tmp("bench-objects");
+    let json = d.join("o.json");
+    let o = npr(
+        &[
+            "--validate",
+            "bench",
+            "--objects",
+            "--sizes",
+            "320x240",
+            "--frames",
+            "1",
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        None,
+    );
+    ok(&o);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v["objects"].as_array().unwrap();
+    let row = |model: &str, outline: &str| {
+        rows.iter()
+            .find(|r| r["model"] == model && r["outline"] == outline)
+            .unwrap_or_else(|| panic!("no {outline} row for {model}"))
+    };
+    let n = |r: &serde_json::Value, key: &str| r[key].as_u64().unwrap();
+    for model in ["teapot", "torus-knot", "icosphere", "hex-nut"] {
+        assert_eq!(n(row(model, "none"), "outline_draws"), 0);
+        let (lines, all) = (row(model, "wide lines"), row(model, "lines, all backs"));
+        assert_eq!(lines["outline_kind"], "lines");
+        assert_eq!(all["outline_kind"], "tris");
+        // Polygon mode LINE draws up to three lines per triangle submitted.
+        assert!(n(lines, "outline_primitives") < 3 * n(all, "outline_primitives") / 2);
+        let (offsets, every) = (
+            row(model, "offset back faces"),
+            row(model, "offsets, all backs"),
+        );
+        assert!(n(offsets, "outline_primitives") < n(every, "outline_primitives"));
+        assert!(n(offsets, "outline_draws") > 1);
+        assert_eq!(n(offsets, "outline_draws"), n(every, "outline_draws"));
+        assert_eq!(n(every, "outline_primitives"), n(all, "outline_primitives"));
+    }
+}
+
 #[test]
 fn render_models_and_bad_models() {
     let d = tmp("render");

@@ -529,6 +529,10 @@ struct ObjectRow {
     shading: &'static str,
     silhouette_px: f32,
     outline: String,
+    /// Per frame: lines or triangles per draw, and draws.
+    outline_primitives: u32,
+    outline_kind: &'static str,
+    outline_draws: u32,
     gpu_ms_objects: f64,
     gpu_ms_objects_p95: f64,
 }
@@ -544,8 +548,8 @@ fn measure_objects(
     use crate::scene::renderer::{ObjectRenderer, OutlineMethod};
     let info = timed_device(ctx)?;
     println!(
-        "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10} {:>10}",
-        "size", "model", "tris", "shade", "sil", "outline", "gpu ms", "p95 ms"
+        "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>16} {:>10} {:>10}",
+        "size", "model", "tris", "shade", "sil", "outline", "submitted", "gpu ms", "p95 ms"
     );
     let mut rows = Vec::new();
     for &(w, h) in sizes {
@@ -588,6 +592,7 @@ fn measure_objects(
                             OutlineMethod::OffsetBackFaces => "offset back faces".into(),
                         }
                     };
+                    let count = renderer.last_outline();
                     let row = ObjectRow {
                         size: format!("{w}x{h}"),
                         model: name.to_string(),
@@ -599,17 +604,26 @@ fn measure_objects(
                         },
                         silhouette_px: silhouette,
                         outline,
+                        outline_primitives: count.primitives,
+                        outline_kind: if count.lines { "lines" } else { "tris" },
+                        outline_draws: count.draws,
                         gpu_ms_objects: percentile(&mut ms.clone(), 0.5),
                         gpu_ms_objects_p95: percentile(&mut ms, 0.95),
                     };
+                    let submitted = match row.outline_draws {
+                        0 => "-".to_string(),
+                        1 => format!("{} {}", row.outline_primitives, row.outline_kind),
+                        n => format!("{} {} x{n}", row.outline_primitives, row.outline_kind),
+                    };
                     println!(
-                        "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>10.3} {:>10.3}",
+                        "{:>9} {:>11} {:>6} {:>6} {:>5} {:>17} {:>16} {:>10.3} {:>10.3}",
                         row.size,
                         row.model,
                         row.triangles,
                         row.shading,
                         row.silhouette_px,
                         row.outline,
+                        submitted,
                         row.gpu_ms_objects,
                         row.gpu_ms_objects_p95
                     );

@@ -124,6 +124,19 @@ pub struct ObjectRenderer {
     /// Wide-line silhouettes from every back face, as the thesis drew them
     /// (tests and `bench --objects` compare the two).
     all_back_faces: bool,
+    /// What the last recorded frame's outline submitted.
+    last_outline: OutlineCount,
+}
+
+/// An outline's work in counts that do not swing with the machine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct OutlineCount {
+    /// Lines (an edge list) or triangles (polygon mode LINE draws a back
+    /// face's three edges; the offsets fill it) per draw.
+    pub primitives: u32,
+    pub lines: bool,
+    /// Draws: 1, or one per offset.
+    pub draws: u32,
 }
 
 fn spirv(name: &str) -> gpu::Result<&'static [u8]> {
@@ -210,6 +223,7 @@ impl ObjectRenderer {
             round_trip: None,
             max_line_width: ctx.info().line_width_range[1],
             all_back_faces: false,
+            last_outline: OutlineCount::default(),
         };
         // On an error what was built goes with `r`.
         r.build(ctx, mesh)?;
@@ -336,6 +350,11 @@ impl ObjectRenderer {
         self.all_back_faces = all;
     }
 
+    /// What the last recorded frame's outline submitted (`bench --objects`).
+    pub fn last_outline(&self) -> OutlineCount {
+        self.last_outline
+    }
+
     /// Which outline method `params` gets on this device.
     pub fn outline_method(&self, params: &DrawParams) -> OutlineMethod {
         if params.force_fallback
@@ -423,6 +442,19 @@ impl ObjectRenderer {
             fr.buffer(&g.outline_indices[slot], Access::HostWrite);
         }
         let g = self.geometry.as_ref().expect("built");
+        self.last_outline = match (params.silhouette > 0.0, method) {
+            (false, _) => OutlineCount::default(),
+            (true, OutlineMethod::WideLines) => OutlineCount {
+                primitives: outline_count / if contour { 2 } else { 3 },
+                lines: contour,
+                draws: 1,
+            },
+            (true, OutlineMethod::OffsetBackFaces) => OutlineCount {
+                primitives: outline_count / 3,
+                lines: false,
+                draws: offsets.len() as u32,
+            },
+        };
         let depth = self.depth[slot].as_ref().expect("prepared");
         let set = self.sets[slot];
         fr.buffer(&self.ubos[slot], Access::HostWrite);
