@@ -126,6 +126,8 @@ pub struct ObjectRenderer {
     all_back_faces: bool,
     /// What the last recorded frame's outline submitted.
     last_outline: OutlineCount,
+    /// The offset fallback's clip-space offsets (rewritten each frame).
+    offsets: Vec<[f32; 2]>,
 }
 
 /// An outline's work in counts that do not swing with the machine.
@@ -224,6 +226,7 @@ impl ObjectRenderer {
             max_line_width: ctx.info().line_width_range[1],
             all_back_faces: false,
             last_outline: OutlineCount::default(),
+            offsets: Vec::new(),
         };
         // On an error what was built goes with `r`.
         r.build(ctx, mesh)?;
@@ -406,9 +409,12 @@ impl ObjectRenderer {
         self.prepare_depth(ctx, slot, w, h)?;
         self.write_uniforms(slot, params);
         let method = self.outline_method(params);
+        if method == OutlineMethod::OffsetBackFaces {
+            disc_offsets(params.silhouette * 0.5, w, h, &mut self.offsets);
+        }
         let offsets = match method {
-            OutlineMethod::OffsetBackFaces => disc_offsets(params.silhouette * 0.5, w, h),
-            OutlineMethod::WideLines => Vec::new(),
+            OutlineMethod::OffsetBackFaces => &self.offsets[..],
+            OutlineMethod::WideLines => &[],
         };
         let g = self.geometry.as_mut().expect("built");
         // The back faces near the outline, where that is all it needs
@@ -523,13 +529,7 @@ impl ObjectRenderer {
     }
 
     fn write_uniforms(&mut self, slot: usize, p: &DrawParams) {
-        let mut b = Vec::with_capacity(UBO_BYTES as usize);
         let mvp = p.proj * p.view;
-        for m in [mvp, p.view] {
-            for f in m.to_cols_array() {
-                b.extend_from_slice(&f.to_le_bytes());
-            }
-        }
         let vec4s = [
             [p.light_eye.x, p.light_eye.y, p.light_eye.z, 1.0],
             [p.color1[0], p.color1[1], p.color1[2], 1.0],
@@ -538,13 +538,16 @@ impl ObjectRenderer {
             [p.cool[0], p.cool[1], p.cool[2], p.diffuse_cool],
             [0.0, 0.0, 0.0, 1.0],
         ];
-        for v in vec4s {
-            for f in v {
-                b.extend_from_slice(&f.to_le_bytes());
-            }
+        let floats = [mvp, p.view]
+            .into_iter()
+            .flat_map(|m| m.to_cols_array())
+            .chain(vec4s.into_iter().flatten());
+        // The slot's previous frame has finished (its fence): safe to
+        // overwrite, straight into the mapped buffer.
+        let dst = self.ubos[slot].mapped_mut().expect("host-visible");
+        for (d, f) in dst[..UBO_BYTES as usize].chunks_exact_mut(4).zip(floats) {
+            d.copy_from_slice(&f.to_le_bytes());
         }
-        // The slot's previous frame has finished (its fence): safe to overwrite.
-        self.ubos[slot].mapped_mut().expect("host-visible")[..b.len()].copy_from_slice(&b);
     }
 
     fn prepare_depth(&mut self, ctx: &Context, slot: usize, w: u32, h: u32) -> gpu::Result<()> {
@@ -568,9 +571,10 @@ impl ObjectRenderer {
     }
 }
 
-/// Clip-space offsets covering a disc of `radius` pixels (1-pixel steps).
-fn disc_offsets(radius: f32, width: u32, height: u32) -> Vec<[f32; 2]> {
-    let mut out = Vec::new();
+/// Clip-space offsets covering a disc of `radius` pixels (1-pixel steps),
+/// into `out` (kept by the renderer: a frame allocates nothing).
+fn disc_offsets(radius: f32, width: u32, height: u32, out: &mut Vec<[f32; 2]>) {
+    out.clear();
     let steps = radius.ceil() as i32;
     for ring in 1..=steps {
         let r = (ring as f32).min(radius);
@@ -583,5 +587,4 @@ fn disc_offsets(radius: f32, width: u32, height: u32) -> Vec<[f32; 2]> {
             ]);
         }
     }
-    out
 }
