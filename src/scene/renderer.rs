@@ -137,7 +137,7 @@ pub struct OutlineCount {
     /// face's three edges; the offsets fill it) per draw.
     pub primitives: u32,
     pub lines: bool,
-    /// Draws: 1, or one per offset.
+    /// Draws: 1, or one per offset (0: no outline).
     pub draws: u32,
 }
 
@@ -448,7 +448,7 @@ impl ObjectRenderer {
             fr.buffer(&g.outline_indices[slot], Access::HostWrite);
         }
         let g = self.geometry.as_ref().expect("built");
-        self.last_outline = match (params.silhouette > 0.0, method) {
+        self.last_outline = match (params.silhouette > 0.0 && outline_count > 0, method) {
             (false, _) => OutlineCount::default(),
             (true, OutlineMethod::WideLines) => OutlineCount {
                 primitives: outline_count / if contour { 2 } else { 3 },
