@@ -439,14 +439,21 @@ fn styles_devices_and_help() {
     }
 }
 
+/// `npr-ar --validate bench ARGS --json F` in its own folder: F's document.
+fn bench_json(name: &str, args: &[&str]) -> serde_json::Value {
+    let json = tmp(name).join("bench.json");
+    let mut all = vec!["--validate", "bench"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--json", json.to_str().unwrap()]);
+    ok(&npr(&all, None));
+    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+}
+
 #[test]
 fn bench_writes_json() {
-    let d = tmp("bench");
-    let json = d.join("b.json");
-    let o = npr(
+    let v = bench_json(
+        "bench",
         &[
-            "--validate",
-            "bench",
             "--sizes",
             "64x48",
             "--filters",
@@ -457,14 +464,8 @@ fn bench_writes_json() {
             "2",
             "--path",
             "all",
-            "--json",
-            json.to_str().unwrap(),
         ],
-        None,
     );
-    ok(&o);
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 3 + 3 + 3);
     for r in results {
@@ -491,25 +492,10 @@ fn bench_writes_json() {
 /// faces, the offsets one draw per offset.
 #[test]
 fn bench_objects_counts_the_outline() {
-    let d = tmp("bench-objects");
-    let json = d.join("o.json");
-    let o = npr(
-        &[
-            "--validate",
-            "bench",
-            "--objects",
-            "--sizes",
-            "320x240",
-            "--frames",
-            "1",
-            "--json",
-            json.to_str().unwrap(),
-        ],
-        None,
+    let v = bench_json(
+        "bench-objects",
+        &["--objects", "--sizes", "320x240", "--frames", "1"],
     );
-    ok(&o);
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let rows = v["objects"].as_array().unwrap();
     let row = |model: &str, outline: &str| {
         rows.iter()
