@@ -64,23 +64,55 @@ pub struct DemoCamera {
 
 /// Wood: planks along y with grain, as a function of the table point (m).
 fn wood(x: f64, y: f64) -> [f32; 3] {
-    let plank = (x / 0.14).floor();
-    let px = x - plank * 0.14;
-    let seam = if px < 0.0015 { 0.55 } else { 1.0 };
-    let g = ((y * 23.0 + 2.0 * (x * 9.0 + plank * 1.7).sin() + plank * 3.1).sin() * 0.5 + 0.5)
-        * ((y * 71.0 + plank).sin() * 0.15 + 0.85);
-    let tone = (0.85 + 0.1 * (plank * 2.3).sin()) as f32 * seam as f32;
-    let g = g as f32;
-    [
-        (150.0 + 30.0 * g) * tone,
-        (98.0 + 22.0 * g) * tone,
-        (58.0 + 14.0 * g) * tone,
-    ]
+    let c = WoodColumn::at(x);
+    c.colour(y, c.ring(y))
 }
 
-/// Signed distance to a rotated box (centre, half sizes, angle in degrees).
-fn sd_box(p: (f64, f64), c: (f64, f64), half: (f64, f64), deg: f64) -> f64 {
-    let (s, co) = deg.to_radians().sin_cos();
+/// What the wood's colour takes from x alone (the table computes it once
+/// per column, not per texel: three of its four sines).
+#[derive(Clone, Copy)]
+struct WoodColumn {
+    plank: f64,
+    wave: f64,
+    tone: f32,
+}
+
+impl WoodColumn {
+    fn at(x: f64) -> WoodColumn {
+        let plank = (x / 0.14).floor();
+        let px = x - plank * 0.14;
+        let seam = if px < 0.0015 { 0.55 } else { 1.0 };
+        WoodColumn {
+            plank,
+            wave: (x * 9.0 + plank * 1.7).sin(),
+            tone: (0.85 + 0.1 * (plank * 2.3).sin()) as f32 * seam as f32,
+        }
+    }
+
+    /// The plank's slow rings at y (the same along a row's plank).
+    fn ring(&self, y: f64) -> f64 {
+        (y * 71.0 + self.plank).sin()
+    }
+
+    fn colour(&self, y: f64, ring: f64) -> [f32; 3] {
+        let g = ((y * 23.0 + 2.0 * self.wave + self.plank * 3.1).sin() * 0.5 + 0.5)
+            * (ring * 0.15 + 0.85);
+        let (g, tone) = (g as f32, self.tone);
+        [
+            (150.0 + 30.0 * g) * tone,
+            (98.0 + 22.0 * g) * tone,
+            (58.0 + 14.0 * g) * tone,
+        ]
+    }
+}
+
+/// Sine and cosine of a box's angle in degrees (for `sd_box`).
+fn turn(deg: f64) -> (f64, f64) {
+    deg.to_radians().sin_cos()
+}
+
+/// Signed distance to a rotated box (centre, half sizes, `turn` of its angle).
+fn sd_box(p: (f64, f64), c: (f64, f64), half: (f64, f64), (s, co): (f64, f64)) -> f64 {
     let (dx, dy) = (p.0 - c.0, p.1 - c.1);
     let (lx, ly) = (co * dx + s * dy, -s * dx + co * dy);
     let (qx, qy) = (lx.abs() - half.0, ly.abs() - half.1);
@@ -97,6 +129,16 @@ fn sd_capsule(p: (f64, f64), a: (f64, f64), b: (f64, f64), r: f64) -> f64 {
     (pa.0 - ba.0 * h).hypot(pa.1 - ba.1 * h) - r
 }
 
+/// A thing on the table: its distance function (metres, negative
+/// inside), colour, and a disc that holds it (so its distance is at least
+/// the distance to that disc).
+struct Item {
+    sd: Box<dyn Fn((f64, f64)) -> f64 + Sync>,
+    colour: [f32; 3],
+    centre: (f64, f64),
+    radius: f64,
+}
+
 /// The tabletop texture: wood with everyday clutter seen from above (a
 /// printed sheet under the marker, a notebook, a mug, a pen, coins, a
 /// sticky note), each with a soft contact shadow.
@@ -107,57 +149,80 @@ fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u32> {
     let module = MARKER_SIZE / border as f64;
     let start = (tw - border) / 2;
     let texel = 2.0 * TABLE_HALF / n as f64;
-    type Sd = Box<dyn Fn((f64, f64)) -> f64 + Sync>;
-    let items: Vec<(Sd, [f32; 3])> = vec![
+    let boxed = |c: (f64, f64), half: (f64, f64), deg: f64, colour| {
+        let t = turn(deg);
+        Item {
+            sd: Box::new(move |p| sd_box(p, c, half, t)),
+            colour,
+            centre: c,
+            radius: half.0.hypot(half.1),
+        }
+    };
+    let disc = |c: (f64, f64), r: f64, colour| Item {
+        sd: Box::new(move |p| sd_circle(p, c, r)),
+        colour,
+        centre: c,
+        radius: r,
+    };
+    let (pen_a, pen_b): ((f64, f64), (f64, f64)) = ((0.09, -0.13), (0.22, -0.05));
+    let items = [
         // The sheet the marker is printed on.
-        (
-            Box::new(|p| sd_box(p, (0.0, 0.0), (0.074, 0.074), 0.0)),
-            [236.0, 234.0, 228.0],
-        ),
-        (
-            Box::new(|p| sd_box(p, (-0.24, 0.16), (0.105, 0.148), 14.0)),
-            [228.0, 226.0, 214.0],
-        ),
-        (
-            Box::new(|p| sd_box(p, (0.26, -0.24), (0.085, 0.12), -9.0)),
-            [52.0, 104.0, 72.0],
-        ),
-        (
-            Box::new(|p| sd_box(p, (0.19, -0.24), (0.012, 0.118), -9.0)),
-            [40.0, 80.0, 56.0],
-        ),
-        (
-            Box::new(|p| sd_circle(p, (0.21, 0.17), 0.045)),
-            [150.0, 42.0, 40.0],
-        ),
-        (
-            Box::new(|p| sd_circle(p, (0.21, 0.17), 0.036)),
-            [70.0, 40.0, 30.0],
-        ),
-        (
-            Box::new(|p| sd_capsule(p, (0.09, -0.13), (0.22, -0.05), 0.005)),
-            [30.0, 50.0, 160.0],
-        ),
-        (
-            Box::new(|p| sd_circle(p, (-0.13, -0.16), 0.012)),
-            [196.0, 164.0, 84.0],
-        ),
-        (
-            Box::new(|p| sd_circle(p, (-0.10, -0.18), 0.010)),
-            [170.0, 150.0, 120.0],
-        ),
-        (
-            Box::new(|p| sd_box(p, (-0.3, -0.28), (0.038, 0.038), 24.0)),
-            [244.0, 222.0, 92.0],
-        ),
+        boxed((0.0, 0.0), (0.074, 0.074), 0.0, [236.0, 234.0, 228.0]),
+        boxed((-0.24, 0.16), (0.105, 0.148), 14.0, [228.0, 226.0, 214.0]),
+        boxed((0.26, -0.24), (0.085, 0.12), -9.0, [52.0, 104.0, 72.0]),
+        boxed((0.19, -0.24), (0.012, 0.118), -9.0, [40.0, 80.0, 56.0]),
+        disc((0.21, 0.17), 0.045, [150.0, 42.0, 40.0]),
+        disc((0.21, 0.17), 0.036, [70.0, 40.0, 30.0]),
+        Item {
+            sd: Box::new(move |p| sd_capsule(p, pen_a, pen_b, 0.005)),
+            colour: [30.0, 50.0, 160.0],
+            centre: ((pen_a.0 + pen_b.0) / 2.0, (pen_a.1 + pen_b.1) / 2.0),
+            radius: 0.5 * (pen_b.0 - pen_a.0).hypot(pen_b.1 - pen_a.1) + 0.005,
+        },
+        disc((-0.13, -0.16), 0.012, [196.0, 164.0, 84.0]),
+        disc((-0.10, -0.18), 0.010, [170.0, 150.0, 120.0]),
+        boxed((-0.3, -0.28), (0.038, 0.038), 24.0, [244.0, 222.0, 92.0]),
     ];
+    // Beyond this distance from an item's disc neither its contact shadow
+    // (0.006 from the shape, offset 0.0043) nor its anti-aliased edge
+    // (half a texel) reaches a texel, and the texel is left exactly as it
+    // was: skipping the distance functions there (all but a few percent of
+    // the table) changes no byte and saves most of a second of start-up.
+    let reach = 0.006 + 0.0043 + texel + 0.002;
     let mut out = vec![0u8; n * n * 3];
+    let columns: Vec<WoodColumn> = (0..n)
+        .map(|i| WoodColumn::at(-TABLE_HALF + (i as f64 + 0.5) * texel))
+        .collect();
+    // The loose sheet's ruled lines: its box, and a disc that holds it.
+    let (sheet, sheet_half, sheet_turn) = ((-0.24, 0.16), (0.095, 0.13), turn(14.0));
+    let sheet_r2 = sheet_half.0 * sheet_half.0 + sheet_half.1 * sheet_half.1;
     let paint = |j: usize, row: &mut [u8]| {
         let y = TABLE_HALF - (j as f64 + 0.5) * texel;
+        // A plank's rings are the same along the row.
+        let mut ring: Option<(f64, f64)> = None;
         for i in 0..n {
             let x = -TABLE_HALF + (i as f64 + 0.5) * texel;
-            let mut c = wood(x, y);
-            for (sd, colour) in &items {
+            let col = &columns[i];
+            let r = match ring {
+                Some((plank, r)) if plank == col.plank => r,
+                _ => {
+                    let r = col.ring(y);
+                    ring = Some((col.plank, r));
+                    r
+                }
+            };
+            let mut c = col.colour(y, r);
+            for Item {
+                sd,
+                colour,
+                centre,
+                radius,
+            } in &items
+            {
+                let (dx, dy) = (x - centre.0, y - centre.1);
+                if dx * dx + dy * dy > (radius + reach) * (radius + reach) {
+                    continue;
+                }
                 // Contact shadow, offset away from the light (upper left).
                 let shadow = sd((x - 0.003, y + 0.003));
                 if shadow < 0.006 {
@@ -181,8 +246,10 @@ fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u32> {
                 c = if white { [235.0; 3] } else { [20.0; 3] };
             }
             // Ruled lines on the loose sheet.
-            if sd_box((x, y), (-0.24, 0.16), (0.095, 0.13), 14.0) < 0.0 {
-                let (s, co) = 14f64.to_radians().sin_cos();
+            let (sx, sy) = (x - sheet.0, y - sheet.1);
+            if sx * sx + sy * sy <= sheet_r2 && sd_box((x, y), sheet, sheet_half, sheet_turn) < 0.0
+            {
+                let (s, co) = sheet_turn;
                 let ly = -s * (x + 0.24) + co * (y - 0.16);
                 if (ly / 0.008).fract().abs() < 0.08 {
                     c = [150.0, 170.0, 210.0];
@@ -232,7 +299,7 @@ impl DemoCamera {
             apriltag::family("tag36h11").map_err(|e| SourceError::Unsupported(e.to_string()))?;
         let tag = apriltag::tag_modules(&family, MARKER_ID)
             .map_err(|e| SourceError::Unsupported(e.to_string()))?;
-        // The table (about a second of work) is made in the background
+        // The table (half a second of both cores) is made in the background
         // while the caller starts up; the first frame waits for it.
         let table = std::sync::Arc::new(std::sync::OnceLock::new());
         {
@@ -446,5 +513,24 @@ impl LiveSource for DemoCamera {
             captured: Instant::now(),
             sequence: self.frame,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The table's bytes, hashed (FNV-1a) as the texture was before its
+    /// items got bounding discs and the wood its per-column terms: both
+    /// skip work, never a painted texel. A deliberate change of the scene
+    /// changes this number.
+    #[test]
+    fn the_table_is_the_one_the_tests_were_made_with() {
+        let family = crate::tracking::apriltag::family("tag36h11").unwrap();
+        let tag = crate::tracking::apriltag::tag_modules(&family, super::MARKER_ID).unwrap();
+        let table = super::make_table(&tag, family.total_width, family.width_at_border);
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for v in &table {
+            h = (h ^ *v as u64).wrapping_mul(0x100_0000_01b3);
+        }
+        assert_eq!(h, 0xcd24_56d5_5d93_8c3a);
     }
 }
