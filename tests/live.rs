@@ -386,6 +386,17 @@ fn headless_live_runs_the_frame_loop_without_a_display() {
     let s = read_json(&summary);
     assert_eq!(s["gpu_frames"], 12);
     assert_eq!(s["submits_per_frame"], 1.0);
+    // Start-up: the pipelines are built before the first frame goes out.
+    let (first, pipelines) = (
+        s["startup_s"]["first_frame"].as_f64().unwrap(),
+        s["startup_s"]["pipelines"].as_f64().unwrap(),
+    );
+    assert!(0.0 < pipelines && pipelines < first, "{}", s["startup_s"]);
+    assert!(
+        o.stderr.contains("start-up: first frame submitted"),
+        "{}",
+        o.stderr
+    );
     // The screenshot of the last frame was collected after the loop ended.
     assert_eq!(
         image::open(&shot).unwrap().to_rgba8().dimensions(),

@@ -555,6 +555,9 @@ impl App<'_> {
         let cpu = t_cpu.elapsed().saturating_sub(acquire_wait);
         gpu.cpu_ms.push(cpu.as_secs_f64() * 1e3);
         self.timing.span("record + submit", "render", t_cpu);
+        if self.first_frame_s.is_none() {
+            self.first_frame_s = Some(self.launched.elapsed().as_secs_f64());
+        }
         self.timing.span_between(
             "wait for slot",
             "render",

@@ -496,6 +496,11 @@ struct App<'o> {
     /// Quit was asked for without a window (headless, `--keys-at`).
     quit: bool,
     started: Instant,
+    /// When `run` began, the seconds its pipelines took to build, and the
+    /// seconds from `run` to the first frame's submission (start-up).
+    launched: Instant,
+    pipelines_s: f64,
+    first_frame_s: Option<f64>,
     /// CPU time per thread group at the start (the summary's CPU per frame).
     cpu_start: cpu::CpuSample,
 }
@@ -518,6 +523,7 @@ pub struct LiveSummary {
 
 /// Runs `live`; returns the exit summary.
 pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
+    let launched = Instant::now();
     let shot_at = o.screenshot()?;
     if let (Some((n, _)), Some(frames)) = (&shot_at, o.frames) {
         if *n > frames {
@@ -627,6 +633,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     // The source is made first (the demo starts drawing its table in the
     // background) but opened after the pipelines.
     let made = open_source(o);
+    let t_built = Instant::now();
     let built = (|| -> Result<()> {
         gpu_parts.0 = Some(FilterChain::from_steps(
             &ctx,
@@ -649,6 +656,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         gpu_parts.3 = Some(FrameGpu::new(&ctx, o.frames_in_flight)?);
         Ok(())
     })();
+    let pipelines_s = t_built.elapsed().as_secs_f64();
     let opened = built.and(made).and_then(|(mut s, k)| {
         if let Some(n) = o.unplug_after {
             s = Box::new(crate::capture::source::Unplugging::new(
@@ -743,6 +751,9 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         error: None,
         quit: false,
         started: Instant::now(),
+        launched,
+        pipelines_s,
+        first_frame_s: None,
         cpu_start: cpu::CpuSample::now(),
     };
     let Some(event_loop) = event_loop else {

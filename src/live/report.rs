@@ -18,10 +18,14 @@ pub(super) struct PassTotals {
 
 impl PassTotals {
     pub(super) fn add(&mut self, label: &str, ms: f64) {
-        if !self.ms.contains_key(label) {
-            self.order.push(label.to_string());
-        }
-        let e = self.ms.entry(label.to_string()).or_default();
+        // A label seen before allocates nothing (this runs per pass per frame).
+        let e = match self.ms.get_mut(label) {
+            Some(e) => e,
+            None => {
+                self.order.push(label.to_string());
+                self.ms.entry(label.to_string()).or_default()
+            }
+        };
         e.0 += ms;
         e.1 += 1;
     }
@@ -69,6 +73,8 @@ impl App<'_> {
             timing,
             totals,
             frames,
+            pipelines_s,
+            first_frame_s,
             screenshot,
             shot_at,
             outputs,
@@ -113,6 +119,11 @@ impl App<'_> {
             ring.dropped,
             ring.pushed
         );
+        if let Some(first) = first_frame_s {
+            text.push_str(&format!(
+                "\nstart-up: first frame submitted {first:.2} s after start, {pipelines_s:.2} s of it building pipelines"
+            ));
+        }
         text.push_str(&format!(
             "\n{in_flight} frames in flight; per frame: {:.2} submits, {:.2} fence waits, {:.0} bytes up, \
              {:.0} bytes back, {:.1} barriers; render-thread CPU p50 {c50:.2} ms",
@@ -180,6 +191,7 @@ impl App<'_> {
             });
             let v = serde_json::json!({
                 "frames": frames, "seconds": elapsed,
+                "startup_s": {"first_frame": first_frame_s, "pipelines": pipelines_s},
                 "frame_ms": {"p50": f50, "p95": f95, "p99": f99,
                              "max": timing.frame_ms.iter().copied().fold(0.0, f64::max)},
                 "latency_ms": {"p50": l50, "p95": l95, "p99": l99},
