@@ -250,7 +250,7 @@ fn make_table(tag: &[bool], tw: usize, border: usize) -> Vec<u32> {
             if sx * sx + sy * sy <= sheet_r2 && sd_box((x, y), sheet, sheet_half, sheet_turn) < 0.0
             {
                 let (s, co) = sheet_turn;
-                let ly = -s * (x + 0.24) + co * (y - 0.16);
+                let ly = -s * sx + co * sy;
                 if (ly / 0.008).fract().abs() < 0.08 {
                     c = [150.0, 170.0, 210.0];
                 }
