@@ -5,6 +5,7 @@
 // Links the static glslang archives shaderc needs (user GLSL filters).
 extern crate glslang_static;
 
+pub mod alloc;
 pub mod app;
 pub mod bench;
 pub mod calibrate;

@@ -8,6 +8,10 @@ use npr_ar::bench::{self, BenchOptions};
 use npr_ar::gpu::ContextOptions;
 use npr_ar::style::{self, Style};
 
+// Counts each thread's allocations: `live` reports its render thread's per frame.
+#[global_allocator]
+static ALLOCATOR: npr_ar::alloc::Counting = npr_ar::alloc::Counting;
+
 #[derive(Parser)]
 #[command(
     name = "npr-ar",

@@ -186,7 +186,7 @@ impl LiveSource for FakeCamera {
         }
         self.sent += 1;
         Ok(CapturedFrame {
-            pixels: Pixels::Rgba(Frame::new(8, 8)),
+            pixels: std::sync::Arc::new(Pixels::Rgba(Frame::new(8, 8))),
             captured: Instant::now(),
             sequence: self.sent,
         })

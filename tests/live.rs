@@ -411,6 +411,42 @@ fn headless_live_runs_the_frame_loop_without_a_display() {
     );
 }
 
+/// After its warm-up the render thread allocates nothing per frame: in a
+/// window with the most passes (`comic`: temporal history, 11 dispatches)
+/// and headless through a pyramid block (`abstraction`). Counted by the
+/// binary's allocator, reported in the summary.
+#[test]
+fn the_render_thread_allocates_nothing_per_frame() {
+    let d = xvfb(7);
+    for (style, headless) in [("comic", false), ("abstraction", true)] {
+        let summary = tmp(&format!("allocations-{style}.json"));
+        let mut args = vec![
+            "--style",
+            style,
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ];
+        if headless {
+            args.push("--headless");
+        }
+        let o = live_demo(&d, 45, &args);
+        assert_clean(&o);
+        let a = &read_json(&summary)["render_thread_allocations"];
+        assert_eq!(
+            (a["first_frame"].as_u64(), a["frames"].as_u64()),
+            (Some(31), Some(15)),
+            "{a}"
+        );
+        assert_eq!(a["count"], 0, "{style}: {a}\n{}", o.stderr);
+        assert!(
+            o.stderr
+                .contains("0.00 heap allocations per frame on the render thread"),
+            "{}",
+            o.stderr
+        );
+    }
+}
+
 #[test]
 fn existing_outputs_are_not_overwritten() {
     let shot = tmp("exists.png");

@@ -9,6 +9,7 @@ use super::source::{CapturedFrame, LiveSource, Pixels, SourceError};
 use crate::tracking::apriltag;
 use crate::tracking::intrinsics::Intrinsics;
 use glam::{DMat3, DVec3};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 pub const MARKER_SIZE: f64 = 0.08;
@@ -509,7 +510,7 @@ impl LiveSource for DemoCamera {
         let took = started.elapsed().as_secs_f64();
         self.render_s = Some(self.render_s.map_or(took, |r| 0.8 * r + 0.2 * took));
         Ok(CapturedFrame {
-            pixels,
+            pixels: Arc::new(pixels),
             captured: Instant::now(),
             sequence: self.frame,
         })

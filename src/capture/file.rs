@@ -91,7 +91,7 @@ impl LiveSource for FileLoop {
         let frame = self.read()?;
         self.sequence += 1;
         Ok(CapturedFrame {
-            pixels: Pixels::Rgba(frame),
+            pixels: std::sync::Arc::new(Pixels::Rgba(frame)),
             captured: Instant::now(),
             sequence: self.sequence,
         })

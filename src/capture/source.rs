@@ -77,7 +77,9 @@ impl Pixels {
 /// A frame with the time it was captured.
 #[derive(Clone, Debug)]
 pub struct CapturedFrame {
-    pub pixels: Pixels,
+    /// Shared as it is (the tracker takes it too): made by the capture
+    /// thread, so the render thread allocates nothing to pass it on.
+    pub pixels: Arc<Pixels>,
     pub captured: Instant,
     pub sequence: u64,
 }

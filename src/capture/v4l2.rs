@@ -268,7 +268,7 @@ impl LiveSource for V4l2Camera {
         self.bad_in_a_row = 0;
         self.sequence += 1;
         Ok(CapturedFrame {
-            pixels,
+            pixels: std::sync::Arc::new(pixels),
             captured,
             sequence: self.sequence,
         })

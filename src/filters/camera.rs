@@ -148,18 +148,15 @@ impl CameraConvert {
     /// The conversion's dispatch alone, for a frame recorder that writes
     /// the barriers (`raw` read as a storage buffer, `rgba` written).
     pub fn record_dispatch(&self, rec: &mut Recorder<'_>, b: &ConvertBuffers) {
-        let mut push = Vec::with_capacity(20);
-        for v in [
+        let push = [
             b.width,
             b.height,
             b.format as u32,
             (255.0f32 / 219.0).to_bits(),
             (255.0f32 / 224.0).to_bits(),
-        ] {
-            push.extend_from_slice(&v.to_le_bytes());
-        }
+        ];
         rec.bind(&self.pipeline, b.set);
-        rec.push_constants(&self.layout, &push);
+        rec.push_words(&self.layout, &push);
         // Runs of 8 pixels, 8x8 runs per group (glsl/camera/to_rgba.comp).
         rec.dispatch(b.width.div_ceil(8).div_ceil(8), b.height.div_ceil(8));
     }

@@ -23,7 +23,7 @@ use super::{Precision, Step};
 use crate::frame::Frame;
 use crate::gpu::{
     self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
-    MemoryLocation, Pipeline, PipelineLayout, RoundTrip,
+    Label, MemoryLocation, Pipeline, PipelineLayout, RoundTrip,
 };
 use crate::shaders;
 
@@ -190,6 +190,17 @@ pub struct FilterChain {
     /// Writes GPU timestamps (false in a block's own chain: its time is
     /// the block's).
     marks: bool,
+    /// The timestamps' names for the stage last recorded (made once, not
+    /// per frame; a new plan drops them).
+    labels: Option<StageLabels>,
+}
+
+/// "{stage} upload", "{stage}: {filter}" per dispatch, "{stage} readback".
+struct StageLabels {
+    stage: String,
+    upload: Label,
+    dispatches: Vec<Label>,
+    readback: Label,
 }
 
 fn format_of(p: Precision) -> vk::Format {
@@ -295,6 +306,7 @@ impl FilterChain {
             pyramid: None,
             blocks: Vec::new(),
             marks: true,
+            labels: None,
         };
         chain.plan(ctx, steps, Vec::new())?;
         Ok(chain)
@@ -340,6 +352,7 @@ impl FilterChain {
         reuse: Vec<(PipelineKey, Pipeline)>,
     ) -> Result<()> {
         let path = self.path;
+        self.labels = None;
         let mut at = 0;
         while at < steps.len() {
             let step = &steps[at];
@@ -578,15 +591,18 @@ impl FilterChain {
         }
         let slot = fr.slot();
         self.prepare(ctx, slot, picture.width, picture.height)?;
+        if self.labels.as_ref().is_none_or(|l| l.stage != stage) {
+            self.labels = Some(self.stage_labels(stage));
+        }
+        let labels = self.labels.as_ref().expect("made");
         let t = self.targets[slot].as_ref().expect("prepared");
-        let label = |d: &Dispatch| format!("{stage}: {}", self.passes[d.pass].step.filter.name);
         if let Some(input) = &t.input {
             // History steps compare the chain's input with the last frame's.
             input.record_copy(fr, picture);
         }
         t.upload(fr, picture, 0);
         if self.marks {
-            fr.mark(format!("{stage} upload"), 0);
+            fr.mark(labels.upload.clone(), 0);
         }
         let fragment = self.path == ExecPath::Fragment;
         let (read, write) = if fragment {
@@ -597,7 +613,7 @@ impl FilterChain {
         let mut cur = 0;
         // Whether `picture` holds the latest result (after a history step).
         let mut in_picture = false;
-        for d in &self.dispatches {
+        for (d, label) in self.dispatches.iter().zip(&labels.dispatches) {
             let pass = &self.passes[d.pass];
             if let Some(k) = d.block {
                 let pyramid = self.pyramid.as_ref().expect("made with blocks");
@@ -618,9 +634,7 @@ impl FilterChain {
                     self.blocks[k].record(ctx, pyramid, fr, picture, stage)?;
                 }
                 if self.marks {
-                    let label =
-                        format!("{stage}: {} at {}", pass.step.filter.name, pass.step.scale);
-                    fr.mark(label, 1);
+                    fr.mark(label.clone(), 1);
                 }
                 continue;
             }
@@ -634,7 +648,7 @@ impl FilterChain {
                 let params = [pass.step.params[0], pass.step.params[1]];
                 self.histories[k].record(ctx, temporal, fr, picture, input, params)?;
                 if self.marks {
-                    fr.mark(label(d), 1);
+                    fr.mark(label.clone(), 1);
                 }
                 continue;
             }
@@ -673,7 +687,7 @@ impl FilterChain {
                 }
             }
             if self.marks {
-                fr.mark(label(d), d.count);
+                fr.mark(label.clone(), d.count);
             }
             cur = other;
         }
@@ -681,9 +695,30 @@ impl FilterChain {
             t.download(fr, cur, picture);
         }
         if self.marks {
-            fr.mark(format!("{stage} readback"), 0);
+            fr.mark(labels.readback.clone(), 0);
         }
         Ok(())
+    }
+
+    fn stage_labels(&self, stage: &str) -> StageLabels {
+        let dispatches = self
+            .dispatches
+            .iter()
+            .map(|d| {
+                let step = &self.passes[d.pass].step;
+                let name = &step.filter.name;
+                Label::from(match d.block {
+                    Some(_) => format!("{stage}: {name} at {}", step.scale),
+                    None => format!("{stage}: {name}"),
+                })
+            })
+            .collect();
+        StageLabels {
+            stage: stage.to_string(),
+            upload: format!("{stage} upload").into(),
+            dispatches,
+            readback: format!("{stage} readback").into(),
+        }
     }
 
     /// One dispatch of the compute-buffer path: target `cur` to 1 - cur.

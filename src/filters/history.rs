@@ -85,13 +85,9 @@ impl HistoryBlend {
         } else {
             fr.image_discard(history, Access::ComputeWrite);
         }
-        let mut push = Vec::with_capacity(12);
-        for v in [w, h, self.primed as u32] {
-            push.extend_from_slice(&v.to_le_bytes());
-        }
         let rec = fr.rec();
         rec.bind(&self.pipeline, set);
-        rec.push_constants(&self.layout, &push);
+        rec.push_words(&self.layout, &[w, h, self.primed as u32]);
         rec.dispatch(w.div_ceil(16), h.div_ceil(16));
         fr.mark("history blend", 1);
         self.primed = true;

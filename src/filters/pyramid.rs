@@ -203,10 +203,7 @@ impl Block {
         let s = self.slots[slot].as_ref().expect("prepared");
         let (w, h) = (picture.width, picture.height);
         let (sw, sh) = (s.small.width, s.small.height);
-        let mut push = Vec::with_capacity(PUSH_BYTES as usize);
-        for v in [w, h, sw, sh, self.factor] {
-            push.extend_from_slice(&(v as i32).to_le_bytes());
-        }
+        let push = [w, h, sw, sh, self.factor];
         fr.image(picture, Access::ComputeStorageRead);
         fr.image_discard(&s.guide, Access::ComputeWrite);
         fr.image_discard(&s.small, Access::ComputeWrite);
@@ -217,7 +214,7 @@ impl Block {
                    h: u32| {
             let rec = fr.rec();
             rec.bind(&p.1, set);
-            rec.push_constants(&p.0, &push);
+            rec.push_words(&p.0, &push);
             rec.dispatch(w.div_ceil(16), h.div_ceil(16));
         };
         let [down, up] = pass.image_passes();
@@ -313,19 +310,14 @@ impl Block {
         let s = self.buffer_slots[slot].as_ref().expect("prepared");
         let layouts = pass.buffer_passes(self.factor);
         let (sw, sh) = s.small;
-        let push = |v: [u32; 7]| {
-            let mut out = Vec::with_capacity(BUFFER_PUSH_BYTES as usize);
-            for x in v.into_iter().chain([0]) {
-                out.extend_from_slice(&(x as i32).to_le_bytes());
-            }
-            out
-        };
+        // Seven words and the layout's padding word.
+        let push = |v: [u32; 7]| [v[0], v[1], v[2], v[3], v[4], v[5], v[6], 0];
         fr.buffer(&ping[cur], Access::ComputeRead);
         fr.buffer(&s.packed.0, Access::ComputeWrite);
         {
             let rec = fr.rec();
             rec.bind(&layouts[0].1, s.down[cur].1);
-            rec.push_constants(
+            rec.push_words(
                 &layouts[0].0,
                 &push([sw, sh, s.small_stride, self.factor, width, height, stride]),
             );
@@ -369,7 +361,7 @@ impl Block {
         fr.buffer(&ping[1 - cur], Access::ComputeWrite);
         let rec = fr.rec();
         rec.bind(&layouts[1].1, up_set);
-        rec.push_constants(
+        rec.push_words(
             &layouts[1].0,
             &push([width, height, stride, self.factor, sw, sh, s.small_stride]),
         );

@@ -223,18 +223,19 @@ impl TemporalHistory {
             for b in write {
                 fr.buffer(&b.buffer, Access::ComputeWrite);
             }
-            let mut push = Vec::with_capacity(PUSH_BYTES as usize);
-            for v in [w as i32, h as i32, stride(w) as i32, primed as i32] {
-                push.extend_from_slice(&v.to_le_bytes());
-            }
-            for v in params {
-                push.extend_from_slice(&v.to_le_bytes());
-            }
-            push.extend_from_slice(&(y0 as i32).to_le_bytes());
+            let push = [
+                w,
+                h,
+                stride(w),
+                primed as u32,
+                params[0].to_bits(),
+                params[1].to_bits(),
+                y0,
+            ];
             let rows = b.band_rows.min(h - y0);
             let rec = fr.rec();
             rec.bind(&pass.pipeline, set);
-            rec.push_constants(&pass.layout, &push);
+            rec.push_words(&pass.layout, &push);
             // 16x4 invocations of 8x4 pixels (glsl/history/temporal.glsl).
             rec.dispatch(w.div_ceil(16 * ROW_PIXELS), rows.div_ceil(GROUP_ROWS));
         }

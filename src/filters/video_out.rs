@@ -160,8 +160,7 @@ impl VideoConvert {
             VideoFormat::Yuyv => 0,
             VideoFormat::Yu12 => 1,
         } | if blocks { 2 } else { 0 };
-        let mut push = Vec::with_capacity(32);
-        for v in [
+        let push = [
             w,
             h,
             mode,
@@ -170,11 +169,9 @@ impl VideoConvert {
             LUMA_SCALE.to_bits(),
             CB_SCALE.to_bits(),
             CR_SCALE.to_bits(),
-        ] {
-            push.extend_from_slice(&v.to_le_bytes());
-        }
+        ];
         rec.bind(&self.pipeline, b.set);
-        rec.push_constants(&self.layout, &push);
+        rec.push_words(&self.layout, &push);
         rec.dispatch(gx, gy);
     }
 

@@ -258,18 +258,27 @@ impl Context {
         signals: &[vk::Semaphore],
     ) -> Result<()> {
         self.wait(stream)?;
-        let info = |s: &vk::Semaphore| {
-            vk::SemaphoreSubmitInfo::default()
-                .semaphore(*s)
-                .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+        // On the stack: a frame submits with one wait and one signal.
+        const MAX: usize = 4;
+        assert!(
+            waits.len() <= MAX && signals.len() <= MAX,
+            "too many semaphores"
+        );
+        let infos = |s: &[vk::Semaphore]| {
+            let mut out = [vk::SemaphoreSubmitInfo::default(); MAX];
+            for (o, s) in out.iter_mut().zip(s) {
+                *o = o
+                    .semaphore(*s)
+                    .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS);
+            }
+            out
         };
-        let waits: Vec<_> = waits.iter().map(info).collect();
-        let signals: Vec<_> = signals.iter().map(info).collect();
+        let (wait_infos, signal_infos) = (infos(waits), infos(signals));
         let cbs = [vk::CommandBufferSubmitInfo::default().command_buffer(stream.cb)];
         let submit = [vk::SubmitInfo2::default()
-            .wait_semaphore_infos(&waits)
+            .wait_semaphore_infos(&wait_infos[..waits.len()])
             .command_buffer_infos(&cbs)
-            .signal_semaphore_infos(&signals)];
+            .signal_semaphore_infos(&signal_infos[..signals.len()])];
         // SAFETY: the buffer is fully recorded and not pending; fence unsignalled.
         check("vkQueueSubmit2", unsafe {
             self.device.queue_submit2(self.queue, &submit, stream.fence)
@@ -531,6 +540,18 @@ impl Recorder<'_> {
                 &[],
             );
         }
+    }
+
+    /// Push constants as 32-bit words (ints, or floats' bits), laid out
+    /// little-endian as the shaders read them; built on the stack.
+    pub fn push_words(&mut self, layout: &PipelineLayout, words: &[u32]) {
+        // 128 bytes: the push-constant room every device has.
+        let mut bytes = [0u8; 128];
+        assert!(words.len() <= 32, "{} push-constant words", words.len());
+        for (b, w) in bytes.chunks_exact_mut(4).zip(words) {
+            b.copy_from_slice(&w.to_le_bytes());
+        }
+        self.push_constants(layout, &bytes[..words.len() * 4]);
     }
 
     pub fn push_constants(&mut self, layout: &PipelineLayout, bytes: &[u8]) {

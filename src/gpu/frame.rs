@@ -18,6 +18,7 @@ use super::{check, TimestampPool};
 use super::{Access, Buffer, CommandStream, Context, Image, MemoryLocation, Recorder, Result};
 use ash::vk;
 use std::collections::HashMap;
+use std::sync::Arc;
 use vk::{AccessFlags2 as A, PipelineStageFlags2 as S};
 
 /// What the recorder knows about one resource.
@@ -111,10 +112,70 @@ pub struct FrameCounters {
     pub barriers: u64,
 }
 
+/// A timestamp's name: a literal, or text made once (a chain names its
+/// passes when it is built), so marking and timing a frame never allocate.
+#[derive(Clone, Debug)]
+pub enum Label {
+    Static(&'static str),
+    Shared(Arc<str>),
+}
+
+impl std::ops::Deref for Label {
+    type Target = str;
+    fn deref(&self) -> &str {
+        match self {
+            Label::Static(s) => s,
+            Label::Shared(s) => s,
+        }
+    }
+}
+
+impl std::borrow::Borrow<str> for Label {
+    fn borrow(&self) -> &str {
+        self
+    }
+}
+
+// Compared and hashed as its text, as `Borrow<str>` requires.
+impl PartialEq for Label {
+    fn eq(&self, other: &Label) -> bool {
+        **self == **other
+    }
+}
+
+impl Eq for Label {}
+
+impl std::hash::Hash for Label {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        (**self).hash(h)
+    }
+}
+
+impl std::fmt::Display for Label {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self)
+    }
+}
+
+impl From<&'static str> for Label {
+    fn from(s: &'static str) -> Label {
+        Label::Static(s)
+    }
+}
+
+impl From<String> for Label {
+    fn from(s: String) -> Label {
+        Label::Shared(s.into())
+    }
+}
+
+/// One mark's GPU time: its label, the passes it covers and milliseconds.
+pub type PassTime = (Label, u32, f64);
+
 /// A timestamp written after the named work, with how many passes it covers.
 #[derive(Clone, Debug)]
 pub struct Mark {
-    pub label: String,
+    pub label: Label,
     pub passes: u32,
 }
 
@@ -125,7 +186,8 @@ pub struct FrameRecorder<'r, 'a> {
     counters: &'r mut FrameCounters,
     timestamps: Option<&'r TimestampPool>,
     marks: &'r mut Vec<Mark>,
-    images: Vec<vk::ImageMemoryBarrier2<'static>>,
+    /// Pending image barriers (the loop's vector, reused every frame).
+    images: &'r mut Vec<vk::ImageMemoryBarrier2<'static>>,
     memory: Option<(S, A, S, A)>,
     slot: usize,
     frame: u64,
@@ -243,23 +305,17 @@ impl<'a> FrameRecorder<'_, 'a> {
 
     /// Writes the pending barriers (one `vkCmdPipelineBarrier2`).
     fn flush(&mut self) {
-        let mut images = std::mem::take(&mut self.images);
-        let memory: Vec<vk::MemoryBarrier2> = self
-            .memory
-            .take()
-            .map(|(ss, sa, ds, da)| {
-                vk::MemoryBarrier2::default()
-                    .src_stage_mask(ss)
-                    .src_access_mask(sa)
-                    .dst_stage_mask(ds)
-                    .dst_access_mask(da)
-            })
-            .into_iter()
-            .collect();
-        let mut memory = memory;
+        let mut memory = self.memory.take().map(|(ss, sa, ds, da)| {
+            vk::MemoryBarrier2::default()
+                .src_stage_mask(ss)
+                .src_access_mask(sa)
+                .dst_stage_mask(ds)
+                .dst_access_mask(da)
+        });
+        let images = &mut *self.images;
         // The test aid drops one barrier by its running number.
         let first = self.sync.emitted;
-        let n = (images.len() + memory.len()) as u64;
+        let n = (images.len() + memory.iter().count()) as u64;
         if let Some(k) = self
             .sync
             .skip_barrier
@@ -269,11 +325,11 @@ impl<'a> FrameRecorder<'_, 'a> {
             if i < images.len() {
                 let _ = images.remove(i);
             } else {
-                memory.clear();
+                memory = None;
             }
         }
         if let Some(log) = &mut self.sync.log {
-            for b in &images {
+            for b in images.iter() {
                 log.push(format!(
                     "image {:?} {:?} -> {:?} {:?}, {:?} -> {:?}",
                     b.src_stage_mask,
@@ -284,7 +340,7 @@ impl<'a> FrameRecorder<'_, 'a> {
                     b.new_layout
                 ));
             }
-            for b in &memory {
+            if let Some(b) = &memory {
                 log.push(format!(
                     "memory {:?} {:?} -> {:?} {:?}",
                     b.src_stage_mask, b.src_access_mask, b.dst_stage_mask, b.dst_access_mask
@@ -293,10 +349,10 @@ impl<'a> FrameRecorder<'_, 'a> {
         }
         self.sync.emitted += n;
         self.counters.barriers += n;
-        if images.is_empty() && memory.is_empty() {
-            return;
+        if !images.is_empty() || memory.is_some() {
+            self.rec.raw_barrier(memory.as_slice(), images);
         }
-        self.rec.raw_barrier(&memory, &images);
+        images.clear();
     }
 
     /// The command buffer, with the barriers declared so far written.
@@ -307,7 +363,7 @@ impl<'a> FrameRecorder<'_, 'a> {
 
     /// A GPU timestamp after everything recorded so far, labelled with the
     /// work since the previous mark.
-    pub fn mark(&mut self, label: impl Into<String>, passes: u32) {
+    pub fn mark(&mut self, label: impl Into<Label>, passes: u32) {
         let Some(pool) = self.timestamps else {
             return;
         };
@@ -397,10 +453,16 @@ pub struct FrameLoop {
     /// GPU idle between consecutive frames, ms: the next frame's first
     /// timestamp minus the previous frame's last.
     gpu_idle_ms: Vec<f64>,
+    /// The recorder's pending image barriers, kept for the next frame.
+    images: Vec<vk::ImageMemoryBarrier2<'static>>,
 }
 
 /// Timestamps per slot: start, then one per mark.
 const MARKS: u32 = 96;
+
+/// Per-frame statistics reserved up front (a minute at 60 fps), so a live
+/// session's first minute grows none of them; later they grow by doubling.
+pub const STATS_RESERVE: usize = 3600;
 
 impl Context {
     /// A loop of `in_flight` slots (1..=3).
@@ -417,7 +479,8 @@ impl Context {
             sync: SyncState::default(),
             counters: FrameCounters::default(),
             last_end: None,
-            gpu_idle_ms: Vec::new(),
+            gpu_idle_ms: Vec::with_capacity(STATS_RESERVE),
+            images: Vec::new(),
         };
         for i in 0..in_flight {
             let stream = self.create_stream(&format!("{name} slot {i}"))?;
@@ -489,35 +552,45 @@ impl FrameLoop {
     }
 
     /// GPU times of the frame that last ran in `slot` (after `begin` returned
-    /// it): (label, passes, ms) per mark. Empty without timestamps.
-    pub fn take_times(&mut self, ctx: &Context, slot: usize) -> Result<Vec<(String, u32, f64)>> {
+    /// it), one per mark, into `out` (emptied first; empty without
+    /// timestamps). Allocates nothing once `out` has room for a frame's marks.
+    pub fn take_times(
+        &mut self,
+        ctx: &Context,
+        slot: usize,
+        out: &mut Vec<PassTime>,
+    ) -> Result<()> {
+        out.clear();
         let s = &mut self.slots[slot];
         let (Some(buf), Some(frame)) = (&s.times, s.frame.take()) else {
-            return Ok(Vec::new());
+            return Ok(());
         };
         if s.marks.is_empty() {
-            return Ok(Vec::new());
+            return Ok(());
         }
         ctx.wait(&s.stream)?;
         // Copied out by the frame itself: no driver query (lavapipe's
         // query readback flushes the queue, stalling on the frame in flight).
         let period = ctx.info().timestamp_period_ns as f64;
-        let ts: Vec<f64> = buf.mapped().expect("host-readable")[..(s.marks.len() + 1) * 8]
-            .chunks_exact(8)
-            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as f64 * period / 1e6)
-            .collect();
-        let (start, end) = (ts[0], ts[s.marks.len()]);
+        let raw = buf.mapped().expect("host-readable");
+        let ts = |i: usize| {
+            let c: [u8; 8] = raw[i * 8..i * 8 + 8].try_into().expect("8 bytes");
+            u64::from_le_bytes(c) as f64 * period / 1e6
+        };
+        let (start, end) = (ts(0), ts(s.marks.len()));
         if let Some((prev, prev_end)) = self.last_end {
             if prev + 1 == frame {
                 self.gpu_idle_ms.push((start - prev_end).max(0.0));
             }
         }
         self.last_end = Some((frame, end));
-        Ok(s.marks
-            .iter()
-            .enumerate()
-            .map(|(i, m)| (m.label.clone(), m.passes, ts[i + 1] - ts[i]))
-            .collect())
+        out.extend(
+            s.marks
+                .iter()
+                .enumerate()
+                .map(|(i, m)| (m.label.clone(), m.passes, ts(i + 1) - ts(i))),
+        );
+        Ok(())
     }
 
     /// Records the frame into `slot` (returned by `begin`).
@@ -532,10 +605,13 @@ impl FrameLoop {
             slots,
             sync,
             counters,
+            images,
             ..
         } = self;
         let s = &mut slots[slot];
         s.marks.clear();
+        // A recording that failed part-way leaves nothing for this one.
+        images.clear();
         sync.frame = frame;
         let (timestamps, marks, times) = (s.timestamps.as_ref(), &mut s.marks, s.times.as_ref());
         ctx.record(&s.stream, |rec| {
@@ -549,7 +625,7 @@ impl FrameLoop {
                 counters,
                 timestamps,
                 marks,
-                images: Vec::new(),
+                images,
                 memory: None,
                 slot,
                 frame,
@@ -614,7 +690,7 @@ pub struct RoundTrip {
     frames: FrameLoop,
     slots: Vec<Option<RoundTripIo>>,
     /// GPU times of the frame collected last.
-    times: Vec<(String, u32, f64)>,
+    times: Vec<PassTime>,
 }
 
 struct RoundTripIo {
@@ -683,7 +759,7 @@ impl RoundTrip {
             height: h,
             rgba: io.readback.mapped().expect("host-visible")[..bytes].to_vec(),
         };
-        self.times = self.frames.take_times(ctx, slot)?;
+        self.frames.take_times(ctx, slot, &mut self.times)?;
         Ok(Some(frame))
     }
 
@@ -765,7 +841,7 @@ impl RoundTrip {
 
     /// GPU times of the frame collected last: (label, passes, ms), "upload"
     /// first and "readback" last.
-    pub fn times(&mut self, _ctx: &Context) -> Result<Vec<(String, u32, f64)>> {
+    pub fn times(&mut self, _ctx: &Context) -> Result<Vec<PassTime>> {
         Ok(self.times.clone())
     }
 

@@ -33,7 +33,8 @@ pub use context::{
     list_devices, Context, ContextOptions, DeviceInfo, ListedDevice, ValidationReport,
 };
 pub use frame::{
-    FrameCounters, FrameLoop, FrameRecorder, Mark, RoundTrip, SyncState, PICTURE_USAGE,
+    FrameCounters, FrameLoop, FrameRecorder, Label, Mark, PassTime, RoundTrip, SyncState,
+    PICTURE_USAGE, STATS_RESERVE,
 };
 pub use gpu_allocator::MemoryLocation;
 pub use pipeline::{

@@ -14,13 +14,12 @@ use crate::filters::camera::{CameraConvert, CameraFormat, ConvertBuffers};
 use crate::filters::video_out::{VideoBuffer, VideoConvert, VideoSource};
 use crate::frame::Frame;
 use crate::gpu::{
-    vk, Access, Acquired, Buffer, Context, FrameLoop, Image, MemoryLocation, PresentOutcome,
-    PICTURE_USAGE,
+    vk, Access, Acquired, Buffer, Context, FrameLoop, Image, Label, MemoryLocation, PassTime,
+    PresentOutcome, PICTURE_USAGE,
 };
 use crate::outputs::VideoFormat;
 use crate::scene::renderer::DrawParams;
 use anyhow::{Context as _, Result};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// A slot's upload buffer: RGBA copied into the picture, or a native
@@ -102,7 +101,7 @@ impl FrameGpu {
             overlay,
             slots: (0..in_flight).map(|_| SlotIo::default()).collect(),
             last: None,
-            cpu_ms: Vec::new(),
+            cpu_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
         })
     }
 
@@ -247,15 +246,22 @@ impl FrameGpu {
     }
 }
 
+/// Frames before the render thread's allocations are counted: every slot
+/// has been used, its targets made and every label seen.
+pub(super) const ALLOC_WARM_UP: u64 = 30;
+
 impl App<'_> {
     /// One camera frame through the whole loop.
     pub(super) fn process(&mut self, cf: CapturedFrame) -> Result<()> {
         let t_frame = Instant::now();
+        if self.frames == ALLOC_WARM_UP {
+            self.allocs_from = crate::alloc::this_thread().map(|n| (self.frames, n));
+        }
         self.timing
             .span_between("captured", "capture", cf.captured, cf.captured);
         let (w, h) = cf.pixels.size();
         let k = self.intrinsics_for(w, h)?;
-        let pixels = Arc::new(cf.pixels);
+        let pixels = cf.pixels;
         if let Some(c) = &mut self.calib {
             let n = self.frames + 1;
             let every = self
@@ -288,7 +294,7 @@ impl App<'_> {
                 shots.push(Shot::At(Box::new(ScreenshotInfo {
                     frame: self.frames,
                     sequence: cf.sequence,
-                    tracked: self.pose.clone(),
+                    tracked: self.pose.as_deref().cloned(),
                     path: path.clone(),
                 })));
             }
@@ -296,7 +302,9 @@ impl App<'_> {
         if std::mem::take(&mut self.want_shot) {
             shots.push(Shot::Key);
         }
-        let mut draw = Vec::new();
+        // The frame's objects, in a vector kept from the last frame.
+        let mut draw = std::mem::take(&mut self.draw);
+        draw.clear();
         // While calibrating, nothing is drawn over the camera.
         let shown = if self.calib.is_some() {
             0
@@ -309,8 +317,11 @@ impl App<'_> {
                 draw.push((o, self.params(&self.entries[i], &t.pose, &k)));
             }
         }
-        self.render_frame(Source::Camera(&pixels), draw, shots, Some(cf.captured))?;
+        let rendered = self.render_frame(Source::Camera(&pixels), &draw, shots, Some(cf.captured));
+        self.draw = draw;
+        rendered?;
         self.timing.span("frame", "render", t_frame);
+        self.allocs_to = crate::alloc::this_thread().map(|n| (self.frames, n));
         if let Some(saved) = self.reloaded.take() {
             let ms = std::time::SystemTime::now()
                 .duration_since(saved)
@@ -335,7 +346,7 @@ impl App<'_> {
         } else {
             Vec::new()
         };
-        self.render_frame(Source::Again, Vec::new(), shots, None)
+        self.render_frame(Source::Again, &[], shots, None)
     }
 
     /// The newest tracking result: held for `hold_frames` misses.
@@ -381,7 +392,7 @@ impl App<'_> {
     fn render_frame(
         &mut self,
         source: Source<'_>,
-        draw: Vec<(usize, DrawParams)>,
+        draw: &[(usize, DrawParams)],
         shots: Vec<Shot>,
         captured: Option<Instant>,
     ) -> Result<()> {
@@ -503,7 +514,7 @@ impl App<'_> {
                 if let Some(c) = pre {
                     c.record(ctx, fr, picture, "pre")?;
                 }
-                for (i, params) in &draw {
+                for (i, params) in draw {
                     objects[*i].renderer.record(ctx, fr, picture, params)?;
                 }
                 if let Some(c) = post {
@@ -544,11 +555,15 @@ impl App<'_> {
             }
             Ok(())
         })?;
-        let (waits, signals) = match (acquired, presenter.as_ref()) {
-            (Acquired::Image(i), Some(p)) => (vec![p.acquired(slot)], vec![p.rendered(i)]),
-            _ => (Vec::new(), Vec::new()),
+        let semaphores = match (acquired, presenter.as_ref()) {
+            (Acquired::Image(i), Some(p)) => Some(([p.acquired(slot)], [p.rendered(i)])),
+            _ => None,
         };
-        frames.submit(ctx, slot, &waits, &signals)?;
+        let (waits, signals): (&[_], &[_]) = match &semaphores {
+            Some((w, s)) => (w, s),
+            None => (&[], &[]),
+        };
+        frames.submit(ctx, slot, waits, signals)?;
         io.pending = shots;
         io.pending_yuv = formats;
         *last = Some(slot);
@@ -584,14 +599,15 @@ impl App<'_> {
 
     /// What the frame that last ran in `slot` left: its GPU times and its readback.
     pub(super) fn collect(&mut self, slot: usize) -> Result<()> {
-        let marks = self.gpu.frames.take_times(&self.ctx, slot)?;
-        if !marks.is_empty() {
-            let spans = group_marks(&marks);
-            self.timing.gpu_spans(&spans, Instant::now());
-            for (label, ms) in &spans {
+        self.gpu
+            .frames
+            .take_times(&self.ctx, slot, &mut self.marks)?;
+        if !self.marks.is_empty() {
+            group_marks(&self.marks, &mut self.span_names, &mut self.last_gpu);
+            self.timing.gpu_spans(&self.last_gpu, Instant::now());
+            for (label, ms) in &self.last_gpu {
                 self.totals.add(label, *ms);
             }
-            self.last_gpu = spans;
         }
         for (f, w, h, bytes) in self.gpu.take_yuv(slot) {
             self.streams.deliver(f, w, h, bytes);
@@ -632,44 +648,72 @@ impl App<'_> {
     }
 }
 
-/// GPU spans from a frame's marks: consecutive dispatches of one filter
-/// summed under "stage: filter xN".
-fn group_marks(marks: &[(String, u32, f64)]) -> Vec<(String, f64)> {
-    let mut out: Vec<(String, u32, f64)> = Vec::new();
+/// GPU spans from a frame's marks into `out`: consecutive dispatches of
+/// one filter summed under "stage: filter xN". `names` keeps the "xN"
+/// names made so far, so a frame like the last one allocates nothing.
+fn group_marks(
+    marks: &[PassTime],
+    names: &mut Vec<(Label, u32, Label)>,
+    out: &mut Vec<(Label, f64)>,
+) {
+    out.clear();
+    // Passes summed in the last span so far.
+    let mut run = 0;
     for (label, passes, ms) in marks {
-        match out.last_mut() {
-            Some(l) if l.0 == *label && *passes > 0 => {
-                l.1 += passes;
-                l.2 += ms;
-            }
-            _ => out.push((label.clone(), *passes, *ms)),
+        if let Some(l) = out.last_mut().filter(|l| l.0 == *label && *passes > 0) {
+            l.1 += ms;
+            run += passes;
+            continue;
         }
+        name_run(out, run, names);
+        out.push((label.clone(), *ms));
+        run = *passes;
     }
-    out.into_iter()
-        .map(|(l, n, ms)| {
-            if n > 1 {
-                (format!("{l} x{n}"), ms)
-            } else {
-                (l, ms)
-            }
-        })
-        .collect()
+    name_run(out, run, names);
+}
+
+/// Renames the last span "label xN" when it covers `run` > 1 passes.
+fn name_run(out: &mut [(Label, f64)], run: u32, names: &mut Vec<(Label, u32, Label)>) {
+    let Some(last) = out.last_mut().filter(|_| run > 1) else {
+        return;
+    };
+    let made = names.iter().find(|(l, n, _)| *n == run && *l == last.0);
+    last.0 = match made {
+        Some(m) => m.2.clone(),
+        None => {
+            let name = Label::from(format!("{} x{run}", last.0));
+            names.push((last.0.clone(), run, name.clone()));
+            name
+        }
+    };
 }
 
 #[cfg(test)]
 mod tests {
+    use crate::gpu::Label;
+
     #[test]
     fn marks_group_by_filter() {
-        let m = |l: &str, n, ms| (l.to_string(), n, ms);
-        let g = super::group_marks(&[
+        let m = |l: &'static str, n, ms| (Label::from(l), n, ms);
+        let marks = [
             m("upload", 0, 1.0),
             m("pre: mean", 2, 2.0),
             m("pre: mean", 1, 1.0),
             m("pre: snn", 1, 3.0),
+            m("pre: snn", 0, 0.5),
             m("readback", 0, 0.5),
-        ]);
-        let labels: Vec<&str> = g.iter().map(|s| s.0.as_str()).collect();
-        assert_eq!(labels, ["upload", "pre: mean x3", "pre: snn", "readback"]);
+        ];
+        let (mut names, mut g) = (Vec::new(), Vec::new());
+        super::group_marks(&marks, &mut names, &mut g);
+        let labels: Vec<&str> = g.iter().map(|s| &*s.0).collect();
+        assert_eq!(
+            labels,
+            ["upload", "pre: mean x3", "pre: snn", "pre: snn", "readback"]
+        );
         assert_eq!(g[1].1, 3.0);
+        // The next frame reuses the name made for "x3".
+        let made = names.len();
+        super::group_marks(&marks, &mut names, &mut g);
+        assert_eq!((names.len(), &*g[1].0), (made, "pre: mean x3"));
     }
 }

@@ -37,6 +37,7 @@ use driver::FrameGpu;
 use glam::{Mat4, Vec3};
 use look::Look;
 use report::PassTotals;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use timing::Timing;
 use tracker::{Target, TargetPose, Tracked, Tracker, TrackerConfig};
@@ -454,7 +455,7 @@ struct App<'o> {
     object_names: Vec<String>,
     marker_on: bool,
     /// The newest tracking result with any pose, while it is held.
-    pose: Option<Tracked>,
+    pose: Option<Arc<Tracked>>,
     last_tracked_seq: u64,
     light: (f32, f32),
     /// Object rotation about the marker normal (mouse drag), degrees.
@@ -471,7 +472,17 @@ struct App<'o> {
     last_lost_present: Instant,
     timing: Timing,
     totals: PassTotals,
-    last_gpu: Vec<(String, f64)>,
+    /// The GPU times of the frame collected last, grouped ("pre: mean x4")
+    /// into `last_gpu`; `span_names` keeps the group names made so far.
+    marks: Vec<crate::gpu::PassTime>,
+    /// The render thread's allocation count (`crate::alloc`) after the
+    /// warm-up frames and after the newest frame: (frames, count).
+    allocs_from: Option<(u64, u64)>,
+    allocs_to: Option<(u64, u64)>,
+    /// The objects drawn this frame (kept: refilled every frame).
+    draw: Vec<(usize, crate::scene::renderer::DrawParams)>,
+    span_names: Vec<(crate::gpu::Label, u32, crate::gpu::Label)>,
+    last_gpu: Vec<(crate::gpu::Label, f64)>,
     last_tracking_ms: f64,
     screenshot: Option<ScreenshotInfo>,
     /// `--screenshot-at` (frame, file).
@@ -734,6 +745,11 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         last_lost_present: Instant::now(),
         timing: Timing::new(o.trace.is_some()),
         totals: PassTotals::default(),
+        marks: Vec::new(),
+        allocs_from: None,
+        allocs_to: None,
+        draw: Vec::new(),
+        span_names: Vec::new(),
         last_gpu: Vec::new(),
         last_tracking_ms: 0.0,
         screenshot: None,
@@ -830,8 +846,9 @@ impl App<'_> {
     /// Entry `i`'s renderer holding the entry's current model (`l`
     /// switching it swaps the mesh).
     fn object(&mut self, i: usize) -> Result<usize> {
-        let name = self.object_names[self.entries[i].model].clone();
-        if self.objects[i].name != name {
+        let name = &self.object_names[self.entries[i].model];
+        if self.objects[i].name != *name {
+            let name = name.clone();
             let loaded = crate::scene::models::load(&name, 1.0)?;
             self.objects[i]
                 .renderer

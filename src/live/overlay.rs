@@ -160,13 +160,10 @@ impl OverlayPass {
         for ((g, lines), first) in boxes.iter().zip(firsts) {
             fr.buffer(text, Access::ComputeStorageRead);
             fr.image(picture, Access::ComputeReadWrite);
-            let mut push = Vec::with_capacity(28);
-            for v in [g.y0, g.w, g.h, g.scale, lines.len() as u32, g.cols, first] {
-                push.extend_from_slice(&v.to_le_bytes());
-            }
+            let push = [g.y0, g.w, g.h, g.scale, lines.len() as u32, g.cols, first];
             let rec = fr.rec();
             rec.bind(&self.pipeline, set);
-            rec.push_constants(&self.layout, &push);
+            rec.push_words(&self.layout, &push);
             rec.dispatch(g.w.div_ceil(16), g.h.div_ceil(16));
         }
         fr.mark("overlay", 1);

@@ -75,6 +75,8 @@ impl App<'_> {
             frames,
             pipelines_s,
             first_frame_s,
+            allocs_from,
+            allocs_to,
             screenshot,
             shot_at,
             outputs,
@@ -133,6 +135,19 @@ impl App<'_> {
             per_frame(counters.readback_bytes),
             per_frame(counters.barriers),
         ));
+        // Steady state: from the end of the warm-up to the last frame.
+        let allocs = match (allocs_from, allocs_to) {
+            (Some((f0, n0)), Some((f1, n1))) if f1 > f0 => Some((f1 - f0, n1 - n0)),
+            _ => None,
+        };
+        if let Some((n, count)) = allocs {
+            text.push_str(&format!(
+                "; {:.2} heap allocations per frame on the render thread ({count} in frames {}-{})",
+                count as f64 / n as f64,
+                super::driver::ALLOC_WARM_UP + 1,
+                super::driver::ALLOC_WARM_UP + n
+            ));
+        }
         text.push_str(&format!(
             "\nGPU per frame {gpu_total:.2} ms, idle between frames p50 {idle50:.2} ms:"
         ));
@@ -207,6 +222,10 @@ impl App<'_> {
                 "readback_bytes_per_frame": per_frame(counters.readback_bytes),
                 "barriers_per_frame": per_frame(counters.barriers),
                 "render_thread_cpu_ms": {"p50": c50, "p95": c95},
+                "render_thread_allocations": allocs.map(|(n, count)| serde_json::json!({
+                    "first_frame": super::driver::ALLOC_WARM_UP + 1, "frames": n,
+                    "count": count, "per_frame": count as f64 / n as f64,
+                })),
                 "cpu_ms_per_frame": cpu.iter().cloned().collect::<BTreeMap<String, f64>>(),
                 "screenshot": shot,
                 "outputs": streamed,

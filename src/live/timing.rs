@@ -51,8 +51,8 @@ impl Timing {
             origin: Instant::now(),
             tracing,
             spans: Vec::new(),
-            frame_ms: Vec::new(),
-            latency_ms: Vec::new(),
+            frame_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
+            latency_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
             last_present: None,
         }
     }
@@ -80,7 +80,7 @@ impl Timing {
 
     /// GPU passes measured with timestamps: `passes` (name, ms) laid end to
     /// end on the GPU track, ending when the CPU saw the work finish.
-    pub fn gpu_spans(&mut self, passes: &[(String, f64)], finished: Instant) {
+    pub fn gpu_spans(&mut self, passes: &[(crate::gpu::Label, f64)], finished: Instant) {
         if !self.tracing {
             return;
         }
@@ -88,7 +88,7 @@ impl Timing {
         let mut t = self.us(finished) - total;
         for (name, ms) in passes {
             self.spans.push(Span {
-                name: name.clone(),
+                name: name.to_string(),
                 track: "gpu",
                 start_us: t,
                 dur_us: ms * 1e3,

@@ -78,7 +78,8 @@ struct Job {
 struct Shared {
     job: Mutex<Option<Job>>,
     ready: Condvar,
-    result: Mutex<Option<Tracked>>,
+    /// Shared, so the render thread takes it without copying.
+    result: Mutex<Option<Arc<Tracked>>>,
     /// Set when detection failed hard (e.g. a bad family name at start).
     error: Mutex<Option<String>>,
 }
@@ -163,7 +164,7 @@ impl Tracker {
                         });
                     }
                     out.finished = Instant::now();
-                    *sh.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
+                    *sh.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(Arc::new(out));
                 }
             })?;
         Ok(Tracker {
@@ -184,7 +185,7 @@ impl Tracker {
     }
 
     /// The newest result, if any.
-    pub fn latest(&self) -> Option<Tracked> {
+    pub fn latest(&self) -> Option<Arc<Tracked>> {
         self.shared
             .result
             .lock()
@@ -193,7 +194,7 @@ impl Tracker {
     }
 
     /// Waits up to `timeout` for the result of frame `sequence` (or newer).
-    pub fn wait_for(&self, sequence: u64, timeout: Duration) -> Option<Tracked> {
+    pub fn wait_for(&self, sequence: u64, timeout: Duration) -> Option<Arc<Tracked>> {
         let end = Instant::now() + timeout;
         loop {
             if let Some(t) = self.latest() {

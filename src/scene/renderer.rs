@@ -524,7 +524,7 @@ impl ObjectRenderer {
         Ok(rt
             .times(ctx)?
             .into_iter()
-            .find(|m| m.0 == "objects")
+            .find(|m| &*m.0 == "objects")
             .map(|m| m.2))
     }
 
