@@ -273,7 +273,7 @@ fn measure_live(
         "live loop, headless, demo camera (YUYV) at 240 fps requested, thesis style, {frames} frames per run"
     );
     println!(
-        "{:>9} {:>9} {:>10} {:>9} {:>9} {:>9} {:>7} {:>8} {:>7} {:>10} {:>9}",
+        "{:>9} {:>9} {:>10} {:>9} {:>9} {:>9} {:>7} {:>8} {:>7} {:>10} {:>9} {:>7}",
         "size",
         "in-flight",
         "frame p50",
@@ -284,7 +284,8 @@ fn measure_live(
         "submits",
         "waits",
         "up bytes",
-        "back"
+        "back",
+        "allocs"
     );
     let mut rows = Vec::new();
     for &(w, h) in sizes {
@@ -306,8 +307,10 @@ fn measure_live(
             let gpu_ms = f("gpu_ms_per_frame");
             let idle = s["gpu_idle_ms"]["p50"].as_f64().unwrap_or(f64::NAN);
             let ratio = frame / gpu_ms.max(cpu);
+            // The render thread's heap allocations per frame after warm-up.
+            let allocs = s["render_thread_allocations"]["per_frame"].as_f64();
             println!(
-                "{:>9} {:>9} {:>8.2}ms {:>7.2}ms {:>7.2}ms {:>7.2}ms {:>7.2} {:>8.2} {:>7.2} {:>10.0} {:>9.0}",
+                "{:>9} {:>9} {:>8.2}ms {:>7.2}ms {:>7.2}ms {:>7.2}ms {:>7.2} {:>8.2} {:>7.2} {:>10.0} {:>9.0} {:>7}",
                 format!("{w}x{h}"),
                 in_flight,
                 frame,
@@ -319,6 +322,7 @@ fn measure_live(
                 f("fence_waits_per_frame"),
                 f("upload_bytes_per_frame"),
                 f("readback_bytes_per_frame"),
+                allocs.map_or("-".to_string(), |a| format!("{a:.2}")),
             );
             rows.push(serde_json::json!({
                 "width": w, "height": h, "frames_in_flight": in_flight,
@@ -331,6 +335,7 @@ fn measure_live(
                 "upload_bytes_per_frame": f("upload_bytes_per_frame"),
                 "readback_bytes_per_frame": f("readback_bytes_per_frame"),
                 "barriers_per_frame": f("barriers_per_frame"),
+                "render_thread_allocations_per_frame": allocs,
                 "dropped": s["dropped"], "captured": s["captured"],
             }));
         }
