@@ -413,8 +413,9 @@ fn headless_live_runs_the_frame_loop_without_a_display() {
 
 /// After its warm-up the render thread allocates nothing per frame: in a
 /// window with the most passes (`comic`: temporal history, 11 dispatches)
-/// and headless through a pyramid block (`abstraction`). Counted by the
-/// binary's allocator, reported in the summary.
+/// and the timing overlay (what a profiling user has on), and headless
+/// through a pyramid block (`abstraction`). Counted by the binary's
+/// allocator, reported in the summary.
 #[test]
 fn the_render_thread_allocates_nothing_per_frame() {
     let d = xvfb(7);
@@ -426,9 +427,7 @@ fn the_render_thread_allocates_nothing_per_frame() {
             "--summary-json",
             summary.to_str().unwrap(),
         ];
-        if headless {
-            args.push("--headless");
-        }
+        args.push(if headless { "--headless" } else { "--info" });
         let o = live_demo(&d, 45, &args);
         assert_clean(&o);
         let a = &read_json(&summary)["render_thread_allocations"];

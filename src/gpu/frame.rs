@@ -151,9 +151,10 @@ impl std::hash::Hash for Label {
     }
 }
 
+// `pad` keeps a format's width and alignment ("{label:<22}").
 impl std::fmt::Display for Label {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self)
+        f.pad(self)
     }
 }
 

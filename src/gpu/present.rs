@@ -536,6 +536,10 @@ impl Presenter {
         format!("{:?}", self.mode)
     }
 
+    pub fn present_mode(&self) -> vk::PresentModeKHR {
+        self.mode
+    }
+
     pub fn extent(&self) -> Option<(u32, u32)> {
         self.chain
             .as_ref()

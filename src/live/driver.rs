@@ -410,8 +410,11 @@ impl App<'_> {
         if let Source::Camera(p) = &source {
             self.gpu.write_input(&self.ctx, slot, p)?;
         }
-        let (top, bottom) = self.overlay_lines();
-        let with_text = !top.is_empty() || !bottom.is_empty();
+        self.overlay_lines();
+        // Taken for the frame and put back: the next frame rewrites them.
+        let top = std::mem::take(&mut self.overlay_top);
+        let bottom = std::mem::take(&mut self.overlay_bottom);
+        let with_text = !top.as_slice().is_empty() || !bottom.as_slice().is_empty();
         {
             let io = &mut self.gpu.slots[slot];
             sized(&self.ctx, &mut io.picture, "picture", w, h)?;
@@ -544,7 +547,7 @@ impl App<'_> {
                 fr.image(picture, Access::TransferRead);
                 fr.image_discard(d, Access::TransferWrite);
                 fr.rec().blit(picture, d);
-                overlay.record(ctx, fr, d, &top, &bottom)?;
+                overlay.record(ctx, fr, d, top.as_slice(), bottom.as_slice())?;
                 d
             } else {
                 picture
@@ -569,6 +572,7 @@ impl App<'_> {
         *last = Some(slot);
         let cpu = t_cpu.elapsed().saturating_sub(acquire_wait);
         gpu.cpu_ms.push(cpu.as_secs_f64() * 1e3);
+        (self.overlay_top, self.overlay_bottom) = (top, bottom);
         self.timing.span("record + submit", "render", t_cpu);
         if self.first_frame_s.is_none() {
             self.first_frame_s = Some(self.launched.elapsed().as_secs_f64());

@@ -197,39 +197,42 @@ impl Look {
 
     /// One line describing the chains, for the overlay.
     pub fn describe(&self) -> String {
-        let list = |steps: &[Step]| {
-            let v: Vec<String> = steps
-                .iter()
-                .filter(|s| s.iterations > 0)
-                .map(|s| {
-                    let mut n = s.filter.name.to_string();
-                    if n == "sobel" {
-                        n = format!(
-                            "sobel/{}",
-                            EDGE_MODES[s.params[1] as usize + 1].unwrap_or("?")
-                        );
-                    }
-                    if s.iterations > 1 {
-                        format!("{n}x{}", s.iterations)
-                    } else {
-                        n
-                    }
-                })
-                .collect();
-            if v.is_empty() {
-                "-".to_string()
-            } else {
-                v.join(" ")
+        let mut s = String::new();
+        self.describe_into(&mut s);
+        s
+    }
+
+    /// [`Look::describe`] written into `out` (the overlay's reused line).
+    pub fn describe_into(&self, out: &mut String) {
+        use std::fmt::Write;
+        let list = |out: &mut String, steps: &[Step]| {
+            let mut any = false;
+            for s in steps.iter().filter(|s| s.iterations > 0) {
+                if any {
+                    out.push(' ');
+                }
+                any = true;
+                out.push_str(s.filter.name);
+                if s.filter.name == "sobel" {
+                    let mode = EDGE_MODES[s.params[1] as usize + 1].unwrap_or("?");
+                    let _ = write!(out, "/{mode}");
+                }
+                if s.iterations > 1 {
+                    let _ = write!(out, "x{}", s.iterations);
+                }
+            }
+            if !any {
+                out.push('-');
             }
         };
-        format!(
-            "{}: pre {} | object {:?} silhouette {} | post {}",
-            self.style.name,
-            list(&self.style.pre),
-            self.style.object.shading,
-            self.style.object.silhouette,
-            list(&self.style.post)
-        )
+        let _ = write!(out, "{}: pre ", self.style.name);
+        list(out, &self.style.pre);
+        let _ = write!(
+            out,
+            " | object {:?} silhouette {} | post ",
+            self.style.object.shading, self.style.object.silhouette
+        );
+        list(out, &self.style.post);
     }
 }
 

@@ -479,6 +479,9 @@ struct App<'o> {
     /// warm-up frames and after the newest frame: (frames, count).
     allocs_from: Option<(u64, u64)>,
     allocs_to: Option<(u64, u64)>,
+    /// The overlay's text (kept: rewritten every frame).
+    overlay_top: overlay::Lines,
+    overlay_bottom: overlay::Lines,
     /// The objects drawn this frame (kept: refilled every frame).
     draw: Vec<(usize, crate::scene::renderer::DrawParams)>,
     span_names: Vec<(crate::gpu::Label, u32, crate::gpu::Label)>,
@@ -749,6 +752,8 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         allocs_from: None,
         allocs_to: None,
         draw: Vec::new(),
+        overlay_top: overlay::Lines::default(),
+        overlay_bottom: overlay::Lines::default(),
         span_names: Vec::new(),
         last_gpu: Vec::new(),
         last_tracking_ms: 0.0,

@@ -43,6 +43,39 @@ fn box_geometry(width: u32, height: u32, lines: &[String], bottom: bool) -> Opti
     })
 }
 
+/// An overlay box's text, kept between frames: each frame rewrites its
+/// lines in place, so text no longer than before allocates nothing.
+#[derive(Default)]
+pub struct Lines {
+    lines: Vec<String>,
+    used: usize,
+}
+
+impl Lines {
+    pub fn clear(&mut self) {
+        self.used = 0;
+    }
+
+    /// A new last line, empty (its old buffer reused).
+    pub fn line(&mut self) -> &mut String {
+        if self.used == self.lines.len() {
+            self.lines.push(String::new());
+        }
+        let l = &mut self.lines[self.used];
+        l.clear();
+        self.used += 1;
+        l
+    }
+
+    pub fn push(&mut self, s: &str) {
+        self.line().push_str(s);
+    }
+
+    pub fn as_slice(&self) -> &[String] {
+        &self.lines[..self.used]
+    }
+}
+
 struct SlotState {
     text: Buffer,
     /// The picture the set binds, by id.
@@ -117,27 +150,30 @@ impl OverlayPass {
         bottom: &[String],
     ) -> gpu::Result<()> {
         let (w, h) = (picture.width, picture.height);
-        let boxes: Vec<(BoxGeometry, &[String])> = [(top, false), (bottom, true)]
-            .into_iter()
-            .filter_map(|(l, b)| box_geometry(w, h, l, b).map(|g| (g, l)))
-            .collect();
-        if boxes.is_empty() {
+        let boxes =
+            [(top, false), (bottom, true)].map(|(l, b)| box_geometry(w, h, l, b).map(|g| (g, l)));
+        if boxes.iter().all(Option::is_none) {
             return Ok(());
         }
         let slot = fr.slot();
         self.slot(ctx, slot, picture)?;
         let st = &mut self.slots[slot];
-        let mut firsts = Vec::new();
+        // Each box's first character in the text buffer (None: no room).
+        let mut firsts = [None; 2];
         {
             let words = st.text.mapped_mut().expect("host-visible");
             let mut at = 0usize;
-            for (g, lines) in &boxes {
+            for (k, (g, lines)) in boxes
+                .iter()
+                .enumerate()
+                .filter_map(|(k, b)| Some((k, b.as_ref()?)))
+            {
                 let cols = g.cols as usize;
                 let n = lines.len() * cols;
                 if at + n > MAX_CHARS {
                     break;
                 }
-                firsts.push(at as u32);
+                firsts[k] = Some(at as u32);
                 for (li, line) in lines.iter().enumerate() {
                     let mut chars = line.chars();
                     for k in 0..cols {
@@ -157,7 +193,11 @@ impl OverlayPass {
         }
         let (set, text) = (st.bound.as_ref().expect("bound").2, &st.text);
         fr.buffer(text, Access::HostWrite);
-        for ((g, lines), first) in boxes.iter().zip(firsts) {
+        for ((g, lines), first) in boxes
+            .iter()
+            .zip(firsts)
+            .filter_map(|(b, f)| Some((b.as_ref()?, f?)))
+        {
             fr.buffer(text, Access::ComputeStorageRead);
             fr.image(picture, Access::ComputeReadWrite);
             let push = [g.y0, g.w, g.h, g.scale, lines.len() as u32, g.cols, first];

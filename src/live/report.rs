@@ -2,12 +2,14 @@
 //! timing overlay's lines.
 #![forbid(unsafe_code)]
 
-use super::timing::percentiles;
+use super::overlay::Lines;
+use super::timing::{percentiles, percentiles_in_place};
 use super::App;
 use crate::capture::source::CaptureStatus;
 use crate::tracking::pose;
 use anyhow::Result;
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 
 /// GPU time per label over the run (for the share of each pass).
 #[derive(Default)]
@@ -241,80 +243,94 @@ impl App<'_> {
         }
     }
 
-    pub(super) fn info_lines(&self) -> Vec<String> {
+    /// The timing overlay's lines, added to `v` (no allocation once its
+    /// lines have been this long: the overlay is on while profiling).
+    pub(super) fn info_lines(&self, v: &mut Lines) {
         let recent = &self.timing.frame_ms[self.timing.frame_ms.len().saturating_sub(30)..];
-        let [p50, _, p99] = percentiles(recent);
+        let mut sorted = [0.0; 30];
+        let sorted = &mut sorted[..recent.len()];
+        sorted.copy_from_slice(recent);
+        let [p50, _, p99] = percentiles_in_place(sorted);
         let lat = self.timing.latency_ms.last().copied().unwrap_or(f64::NAN);
         let ring = self.capture.ring.stats();
-        let mut v = vec![
-            format!(
-                "{:.1} fps  frame p50 {p50:.1} ms p99 {p99:.1} ms  latency {lat:.1} ms  dropped {}",
-                1e3 / p50,
-                ring.dropped
-            ),
-            self.look.describe(),
-        ];
+        let _ = write!(
+            v.line(),
+            "{:.1} fps  frame p50 {p50:.1} ms p99 {p99:.1} ms  latency {lat:.1} ms  dropped {}",
+            1e3 / p50,
+            ring.dropped
+        );
+        self.look.describe_into(v.line());
         let gpu: f64 = self.last_gpu.iter().map(|g| g.1).sum();
-        v.push(format!("GPU {gpu:.2} ms per frame:"));
+        let _ = write!(v.line(), "GPU {gpu:.2} ms per frame:");
         for (label, ms) in &self.last_gpu {
-            v.push(format!("  {label:<22} {ms:6.2} ms"));
+            let _ = write!(v.line(), "  {label:<22} {ms:6.2} ms");
         }
         let first = self.pose.as_ref().and_then(|t| t.first());
-        let marker = match (first, self.marker_on) {
-            (_, false) => "marker detection off".to_string(),
-            (Some(t), _) => format!(
+        let l = v.line();
+        let _ = match (first, self.marker_on) {
+            (_, false) => write!(l, "marker detection off"),
+            (Some(t), _) => write!(
+                l,
                 "marker {} at {:.2} m, tracking {:.1} ms",
                 t.id,
                 t.pose.translation.length(),
                 self.last_tracking_ms
             ),
-            (None, _) => format!("no marker, tracking {:.1} ms", self.last_tracking_ms),
+            (None, _) => write!(l, "no marker, tracking {:.1} ms", self.last_tracking_ms),
         };
-        let objects = if self.entries.len() == 1 {
-            format!("object {}", self.object_names[self.entries[0].model])
+        let _ = if self.entries.len() == 1 {
+            write!(l, "  object {}", self.object_names[self.entries[0].model])
         } else {
-            format!(
-                "{} of {} objects shown, l: {}",
+            write!(
+                l,
+                "  {} of {} objects shown, l: {}",
                 self.entries.iter().filter(|e| e.held.is_some()).count(),
                 self.entries.len(),
                 self.object_names[self.entries[self.focus()].model]
             )
         };
-        v.push(format!(
-            "{}  {}  {}",
-            marker,
-            objects,
-            self.presenter
-                .as_ref()
-                .map(|p| p.mode_name())
-                .unwrap_or_default()
-        ));
-        v
+        l.push_str("  ");
+        if let Some(p) = &self.presenter {
+            let _ = write!(l, "{:?}", p.present_mode());
+        }
     }
 
-    /// The overlay's boxes: help or timings at the top, the camera's state at the bottom.
-    pub(super) fn overlay_lines(&mut self) -> (Vec<String>, Vec<String>) {
-        let top = if self.show_help {
-            super::keys::HELP.iter().map(|s| s.to_string()).collect()
-        } else {
-            let mut t = self.tuner.lines(&self.look.style);
-            if self.show_info {
-                t.extend(self.info_lines());
+    /// The overlay's boxes, into `overlay_top` and `overlay_bottom`: help
+    /// or timings at the top, the camera's state at the bottom.
+    pub(super) fn overlay_lines(&mut self) {
+        let mut top = std::mem::take(&mut self.overlay_top);
+        let mut bottom = std::mem::take(&mut self.overlay_bottom);
+        top.clear();
+        bottom.clear();
+        if self.show_help {
+            for l in super::keys::HELP {
+                top.push(l);
             }
-            t
-        };
-        let mut bottom = match &self.last_status {
-            CaptureStatus::Lost(m) => vec![format!("{m} - reconnecting...")],
-            _ => Vec::new(),
-        };
+        } else {
+            // The tuner's lines are made while it is open (a key opens it).
+            for l in self.tuner.lines(&self.look.style) {
+                top.push(&l);
+            }
+            if self.show_info {
+                self.info_lines(&mut top);
+            }
+        }
+        if let CaptureStatus::Lost(m) = &self.last_status {
+            let _ = write!(bottom.line(), "{m} - reconnecting...");
+        }
         if let Some(c) = &self.calib {
-            bottom.extend(c.lines());
+            for l in c.lines() {
+                bottom.push(&l);
+            }
         }
-        bottom.extend(self.streams.lines());
+        for l in self.streams.lines() {
+            bottom.push(&l);
+        }
         if let Some(e) = &self.reload_error {
-            bottom.push(crate::limits::clip(e, 150));
-            bottom.push("(the last good style keeps running; save a fix to reload)".into());
+            bottom.push(&crate::limits::clip(e, 150));
+            bottom.push("(the last good style keeps running; save a fix to reload)");
         }
-        (top, bottom)
+        self.overlay_top = top;
+        self.overlay_bottom = bottom;
     }
 }

@@ -36,13 +36,13 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// p50/p95/p99 of `v`.
 pub fn percentiles(v: &[f64]) -> [f64; 3] {
-    let mut s = v.to_vec();
+    percentiles_in_place(&mut v.to_vec())
+}
+
+/// p50/p95/p99 of `v`, sorting it.
+pub fn percentiles_in_place(s: &mut [f64]) -> [f64; 3] {
     s.sort_by(|a, b| a.total_cmp(b));
-    [
-        percentile(&s, 0.5),
-        percentile(&s, 0.95),
-        percentile(&s, 0.99),
-    ]
+    [percentile(s, 0.5), percentile(s, 0.95), percentile(s, 0.99)]
 }
 
 impl Timing {
