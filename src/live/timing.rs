@@ -2,12 +2,14 @@
 //! (the JSON "Trace Event Format", loadable in Perfetto and chrome://tracing).
 #![forbid(unsafe_code)]
 
+use crate::gpu::Label;
 use std::time::Instant;
 
-/// One span on a track.
+/// One span on a track (named by a literal or a pass's label: recording
+/// spans allocates nothing but the reserved vector's rare growth).
 #[derive(Clone, Debug)]
 pub struct Span {
-    pub name: String,
+    pub name: Label,
     /// Track: "render", "tracking", "capture" or "gpu".
     pub track: &'static str,
     pub start_us: f64,
@@ -50,7 +52,12 @@ impl Timing {
         Timing {
             origin: Instant::now(),
             tracing,
-            spans: Vec::new(),
+            // About 24 spans a frame: a minute's worth at 60 fps.
+            spans: Vec::with_capacity(if tracing {
+                24 * crate::gpu::STATS_RESERVE
+            } else {
+                0
+            }),
             frame_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
             latency_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
             last_present: None,
@@ -62,15 +69,21 @@ impl Timing {
     }
 
     /// A CPU span from `start` to now.
-    pub fn span(&mut self, name: &str, track: &'static str, start: Instant) {
+    pub fn span(&mut self, name: &'static str, track: &'static str, start: Instant) {
         self.span_between(name, track, start, Instant::now());
     }
 
-    pub fn span_between(&mut self, name: &str, track: &'static str, start: Instant, end: Instant) {
+    pub fn span_between(
+        &mut self,
+        name: &'static str,
+        track: &'static str,
+        start: Instant,
+        end: Instant,
+    ) {
         if self.tracing {
             let (s, e) = (self.us(start), self.us(end));
             self.spans.push(Span {
-                name: name.into(),
+                name: Label::Static(name),
                 track,
                 start_us: s,
                 dur_us: (e - s).max(0.0),
@@ -80,7 +93,7 @@ impl Timing {
 
     /// GPU passes measured with timestamps: `passes` (name, ms) laid end to
     /// end on the GPU track, ending when the CPU saw the work finish.
-    pub fn gpu_spans(&mut self, passes: &[(crate::gpu::Label, f64)], finished: Instant) {
+    pub fn gpu_spans(&mut self, passes: &[(Label, f64)], finished: Instant) {
         if !self.tracing {
             return;
         }
@@ -88,7 +101,7 @@ impl Timing {
         let mut t = self.us(finished) - total;
         for (name, ms) in passes {
             self.spans.push(Span {
-                name: name.to_string(),
+                name: name.clone(),
                 track: "gpu",
                 start_us: t,
                 dur_us: ms * 1e3,
@@ -133,7 +146,7 @@ impl Timing {
         }
         for s in &self.spans {
             events.push(serde_json::json!({
-                "name": s.name, "ph": "X", "pid": 1, "tid": tid(s.track),
+                "name": &*s.name, "ph": "X", "pid": 1, "tid": tid(s.track),
                 "ts": s.start_us, "dur": s.dur_us,
             }));
         }
