@@ -414,23 +414,47 @@ fn headless_live_runs_the_frame_loop_without_a_display() {
 /// After its warm-up the render thread allocates nothing per frame: in a
 /// window with the most passes (`comic`: temporal history, 11 dispatches)
 /// and the timing overlay (what a profiling user has on), and headless
-/// through a pyramid block (`abstraction`). Counted by the binary's
-/// allocator, reported in the summary.
+/// through a pyramid block (`abstraction`) while recording and feeding a
+/// virtual camera (a streamer's run). Counted by the binary's allocator,
+/// reported in the summary.
 #[test]
 fn the_render_thread_allocates_nothing_per_frame() {
     let d = xvfb(7);
     for (style, headless) in [("comic", false), ("abstraction", true)] {
         let summary = tmp(&format!("allocations-{style}.json"));
+        let (rec, cam) = (tmp("allocations.y4m"), tmp("allocations.yuv"));
+        let cam = format!("fake:{}", cam.display());
         let mut args = vec![
             "--style",
             style,
             "--summary-json",
             summary.to_str().unwrap(),
         ];
-        args.push(if headless { "--headless" } else { "--info" });
+        if headless {
+            args.extend([
+                "--headless",
+                "--record",
+                rec.to_str().unwrap(),
+                "--output",
+                &cam,
+            ]);
+        } else {
+            args.push("--info");
+        }
         let o = live_demo(&d, 45, &args);
         assert_clean(&o);
-        let a = &read_json(&summary)["render_thread_allocations"];
+        let s = read_json(&summary);
+        if headless {
+            // Both outputs took every frame.
+            let written: Vec<_> = s["outputs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|o| o["written"].as_u64())
+                .collect();
+            assert_eq!(written, [Some(45), Some(45)], "{}", s["outputs"]);
+        }
+        let a = &s["render_thread_allocations"];
         assert_eq!(
             (a["first_frame"].as_u64(), a["frames"].as_u64()),
             (Some(31), Some(15)),

@@ -67,7 +67,12 @@ impl VideoBuffer {
 
     /// The converted frame (after the frame that wrote it finished).
     pub fn read(&self) -> Vec<u8> {
-        self.buffer.mapped().expect("host-readable")[..self.bytes()].to_vec()
+        self.frame().to_vec()
+    }
+
+    /// The converted frame in place (after the frame that wrote it finished).
+    pub fn frame(&self) -> &[u8] {
+        &self.buffer.mapped().expect("host-readable")[..self.bytes()]
     }
 }
 
@@ -177,12 +182,12 @@ impl VideoConvert {
 
     /// Copies `picture` into `source` and converts it into each of
     /// `buffers` within a frame, leaving them for the host.
-    pub fn record(
+    pub fn record<'b>(
         &self,
         fr: &mut FrameRecorder<'_, '_>,
         picture: &Image,
         source: &VideoSource,
-        buffers: &[&VideoBuffer],
+        buffers: impl IntoIterator<Item = &'b VideoBuffer>,
     ) {
         fr.image(picture, Access::TransferRead);
         fr.buffer(&source.rgba, Access::TransferWrite);

@@ -200,18 +200,18 @@ impl FrameGpu {
         let io = &mut self.slots[slot];
         let picture = io.picture.as_ref().expect("sized");
         let mut refused = Vec::new();
-        let fits: Vec<VideoFormat> = formats
-            .iter()
-            .copied()
-            .filter(|f| match f.check_size(picture.width, picture.height) {
-                Ok(()) => true,
-                Err(e) => {
-                    refused.push((*f, e));
-                    false
-                }
-            })
-            .collect();
-        if fits.is_empty() {
+        for f in formats {
+            if let Err(e) = f.check_size(picture.width, picture.height) {
+                refused.push((*f, e));
+            }
+        }
+        let fits = || {
+            formats
+                .iter()
+                .copied()
+                .filter(|f| f.check_size(picture.width, picture.height).is_ok())
+        };
+        if fits().next().is_none() {
             return Ok(refused);
         }
         if !io.yuv_source.as_ref().is_some_and(|s| s.serves(picture)) {
@@ -220,23 +220,12 @@ impl FrameGpu {
             io.yuv_source = Some(self.video.source(ctx, picture)?);
         }
         let source = io.yuv_source.as_ref().expect("made");
-        for f in fits {
+        for f in fits() {
             if !io.yuv.iter().any(|b| b.format == f && b.fed_by(source)) {
                 io.yuv.push(self.video.buffer(ctx, source, f)?);
             }
         }
         Ok(refused)
-    }
-
-    /// The YUV frames the slot's finished frame converted.
-    fn take_yuv(&mut self, slot: usize) -> Vec<(VideoFormat, u32, u32, Vec<u8>)> {
-        let io = &mut self.slots[slot];
-        let formats = std::mem::take(&mut io.pending_yuv);
-        formats
-            .into_iter()
-            .filter_map(|f| io.yuv.iter().find(|b| b.format == f))
-            .map(|b| (b.format, b.width, b.height, b.read()))
-            .collect()
     }
 
     /// The newest picture's size.
@@ -426,10 +415,10 @@ impl App<'_> {
             self.gpu.prepare_readback(&self.ctx, slot, w, h)?;
         }
         // Camera frames go out; a repeated picture (the camera is gone) does not.
-        let mut formats = match &source {
-            Source::Camera(_) => self.streams.formats(),
-            Source::Again => Vec::new(),
-        };
+        let mut formats = std::mem::take(&mut self.yuv_formats);
+        if let Source::Camera(_) = &source {
+            self.streams.formats_into(&mut formats);
+        }
         if !formats.is_empty() {
             for (f, why) in self.gpu.prepare_yuv(&self.ctx, slot, &formats)? {
                 self.streams.refuse(f, &why);
@@ -525,12 +514,8 @@ impl App<'_> {
                 }
             }
             if let (false, Some(src)) = (formats.is_empty(), &io.yuv_source) {
-                let bufs: Vec<&VideoBuffer> = io
-                    .yuv
-                    .iter()
-                    .filter(|b| formats.contains(&b.format))
-                    .collect();
-                video.record(fr, picture, src, &bufs);
+                let bufs = io.yuv.iter().filter(|b| formats.contains(&b.format));
+                video.record(fr, picture, src, bufs);
                 fr.mark("output yuv", 0);
             }
             if want_readback {
@@ -613,9 +598,15 @@ impl App<'_> {
                 self.totals.add(label, *ms);
             }
         }
-        for (f, w, h, bytes) in self.gpu.take_yuv(slot) {
-            self.streams.deliver(f, w, h, bytes);
+        // The YUV frames the slot's frame converted, read in place; the
+        // formats' vector goes back for the next frame to fill.
+        let mut formats = std::mem::take(&mut self.gpu.slots[slot].pending_yuv);
+        for f in formats.drain(..) {
+            if let Some(b) = self.gpu.slots[slot].yuv.iter().find(|b| b.format == f) {
+                self.streams.deliver(f, b.width, b.height, b.frame());
+            }
         }
+        self.yuv_formats = formats;
         if let Some((frame, shots)) = self.gpu.take_readback(slot) {
             for shot in shots {
                 match shot {

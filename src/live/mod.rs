@@ -479,6 +479,8 @@ struct App<'o> {
     /// warm-up frames and after the newest frame: (frames, count).
     allocs_from: Option<(u64, u64)>,
     allocs_to: Option<(u64, u64)>,
+    /// The formats a frame is converted to (kept: refilled every frame).
+    yuv_formats: Vec<crate::outputs::VideoFormat>,
     /// The overlay's text (kept: rewritten every frame).
     overlay_top: overlay::Lines,
     overlay_bottom: overlay::Lines,
@@ -752,6 +754,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         allocs_from: None,
         allocs_to: None,
         draw: Vec::new(),
+        yuv_formats: Vec::new(),
         overlay_top: overlay::Lines::default(),
         overlay_bottom: overlay::Lines::default(),
         span_names: Vec::new(),

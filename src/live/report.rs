@@ -323,9 +323,7 @@ impl App<'_> {
                 bottom.push(&l);
             }
         }
-        for l in self.streams.lines() {
-            bottom.push(&l);
-        }
+        self.streams.lines_into(&mut bottom);
         if let Some(e) = &self.reload_error {
             bottom.push(&crate::limits::clip(e, 150));
             bottom.push("(the last good style keeps running; save a fix to reload)");

@@ -4,8 +4,10 @@
 //! drawn, so nothing here waits for the GPU.
 #![forbid(unsafe_code)]
 
+use super::overlay::Lines;
 use crate::outputs::{self, record, Output, OutputStats, VideoFormat};
 use anyhow::Result;
+use std::fmt::Write as _;
 use std::time::{Duration, Instant};
 
 /// Frames a recording may fall behind before it drops (about half a
@@ -127,9 +129,9 @@ impl Streams {
         }
     }
 
-    /// The formats this frame is converted to.
-    pub fn formats(&self) -> Vec<VideoFormat> {
-        let mut f: Vec<VideoFormat> = Vec::new();
+    /// The formats this frame is converted to, into `f` (emptied first).
+    pub fn formats_into(&self, f: &mut Vec<VideoFormat>) {
+        f.clear();
         let rec = self
             .recording
             .as_ref()
@@ -146,7 +148,6 @@ impl Streams {
                 f.push(x);
             }
         }
-        f
     }
 
     /// An output that cannot take this frame size stops with the reason.
@@ -160,26 +161,20 @@ impl Streams {
     }
 
     /// A converted frame to every output that takes its format.
-    pub fn deliver(&mut self, format: VideoFormat, w: u32, h: u32, bytes: Vec<u8>) {
+    pub fn deliver(&mut self, format: VideoFormat, w: u32, h: u32, bytes: &[u8]) {
         // Paused or not, a frame converted for the recording belongs to it
         // (the pause takes effect with the frames drawn after it).
         let rec = self.recording.as_mut().map(|r| &mut r.output);
-        let takers: Vec<&mut Output> = self
+        for o in self
             .cams
             .iter_mut()
             .chain(rec)
             .filter(|o| o.format == format && o.running())
-            .collect();
-        let n = takers.len();
-        let mut bytes = Some(bytes);
-        for (i, o) in takers.into_iter().enumerate() {
-            // The last one takes the bytes; the others a copy.
-            let b = if i + 1 == n {
-                bytes.take()
-            } else {
-                bytes.clone()
-            };
-            o.send(w, h, b.unwrap_or_default());
+        {
+            // Each output gets its copy in a buffer its writer gave back.
+            let mut b = o.spare_buffer();
+            b.extend_from_slice(bytes);
+            o.send(w, h, b);
         }
         self.report();
     }
@@ -197,34 +192,35 @@ impl Streams {
         }
     }
 
-    /// The overlay's lines: the recording, and outputs that stopped.
-    pub fn lines(&self) -> Vec<String> {
-        let mut v = Vec::new();
+    /// The overlay's lines, added to `v`: the recording, and outputs that
+    /// stopped (written in place: they change every frame).
+    pub fn lines_into(&self, v: &mut Lines) {
         if let Some(r) = &self.recording {
             let t = r.elapsed().as_secs();
-            let state = match (r.output.error(), r.paused) {
-                (Some(e), _) => format!("REC stopped: {e}"),
-                (None, true) => "REC paused".to_string(),
-                (None, false) => "REC".to_string(),
+            let l = v.line();
+            let _ = match (r.output.error(), r.paused) {
+                (Some(e), _) => write!(l, "REC stopped: {e}"),
+                (None, true) => write!(l, "REC paused"),
+                (None, false) => write!(l, "REC"),
             };
-            v.push(format!(
-                "{state} {}:{:02} {}  {} frames, {} dropped  (r {})",
+            let _ = write!(
+                l,
+                " {}:{:02} {}  {} frames, {} dropped  (r {})",
                 t / 60,
                 t % 60,
                 r.path,
                 r.output.sent,
                 r.output.dropped,
                 if r.from_flag { "pauses" } else { "stops" }
-            ));
+            );
         }
         for c in &self.cams {
             if let Some(e) = c.error() {
-                v.push(format!("virtual camera {} stopped: {e}", c.name));
+                let _ = write!(v.line(), "virtual camera {} stopped: {e}", c.name);
             } else if c.dropped > 0 {
-                v.push(format!("virtual camera {}: {} dropped", c.name, c.dropped));
+                let _ = write!(v.line(), "virtual camera {}: {} dropped", c.name, c.dropped);
             }
         }
-        v
     }
 
     /// Ends every output, waiting for what their queues hold.

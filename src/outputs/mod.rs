@@ -162,6 +162,14 @@ pub enum Sent {
 struct Shared {
     written: u64,
     error: Option<String>,
+    /// Frames' buffers the writer is done with, for the next frames (so a
+    /// steady stream allocates none).
+    spare: Vec<Vec<u8>>,
+}
+
+/// Buffers kept for reuse: the queue's worth and one being filled.
+fn spares_kept(queue: usize) -> usize {
+    queue + 2
 }
 
 /// How long the end of a run waits for an output to write what it holds.
@@ -243,6 +251,23 @@ impl Output {
             .written
     }
 
+    /// An empty buffer to fill with the next frame: one the writer is done
+    /// with where there is one (its capacity kept), else a new one.
+    pub fn spare_buffer(&mut self) -> Vec<u8> {
+        let mut s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
+        let mut b = s.spare.pop().unwrap_or_default();
+        b.clear();
+        b
+    }
+
+    fn give_back(&mut self, frame: Vec<u8>) {
+        let keep = spares_kept(self.queue);
+        let mut s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
+        if s.spare.len() < keep {
+            s.spare.push(frame);
+        }
+    }
+
     /// Hands a converted frame to the writer thread without waiting.
     pub fn send(&mut self, width: u32, height: u32, frame: Vec<u8>) -> Sent {
         if !self.running() {
@@ -258,7 +283,7 @@ impl Output {
                 let mut sink = self.sink.take().expect("sink until started");
                 let (tx, rx) = mpsc::sync_channel::<Vec<u8>>(self.queue);
                 let shared = self.shared.clone();
-                let fps = self.fps;
+                let (fps, keep) = (self.fps, spares_kept(self.queue));
                 let spawned = std::thread::Builder::new()
                     .name(format!("output {}", self.name))
                     .spawn(move || {
@@ -273,7 +298,11 @@ impl Output {
                             if let Err(e) = sink.write(&f) {
                                 return fail(e);
                             }
-                            shared.lock().unwrap_or_else(|e| e.into_inner()).written += 1;
+                            let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
+                            s.written += 1;
+                            if s.spare.len() < keep {
+                                s.spare.push(f);
+                            }
                         }
                         if let Err(e) = sink.finish() {
                             fail(e);
@@ -307,8 +336,9 @@ impl Output {
                 self.sent += 1;
                 Sent::Queued
             }
-            Err(TrySendError::Full(_)) => {
+            Err(TrySendError::Full(frame)) => {
                 self.dropped += 1;
+                self.give_back(frame);
                 Sent::Dropped
             }
             // The thread ended: its error says why.
