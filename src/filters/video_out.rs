@@ -65,11 +65,6 @@ impl VideoBuffer {
         self.format.frame_bytes(self.width, self.height)
     }
 
-    /// The converted frame (after the frame that wrote it finished).
-    pub fn read(&self) -> Vec<u8> {
-        self.frame().to_vec()
-    }
-
     /// The converted frame in place (after the frame that wrote it finished).
     pub fn frame(&self) -> &[u8] {
         &self.buffer.mapped().expect("host-readable")[..self.bytes()]
@@ -245,6 +240,6 @@ impl VideoConvert {
             }]);
             Ok(())
         })?;
-        Ok(b.read())
+        Ok(b.frame().to_vec())
     }
 }

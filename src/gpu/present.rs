@@ -532,10 +532,6 @@ impl Presenter {
     }
 
     /// The present mode in use ("FIFO", ...), once a swapchain exists.
-    pub fn mode_name(&self) -> String {
-        format!("{:?}", self.mode)
-    }
-
     pub fn present_mode(&self) -> vk::PresentModeKHR {
         self.mode
     }
