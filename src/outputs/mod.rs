@@ -167,7 +167,7 @@ struct Shared {
     spare: Vec<Vec<u8>>,
 }
 
-/// Buffers kept for reuse: the queue's worth and one being filled.
+/// Buffers kept for reuse: the queue's worth, one being written, one being filled.
 fn spares_kept(queue: usize) -> usize {
     queue + 2
 }
