@@ -417,3 +417,70 @@ fn flow_hatching_strokes_follow_the_edges() {
     );
     finish(ctx);
 }
+
+/// CIELab in float64 from the standard's formulas (pow and cbrt), to hold
+/// the shaders' polynomial curves (mirrored in the reference) to account.
+fn exact_lab(c: [f64; 3]) -> [f64; 3] {
+    let lin = c.map(|v| {
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    });
+    let x = (0.4124564 * lin[0] + 0.3575761 * lin[1] + 0.1804375 * lin[2]) / 0.95047;
+    let y = 0.2126729 * lin[0] + 0.7151522 * lin[1] + 0.0721750 * lin[2];
+    let z = (0.0193339 * lin[0] + 0.119192 * lin[1] + 0.9503041 * lin[2]) / 1.08883;
+    let f = |t: f64| {
+        if t > 0.008856452 {
+            t.cbrt()
+        } else {
+            t * 7.787037 + 4.0 / 29.0
+        }
+    };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+}
+
+#[test]
+fn the_colour_curves_are_exact_at_8_bits() {
+    // Every 8-bit code and a lattice of colours: Lab within 0.002 of
+    // lightness and 0.01 of a and b (the intermediates keep L to 0.0015 and
+    // a, b in whole units), and back to the same 8-bit colour.
+    let codes: Vec<u8> = (0..=255).collect();
+    let lattice: Vec<[u8; 3]> = codes
+        .iter()
+        .map(|&v| [v; 3])
+        .chain((0..4096).map(|i| {
+            [
+                (i % 16 * 17) as u8,
+                (i / 16 % 16 * 17) as u8,
+                (i / 256 * 17) as u8,
+            ]
+        }))
+        .collect();
+    let (mut dl, mut dab) = (0f64, 0f64);
+    for c in &lattice {
+        let f = c.map(|v| v as f32 / 255.0);
+        let lab = color::rgb_to_lab(f);
+        let want = exact_lab(c.map(|v| v as f64 / 255.0));
+        dl = dl.max((lab[0] as f64 - want[0]).abs());
+        dab = dab.max(
+            (lab[1] as f64 - want[1])
+                .abs()
+                .max((lab[2] as f64 - want[2]).abs()),
+        );
+        let back = color::lab_to_rgb(lab).map(|v| (v * 255.0).round() as u8);
+        assert_eq!(&back, c, "round trip of {c:?} through {lab:?}");
+    }
+    eprintln!("Lab against float64: lightness within {dl:.1e}, a and b within {dab:.1e}");
+    assert!(dl <= 0.002 && dab <= 0.01, "{dl} {dab}");
+    // The cube root on its whole range (Lab's f above (6/29)^3).
+    let mut worst = 0f64;
+    for i in 0..=100_000 {
+        let t = 0.008856452 + i as f64 * (1.1 - 0.008856452) / 100_000.0;
+        let got = color::cbrt(t as f32) as f64;
+        worst = worst.max((got / (t as f32 as f64).cbrt() - 1.0).abs());
+    }
+    assert!(worst <= 5e-7, "cube root relative error {worst:e}");
+}

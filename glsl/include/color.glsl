@@ -1,15 +1,39 @@
 // sRGB (the frames' 8-bit encoding) <-> CIELab, D65 white, L in 0..100.
 // Mirrored in the tests' CPU reference (tests/common/reference.rs).
 
+// pow() is log2 and exp2 in software on lavapipe, most of a Lab
+// conversion's cost; these curves are polynomials and a Newton root of the
+// same accuracy at 8 bits (scripts/fit-color.py fits them and prints their
+// errors): quantize takes half its pow() time on lavapipe.
+// sRGB -> linear: relative error 4.6e-5 at every 8-bit code (9e-4 of
+// lightness on greys, under the 16-bit intermediates' step).
 float npr_srgb_to_linear(float c) {
-    return c <= 0.04045 ? c * (1.0 / 12.92) : pow((c + 0.055) * (1.0 / 1.055), 2.4);
+    float p = ((((((1.350947917e-01 * c - 5.200314522e-01) * c + 8.602699041e-01) * c
+                  - 8.680654168e-01) * c + 8.739000559e-01) * c + 4.824475348e-01) * c
+               + 3.556035832e-02) * c + 8.475551731e-04;
+    return c <= 0.04045 ? c * (1.0 / 12.92) : p;
 }
+// linear -> sRGB: c^(1/2.4) = t^(5/3) of t = c^(1/4); absolute error
+// 1.7e-6 (4e-4 of an 8-bit step).
 float npr_linear_to_srgb(float c) {
-    return c <= 0.0031308 ? 12.92 * c : 1.055 * pow(c, 1.0 / 2.4) - 0.055;
+    float t = sqrt(sqrt(c));
+    float p = (((((6.149129942e-02 * t - 2.900824547e-01) * t + 6.054686904e-01) * t
+                 - 7.952278256e-01) * t + 1.289313316e+00) * t + 1.334377080e-01) * t
+              - 4.399762955e-03;
+    return c <= 0.0031308 ? 12.92 * c : 1.055 * p - 0.055;
+}
+// Cube root: 1 / cbrt by three Newton steps (no division) from an
+// exponent-bits guess; relative error 4e-7. For t >= 0.
+float npr_cbrt(float t) {
+    float r = uintBitsToFloat(0x54a2fa8cu - floatBitsToUint(t) / 3u);
+    r = r * (4.0 - t * r * r * r) * (1.0 / 3.0);
+    r = r * (4.0 - t * r * r * r) * (1.0 / 3.0);
+    r = r * (4.0 - t * r * r * r) * (1.0 / 3.0);
+    return t * r * r;
 }
 float npr_lab_f(float t) {
     // (6/29)^3 and 1 / (3 (6/29)^2)
-    return t > 0.008856452 ? pow(t, 1.0 / 3.0) : t * 7.787037 + 4.0 / 29.0;
+    return t > 0.008856452 ? npr_cbrt(t) : t * 7.787037 + 4.0 / 29.0;
 }
 float npr_lab_finv(float t) {
     return t > 6.0 / 29.0 ? t * t * t : (t - 4.0 / 29.0) * (1.0 / 7.787037);

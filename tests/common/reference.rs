@@ -193,23 +193,48 @@ fn p3(params: &[f32], i: usize) -> [f32; 3] {
 
 /// sRGB <-> CIELab (D65), as glsl/include/color.glsl, in f32.
 pub mod color {
+    // The polynomials and Newton root of color.glsl (scripts/fit-color.py).
     pub fn srgb_to_linear(c: f32) -> f32 {
         if c <= 0.04045 {
             c * (1.0 / 12.92)
         } else {
-            ((c + 0.055) * (1.0 / 1.055)).powf(2.4)
+            ((((((1.350_947_9e-1 * c - 5.200_314_5e-1) * c + 8.602_699e-1) * c - 8.680_654e-1)
+                * c
+                + 8.739_000_6e-1)
+                * c
+                + 4.824_475_3e-1)
+                * c
+                + 3.556_036e-2)
+                * c
+                + 8.475_552e-4
         }
     }
     pub fn linear_to_srgb(c: f32) -> f32 {
         if c <= 0.0031308 {
             12.92 * c
         } else {
-            1.055 * c.powf(1.0 / 2.4) - 0.055
+            let t = c.sqrt().sqrt();
+            let p = (((((6.149_13e-2 * t - 2.900_824_5e-1) * t + 6.054_687e-1) * t
+                - 7.952_278e-1)
+                * t
+                + 1.289_313_3)
+                * t
+                + 1.334_377_1e-1)
+                * t
+                - 4.399_763e-3;
+            1.055 * p - 0.055
         }
+    }
+    pub fn cbrt(t: f32) -> f32 {
+        let mut r = f32::from_bits(0x54a2_fa8c - t.to_bits() / 3);
+        for _ in 0..3 {
+            r = r * (4.0 - t * r * r * r) * (1.0 / 3.0);
+        }
+        t * r * r
     }
     fn f(t: f32) -> f32 {
         if t > 0.008856452 {
-            t.powf(1.0 / 3.0)
+            cbrt(t)
         } else {
             t * 7.787037 + 4.0 / 29.0
         }
