@@ -413,7 +413,8 @@ fn headless_live_runs_the_frame_loop_without_a_display() {
 
 /// After its warm-up the render thread allocates nothing per frame: in a
 /// window with the most passes (`comic`: temporal history, 11 dispatches)
-/// and the timing overlay (what a profiling user has on), and headless
+/// with the timing overlay and the parameter panel open (what a profiling
+/// user and one tuning a style have on), and headless
 /// through a pyramid block (`abstraction`) while recording and feeding a
 /// virtual camera (a streamer's run). Counted by the binary's allocator,
 /// reported in the summary.
@@ -439,7 +440,8 @@ fn the_render_thread_allocates_nothing_per_frame() {
                 &cam,
             ]);
         } else {
-            args.push("--info");
+            // `p` opens the parameter panel before frame 1.
+            args.extend(["--info", "--keys-at", "1:p"]);
         }
         let o = live_demo(&d, 45, &args);
         assert_clean(&o);

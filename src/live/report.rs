@@ -307,10 +307,7 @@ impl App<'_> {
                 top.push(l);
             }
         } else {
-            // The tuner's lines are made while it is open (a key opens it).
-            for l in self.tuner.lines(&self.look.style) {
-                top.push(&l);
-            }
+            self.tuner.lines_into(&self.look.style, &mut top);
             if self.show_info {
                 self.info_lines(&mut top);
             }

@@ -5,16 +5,20 @@
 //! a new file (never replacing one).
 #![forbid(unsafe_code)]
 
+use super::overlay::Lines;
 use crate::filters::registry::ParamKind;
 use crate::style::{Step, Style};
+use std::fmt::Write;
 
 /// What a parameter of the panel is.
 #[derive(Clone, Debug, PartialEq)]
 enum Knob {
     Iterations,
-    /// Slot `slot` of the step's parameters (a colour has three).
+    /// Slot `slot` of the step's parameters (a colour has three: its
+    /// `channel` is r, g or b).
     Float {
-        key: String,
+        key: &'static str,
+        channel: Option<&'static str>,
         slot: usize,
         min: f32,
         max: f32,
@@ -30,14 +34,26 @@ enum Knob {
 }
 
 impl Knob {
-    fn name(&self) -> String {
+    /// Its name, padded to `width`, written into `out` (the panel's lines
+    /// are rewritten in place each frame).
+    fn write_name(&self, out: &mut String, width: usize) {
+        let start = out.len();
         match self {
-            Knob::Iterations => "iterations".into(),
-            Knob::Float { key, .. } => key.clone(),
-            Knob::Choice { key, .. } => key.to_string(),
-            Knob::Silhouette => "silhouette".into(),
-            Knob::DiffuseWarm => "diffuse_warm".into(),
-            Knob::DiffuseCool => "diffuse_cool".into(),
+            Knob::Iterations => out.push_str("iterations"),
+            Knob::Float { key, channel, .. } => {
+                out.push_str(key);
+                if let Some(c) = channel {
+                    out.push('.');
+                    out.push_str(c);
+                }
+            }
+            Knob::Choice { key, .. } => out.push_str(key),
+            Knob::Silhouette => out.push_str("silhouette"),
+            Knob::DiffuseWarm => out.push_str("diffuse_warm"),
+            Knob::DiffuseCool => out.push_str("diffuse_cool"),
+        }
+        for _ in out.len() - start..width {
+            out.push(' ');
         }
     }
 }
@@ -73,43 +89,54 @@ pub struct Tuner {
     pub edited: bool,
 }
 
-/// The panel's steps: (label, step) for pre and post, then the object.
-fn steps(s: &Style) -> Vec<(String, Option<&Step>)> {
-    let mut v: Vec<(String, Option<&Step>)> = Vec::new();
-    for (stage, list) in [("pre", &s.pre), ("post", &s.post)] {
-        for (i, st) in list.iter().enumerate() {
-            v.push((format!("{stage} {}: {}", i + 1, st.filter.name), Some(st)));
-        }
-    }
-    v.push(("object".into(), None));
-    v
+/// The panel's steps: pre and post, then the object.
+fn step_count(s: &Style) -> usize {
+    s.pre.len() + s.post.len() + 1
 }
 
-fn knobs(step: Option<&Step>) -> Vec<Knob> {
+/// Step `i` of the panel: its stage, its number there and the step (None:
+/// the object).
+fn step_at(s: &Style, i: usize) -> (&'static str, usize, Option<&Step>) {
+    if i < s.pre.len() {
+        ("pre", i + 1, Some(&s.pre[i]))
+    } else if i < s.pre.len() + s.post.len() {
+        ("post", i - s.pre.len() + 1, Some(&s.post[i - s.pre.len()]))
+    } else {
+        ("object", 0, None)
+    }
+}
+
+/// Calls `f` with each parameter of a step (or the object) in order.
+fn each_knob(step: Option<&Step>, mut f: impl FnMut(Knob)) {
     let Some(st) = step else {
-        return vec![Knob::Silhouette, Knob::DiffuseWarm, Knob::DiffuseCool];
+        for k in [Knob::Silhouette, Knob::DiffuseWarm, Knob::DiffuseCool] {
+            f(k);
+        }
+        return;
     };
-    let mut v = vec![Knob::Iterations];
+    f(Knob::Iterations);
     let mut slot = 0;
     for p in st.filter.params {
         match &p.kind {
-            ParamKind::Float { min, max, .. } => v.push(Knob::Float {
-                key: p.key.into(),
+            ParamKind::Float { min, max, .. } => f(Knob::Float {
+                key: p.key,
+                channel: None,
                 slot,
                 min: *min,
                 max: *max,
             }),
             ParamKind::Color(_) => {
-                for (k, ch) in ["r", "g", "b"].iter().enumerate() {
-                    v.push(Knob::Float {
-                        key: format!("{}.{ch}", p.key),
+                for (k, ch) in ["r", "g", "b"].into_iter().enumerate() {
+                    f(Knob::Float {
+                        key: p.key,
+                        channel: Some(ch),
                         slot: slot + k,
                         min: 0.0,
                         max: 1.0,
                     });
                 }
             }
-            ParamKind::Choice { options, .. } => v.push(Knob::Choice {
+            ParamKind::Choice { options, .. } => f(Knob::Choice {
                 key: p.key,
                 slot,
                 options,
@@ -117,37 +144,48 @@ fn knobs(step: Option<&Step>) -> Vec<Knob> {
         }
         slot += crate::filters::registry::slots(&p.kind);
     }
+}
+
+fn knobs(step: Option<&Step>) -> Vec<Knob> {
+    let mut v = Vec::new();
+    each_knob(step, |k| v.push(k));
     v
 }
 
-fn show(k: &Knob, style: &Style, step: Option<&Step>) -> String {
-    match (k, step) {
-        (Knob::Iterations, Some(s)) => s.iterations.to_string(),
-        (Knob::Float { slot, .. }, Some(s)) => format!("{:.3}", s.params[*slot]),
-        (Knob::Choice { slot, options, .. }, Some(s)) => options
-            .get(s.params[*slot] as usize)
-            .unwrap_or(&"?")
-            .to_string(),
-        (Knob::Silhouette, _) => format!("{:.1}", style.object.silhouette),
-        (Knob::DiffuseWarm, _) => format!("{:.2}", style.object.diffuse_warm),
-        (Knob::DiffuseCool, _) => format!("{:.2}", style.object.diffuse_cool),
-        _ => String::new(),
-    }
+fn knob_count(step: Option<&Step>) -> usize {
+    let mut n = 0;
+    each_knob(step, |_| n += 1);
+    n
+}
+
+/// A knob's value, written into `out`.
+fn show(out: &mut String, k: &Knob, style: &Style, step: Option<&Step>) {
+    let _ = match (k, step) {
+        (Knob::Iterations, Some(s)) => write!(out, "{}", s.iterations),
+        (Knob::Float { slot, .. }, Some(s)) => write!(out, "{:.3}", s.params[*slot]),
+        (Knob::Choice { slot, options, .. }, Some(s)) => {
+            out.push_str(options.get(s.params[*slot] as usize).unwrap_or(&"?"));
+            Ok(())
+        }
+        (Knob::Silhouette, _) => write!(out, "{:.1}", style.object.silhouette),
+        (Knob::DiffuseWarm, _) => write!(out, "{:.2}", style.object.diffuse_warm),
+        (Knob::DiffuseCool, _) => write!(out, "{:.2}", style.object.diffuse_cool),
+        _ => Ok(()),
+    };
 }
 
 impl Tuner {
     /// Keeps the selection inside the style (it may have lost steps).
     fn clamp(&mut self, style: &Style) {
-        let st = steps(style);
-        self.step = self.step.min(st.len() - 1);
-        let n = knobs(st[self.step].1).len();
+        self.step = self.step.min(step_count(style) - 1);
+        let n = knob_count(step_at(style, self.step).2);
         self.param = self.param.min(n.saturating_sub(1));
     }
 
     /// Applies a panel key; returns whether the chains must be rebuilt.
     pub fn apply(&mut self, t: Tune, style: &mut Style) -> bool {
         self.clamp(style);
-        let n_steps = steps(style).len() as i32;
+        let n_steps = step_count(style) as i32;
         match t {
             Tune::Toggle => {
                 self.open = !self.open;
@@ -162,7 +200,7 @@ impl Tuner {
             }
             Tune::Param(d) => {
                 self.open = true;
-                let n = knobs(steps(style)[self.step].1).len() as i32;
+                let n = knob_count(step_at(style, self.step).2) as i32;
                 self.param = (self.param as i32 + d).rem_euclid(n.max(1)) as usize;
                 false
             }
@@ -178,7 +216,7 @@ impl Tuner {
     fn change(&mut self, style: &mut Style, d: i32) -> bool {
         let n_pre = style.pre.len();
         let n_post = style.post.len();
-        let knob = knobs(steps(style)[self.step].1).get(self.param).cloned();
+        let knob = knobs(step_at(style, self.step).2).get(self.param).cloned();
         let Some(knob) = knob else { return false };
         let df = d as f32;
         let step = match self.step {
@@ -222,29 +260,39 @@ impl Tuner {
         }
     }
 
-    /// The panel's lines for the overlay.
-    pub fn lines(&mut self, style: &Style) -> Vec<String> {
+    /// The panel's lines, appended to the overlay's `out` while it is open:
+    /// written in place, so an open panel allocates nothing per frame.
+    pub fn lines_into(&mut self, style: &Style, out: &mut Lines) {
         if !self.open {
-            return Vec::new();
+            return;
         }
         self.clamp(style);
-        let st = steps(style);
-        let (label, step) = &st[self.step];
-        let mut v = vec![
-            format!(
-                "{}{}  [ ] step {}/{}: {label}",
-                style.name,
-                if self.edited { " (edited)" } else { "" },
-                self.step + 1,
-                st.len()
-            ),
-            ", . parameter   - = change   w save   p close".into(),
-        ];
-        for (i, k) in knobs(*step).iter().enumerate() {
-            let mark = if i == self.param { ">" } else { " " };
-            v.push(format!("{mark} {:<16} {}", k.name(), show(k, style, *step)));
+        let (stage, number, step) = step_at(style, self.step);
+        let l = out.line();
+        let _ = write!(
+            l,
+            "{}{}  [ ] step {}/{}: ",
+            style.name,
+            if self.edited { " (edited)" } else { "" },
+            self.step + 1,
+            step_count(style)
+        );
+        match step {
+            Some(st) => {
+                let _ = write!(l, "{stage} {number}: {}", st.filter.name);
+            }
+            None => l.push_str(stage),
         }
-        v
+        out.push(", . parameter   - = change   w save   p close");
+        let mut i = 0;
+        each_knob(step, |k| {
+            let l = out.line();
+            l.push_str(if i == self.param { "> " } else { "  " });
+            k.write_name(l, 16);
+            l.push(' ');
+            show(l, &k, style, step);
+            i += 1;
+        });
     }
 }
 
@@ -267,9 +315,9 @@ mod tests {
         assert!(t.apply(Tune::Change(-1), &mut s));
         assert_eq!(s.pre[0].iterations, before);
         // Every knob of every step moves within its range, and back.
-        let n = steps(&s).len();
+        let n = step_count(&s);
         for _ in 0..n {
-            let knobs_here = knobs(steps(&s)[t.step].1).len();
+            let knobs_here = knob_count(step_at(&s, t.step).2);
             for _ in 0..knobs_here {
                 for _ in 0..200 {
                     t.apply(Tune::Change(1), &mut s);
@@ -281,6 +329,10 @@ mod tests {
             t.apply(Tune::Step(1), &mut s);
         }
         assert!(t.edited);
-        assert!(t.lines(&s).len() >= 3);
+        let mut lines = Lines::default();
+        t.lines_into(&s, &mut lines);
+        assert!(lines.as_slice().len() >= 3);
+        assert!(lines.as_slice()[0].starts_with("ink (edited)  [ ] step 1/"));
+        assert!(lines.as_slice()[2].starts_with("> iterations       "));
     }
 }
