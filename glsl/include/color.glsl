@@ -4,7 +4,7 @@
 // pow() is log2 and exp2 in software on lavapipe, most of a Lab
 // conversion's cost; these curves are polynomials and a Newton root of the
 // same accuracy at 8 bits (scripts/fit-color.py fits them and prints their
-// errors): quantize takes half its pow() time on lavapipe.
+// errors): quantize takes half the time it took with pow() on lavapipe.
 // sRGB -> linear: relative error 4.6e-5 at every 8-bit code (9e-4 of
 // lightness on greys, under the 16-bit intermediates' step).
 float npr_srgb_to_linear(float c) {
