@@ -167,6 +167,15 @@ struct Shared {
     spare: Vec<Vec<u8>>,
 }
 
+impl Shared {
+    /// Keeps a buffer done with for reuse, up to `keep` of them.
+    fn keep_spare(&mut self, frame: Vec<u8>, keep: usize) {
+        if self.spare.len() < keep {
+            self.spare.push(frame);
+        }
+    }
+}
+
 /// Buffers kept for reuse: the queue's worth, one being written, one being filled.
 fn spares_kept(queue: usize) -> usize {
     queue + 2
@@ -263,9 +272,7 @@ impl Output {
     fn give_back(&mut self, frame: Vec<u8>) {
         let keep = spares_kept(self.queue);
         let mut s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
-        if s.spare.len() < keep {
-            s.spare.push(frame);
-        }
+        s.keep_spare(frame, keep);
     }
 
     /// Hands a converted frame to the writer thread without waiting.
@@ -300,9 +307,7 @@ impl Output {
                             }
                             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
                             s.written += 1;
-                            if s.spare.len() < keep {
-                                s.spare.push(f);
-                            }
+                            s.keep_spare(f, keep);
                         }
                         if let Err(e) = sink.finish() {
                             fail(e);
