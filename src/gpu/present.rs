@@ -531,7 +531,7 @@ impl Presenter {
         }
     }
 
-    /// The present mode in use ("FIFO", ...), once a swapchain exists.
+    /// The present mode in use, once a swapchain exists.
     pub fn present_mode(&self) -> vk::PresentModeKHR {
         self.mode
     }
