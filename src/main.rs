@@ -204,8 +204,8 @@ fn run(cli: Cli) -> Result<()> {
                         .unwrap_or_default()
                 );
                 println!(
-                    "   timestamps: {} ({} ns/tick), wideLines: {} (range {:?}), fillModeNonSolid: {}, storage write w/o format: {}, shaderInt64: {}, max texel buffer: {}, max image: {}",
-                    i.timestamps, i.timestamp_period_ns, i.wide_lines, i.line_width_range, i.fill_mode_non_solid,
+                    "   timestamps: {} ({} ns/tick, calibrated to the CPU clock: {}), wideLines: {} (range {:?}), fillModeNonSolid: {}, storage write w/o format: {}, shaderInt64: {}, max texel buffer: {}, max image: {}",
+                    i.timestamps, i.timestamp_period_ns, i.calibrated_timestamps, i.wide_lines, i.line_width_range, i.fill_mode_non_solid,
                     i.storage_image_write_without_format, i.shader_int64, i.max_texel_buffer_elements, i.max_image_dimension_2d
                 );
             }

@@ -189,6 +189,7 @@ impl LiveSource for FakeCamera {
             pixels: std::sync::Arc::new(Pixels::Rgba(Frame::new(8, 8))),
             captured: Instant::now(),
             sequence: self.sent,
+            making: (Instant::now(), Instant::now()),
         })
     }
 }

@@ -181,6 +181,49 @@ fn the_demo_loop_puts_the_object_where_the_tracker_found_the_marker() {
     assert!(spans(1) >= 120 * 3, "render-thread spans");
     assert!(spans(2) > 50, "tracking spans");
     assert!(spans(4) >= 120 * 3, "GPU spans");
+    // The demo camera's rendering of each frame, on the capture track.
+    let named = |tid: i64, name: &str| {
+        ev.iter()
+            .filter(|e| e["ph"] == "X" && e["tid"] == tid && e["name"] == name)
+            .map(|e| (e["ts"].as_f64().unwrap(), e["dur"].as_f64().unwrap()))
+            .collect::<Vec<_>>()
+    };
+    assert!(named(3, "make frame").len() >= 120, "capture spans");
+
+    // Where the device calibrates its clock (lavapipe does), GPU spans sit
+    // at their own times: one queue, so they never overlap, and none runs
+    // before the first submission.
+    let ctx = common::validating_context();
+    let calibrated = ctx.info().calibrated_timestamps;
+    common::finish(ctx);
+    let clock = if calibrated { "calibrated" } else { "fence" };
+    assert_eq!(s["gpu_clock"], clock);
+    if calibrated {
+        let mut gpu: Vec<(f64, f64)> = ev
+            .iter()
+            .filter(|e| e["ph"] == "X" && e["tid"] == 4)
+            .map(|e| (e["ts"].as_f64().unwrap(), e["dur"].as_f64().unwrap()))
+            .collect();
+        gpu.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in gpu.windows(2) {
+            // 5 us: the calibration's own uncertainty and rounding.
+            assert!(
+                w[1].0 >= w[0].0 + w[0].1 - 5.0,
+                "GPU spans overlap: {:?} then {:?}",
+                w[0],
+                w[1]
+            );
+        }
+        let first_submit = named(1, "record + submit")
+            .iter()
+            .map(|s| s.0)
+            .fold(f64::MAX, f64::min);
+        assert!(
+            gpu[0].0 >= first_submit,
+            "the first GPU span at {} us, before the first submission at {first_submit} us",
+            gpu[0].0
+        );
+    }
 }
 
 /// Every filter in one style (pre and post), for the frames-in-flight runs.

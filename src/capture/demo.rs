@@ -513,6 +513,7 @@ impl LiveSource for DemoCamera {
             pixels: Arc::new(pixels),
             captured: Instant::now(),
             sequence: self.frame,
+            making: (started, Instant::now()),
         })
     }
 }

@@ -88,12 +88,14 @@ impl LiveSource for FileLoop {
         }
         // Late frames are not made up for: pace from the later of the two.
         self.next_due = Some(due.max(now) + self.period);
+        let started = Instant::now();
         let frame = self.read()?;
         self.sequence += 1;
         Ok(CapturedFrame {
             pixels: std::sync::Arc::new(Pixels::Rgba(frame)),
             captured: Instant::now(),
             sequence: self.sequence,
+            making: (started, Instant::now()),
         })
     }
 }

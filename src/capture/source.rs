@@ -82,6 +82,9 @@ pub struct CapturedFrame {
     pub pixels: Arc<Pixels>,
     pub captured: Instant,
     pub sequence: u64,
+    /// The capture thread's work on this frame, start and end: rendering
+    /// it (demo), repacking or decoding it (camera), reading it (file).
+    pub making: (Instant, Instant),
 }
 
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]

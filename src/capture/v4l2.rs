@@ -271,6 +271,7 @@ impl LiveSource for V4l2Camera {
             pixels: std::sync::Arc::new(pixels),
             captured,
             sequence: self.sequence,
+            making: (captured, Instant::now()),
         })
     }
 }

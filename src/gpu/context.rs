@@ -5,6 +5,7 @@ use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use std::ffi::{c_void, CStr, CString};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Arc;
+use std::time::Instant;
 
 /// How to create a [`Context`].
 #[derive(Clone, Debug, Default)]
@@ -37,6 +38,9 @@ pub struct DeviceInfo {
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
     pub timestamps: bool,
+    /// VK_EXT_calibrated_timestamps with the device's clock: GPU times can
+    /// be placed on the CPU's timeline (the live trace).
+    pub calibrated_timestamps: bool,
     pub max_texel_buffer_elements: u32,
     pub max_storage_buffer_range: u32,
     pub max_image_dimension_2d: u32,
@@ -104,6 +108,8 @@ pub struct Context {
     pub(crate) instance: ash::Instance,
     messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub(crate) debug_device: Option<ash::ext::debug_utils::Device>,
+    /// Reads the device's timestamp clock (where calibrateable).
+    calibration: Option<ash::ext::calibrated_timestamps::Device>,
     counter: Box<Counter>,
     pub(crate) physical: vk::PhysicalDevice,
     pub(crate) device: ash::Device,
@@ -154,7 +160,12 @@ struct Candidate {
     rank: u32,
 }
 
-fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice) -> Candidate {
+fn describe(
+    entry: &ash::Entry,
+    instance: &ash::Instance,
+    index: usize,
+    physical: vk::PhysicalDevice,
+) -> Candidate {
     // SAFETY: `physical` comes from this instance's enumeration.
     let (props, features, families) = unsafe {
         (
@@ -207,6 +218,7 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
         is_cpu: props.device_type == vk::PhysicalDeviceType::CPU,
         timestamp_period_ns: props.limits.timestamp_period,
         timestamps,
+        calibrated_timestamps: timestamps && device_clock_calibrateable(entry, instance, physical),
         max_texel_buffer_elements: props.limits.max_texel_buffer_elements,
         max_storage_buffer_range: props.limits.max_storage_buffer_range,
         max_image_dimension_2d: props.limits.max_image_dimension2_d,
@@ -224,6 +236,27 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
         maintenance4: f13.maintenance4 != 0,
         rank: type_rank(props.device_type),
     }
+}
+
+/// Whether VK_EXT_calibrated_timestamps is there and lists the device's
+/// own clock among its domains.
+fn device_clock_calibrateable(
+    entry: &ash::Entry,
+    instance: &ash::Instance,
+    physical: vk::PhysicalDevice,
+) -> bool {
+    let name = ash::ext::calibrated_timestamps::NAME;
+    // SAFETY: plain queries on a physical device of this instance.
+    let has = unsafe { instance.enumerate_device_extension_properties(physical) }
+        .map(|exts| exts.iter().any(|e| e.extension_name_as_c_str() == Ok(name)))
+        .unwrap_or(false);
+    if !has {
+        return false;
+    }
+    let loader = ash::ext::calibrated_timestamps::Instance::new(entry, instance);
+    // SAFETY: as above.
+    unsafe { loader.get_physical_device_calibrateable_time_domains(physical) }
+        .is_ok_and(|d| d.contains(&vk::TimeDomainEXT::DEVICE))
 }
 
 fn load_entry() -> Result<ash::Entry> {
@@ -262,7 +295,7 @@ pub fn list_devices() -> Result<Vec<ListedDevice>> {
         p.into_iter()
             .enumerate()
             .map(|(i, p)| {
-                let c = describe(&instance, i, p);
+                let c = describe(&entry, &instance, i, p);
                 ListedDevice {
                     info: c.info,
                     usable: c.why_not.is_none(),
@@ -365,7 +398,7 @@ impl Context {
         let candidates: Vec<Candidate> = physicals
             .iter()
             .enumerate()
-            .map(|(i, p)| describe(instance, i, *p))
+            .map(|(i, p)| describe(&entry, instance, i, *p))
             .collect();
         let chosen = choose(&candidates, options.device.as_deref())?;
         let queue_family = chosen.queue_family.unwrap();
@@ -391,11 +424,14 @@ impl Context {
         let mut f2 = vk::PhysicalDeviceFeatures2::default()
             .features(base)
             .push_next(&mut f13);
-        let device_extensions = if options.presentation.is_some() {
+        let mut device_extensions = if options.presentation.is_some() {
             vec![ash::khr::swapchain::NAME.as_ptr()]
         } else {
             vec![]
         };
+        if info.calibrated_timestamps {
+            device_extensions.push(ash::ext::calibrated_timestamps::NAME.as_ptr());
+        }
         let dci = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
             .enabled_extension_names(&device_extensions)
@@ -410,6 +446,9 @@ impl Context {
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
         let debug_device =
             debug_utils.then(|| ash::ext::debug_utils::Device::new(instance, &device));
+        let calibration = info
+            .calibrated_timestamps
+            .then(|| ash::ext::calibrated_timestamps::Device::new(instance, &device));
 
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
@@ -453,6 +492,7 @@ impl Context {
             instance: ctx_parts.instance.take().unwrap(),
             messenger: ctx_parts.messenger.take(),
             debug_device,
+            calibration,
             counter,
             physical: chosen.physical,
             device,
@@ -472,6 +512,36 @@ impl Context {
 
     pub fn info(&self) -> &DeviceInfo {
         &self.info
+    }
+
+    /// The device's timestamp clock now, in ms (the unit of the frame
+    /// loop's times), and the CPU's instant it was read at: None without
+    /// calibrated timestamps. The instant is the middle of the call, off by
+    /// at most half its duration (microseconds). Allocates nothing, so the
+    /// render thread may call it every frame.
+    pub fn gpu_clock_now(&self) -> Option<(f64, Instant)> {
+        let c = self.calibration.as_ref()?;
+        let info =
+            [vk::CalibratedTimestampInfoEXT::default().time_domain(vk::TimeDomainEXT::DEVICE)];
+        let (mut tick, mut deviation) = ([0u64; 1], 0u64);
+        let before = Instant::now();
+        // SAFETY: the extension is enabled on this device; the arrays hold
+        // one entry each, as `info` asks for (ash's wrapper would allocate).
+        let r = unsafe {
+            (c.fp().get_calibrated_timestamps_ext)(
+                self.device.handle(),
+                1,
+                info.as_ptr(),
+                tick.as_mut_ptr(),
+                &mut deviation,
+            )
+        };
+        let after = Instant::now();
+        if r != vk::Result::SUCCESS {
+            return None;
+        }
+        let ms = tick[0] as f64 * self.info.timestamp_period_ns as f64 / 1e6;
+        Some((ms, before + (after - before) / 2))
     }
 
     /// The one queue family used (graphics + compute + transfer).

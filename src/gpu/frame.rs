@@ -19,6 +19,7 @@ use super::{Access, Buffer, CommandStream, Context, Image, MemoryLocation, Recor
 use ash::vk;
 use std::collections::HashMap;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 use vk::{AccessFlags2 as A, PipelineStageFlags2 as S};
 
 /// What the recorder knows about one resource.
@@ -454,6 +455,9 @@ pub struct FrameLoop {
     /// GPU idle between consecutive frames, ms: the next frame's first
     /// timestamp minus the previous frame's last.
     gpu_idle_ms: Vec<f64>,
+    /// When the frame collected last began on the GPU, on the CPU's clock
+    /// (with calibrated timestamps).
+    last_start: Option<Instant>,
     /// The recorder's pending image barriers, kept for the next frame.
     images: Vec<vk::ImageMemoryBarrier2<'static>>,
 }
@@ -481,6 +485,7 @@ impl Context {
             counters: FrameCounters::default(),
             last_end: None,
             gpu_idle_ms: Vec::with_capacity(STATS_RESERVE),
+            last_start: None,
             images: Vec::new(),
         };
         for i in 0..in_flight {
@@ -520,6 +525,12 @@ impl FrameLoop {
     /// GPU this is the device's own gap between submissions.
     pub fn gpu_idle_ms(&self) -> &[f64] {
         &self.gpu_idle_ms
+    }
+
+    /// When the frame whose times `take_times` returned last began on the
+    /// GPU, as a CPU instant: None without calibrated timestamps.
+    pub fn last_start(&self) -> Option<Instant> {
+        self.last_start
     }
 
     pub fn in_flight(&self) -> usize {
@@ -562,6 +573,7 @@ impl FrameLoop {
         out: &mut Vec<PassTime>,
     ) -> Result<()> {
         out.clear();
+        self.last_start = None;
         let s = &mut self.slots[slot];
         let (Some(buf), Some(frame)) = (&s.times, s.frame.take()) else {
             return Ok(());
@@ -585,6 +597,11 @@ impl FrameLoop {
             }
         }
         self.last_end = Some((frame, end));
+        // The device's clock read now puts the frame's start on the CPU's.
+        if let Some((now, at)) = ctx.gpu_clock_now() {
+            let ago = Duration::from_secs_f64(((now - start) / 1e3).max(0.0));
+            self.last_start = at.checked_sub(ago);
+        }
         out.extend(
             s.marks
                 .iter()

@@ -248,6 +248,8 @@ impl App<'_> {
         }
         self.timing
             .span_between("captured", "capture", cf.captured, cf.captured);
+        self.timing
+            .span_between("make frame", "capture", cf.making.0, cf.making.1);
         let (w, h) = cf.pixels.size();
         let k = self.intrinsics_for(w, h)?;
         let pixels = cf.pixels;
@@ -593,7 +595,9 @@ impl App<'_> {
             .take_times(&self.ctx, slot, &mut self.marks)?;
         if !self.marks.is_empty() {
             group_marks(&self.marks, &mut self.span_names, &mut self.last_gpu);
-            self.timing.gpu_spans(&self.last_gpu, Instant::now());
+            let started = self.gpu.frames.last_start();
+            self.timing
+                .gpu_spans(&self.last_gpu, started, Instant::now());
             for (label, ms) in &self.last_gpu {
                 self.totals.add(label, *ms);
             }

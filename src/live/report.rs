@@ -68,6 +68,7 @@ impl App<'_> {
         self.tracker.take();
         let ring = self.capture.ring.stats();
         let elapsed = self.started.elapsed().as_secs_f64();
+        let calibrated = self.ctx.info().calibrated_timestamps;
         let App {
             ctx,
             gpu,
@@ -215,6 +216,9 @@ impl App<'_> {
                 "captured": ring.pushed, "dropped": ring.dropped,
                 "gpu_ms_per_frame": gpu_total, "passes": shares,
                 "gpu_idle_ms": {"p50": idle50, "p95": idle95},
+                // How the trace places GPU spans: on the CPU's clock, or
+                // each frame ending where the CPU saw it finish.
+                "gpu_clock": if calibrated { "calibrated" } else { "fence" },
                 "swapchain_builds": rebuilds,
                 "frames_in_flight": in_flight,
                 "gpu_frames": counters.frames,

@@ -26,6 +26,8 @@ pub struct Timing {
     /// Capture-to-present, ms.
     pub latency_ms: Vec<f64>,
     last_present: Option<Instant>,
+    /// GPU spans were placed at their own times (calibrated timestamps).
+    gpu_calibrated: bool,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -61,6 +63,7 @@ impl Timing {
             frame_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
             latency_ms: Vec::with_capacity(crate::gpu::STATS_RESERVE),
             last_present: None,
+            gpu_calibrated: false,
         }
     }
 
@@ -92,13 +95,24 @@ impl Timing {
     }
 
     /// GPU passes measured with timestamps: `passes` (name, ms) laid end to
-    /// end on the GPU track, ending when the CPU saw the work finish.
-    pub fn gpu_spans(&mut self, passes: &[(Label, f64)], finished: Instant) {
+    /// end on the GPU track from `started` (the frame's first timestamp on
+    /// the CPU's clock, with calibrated timestamps), else ending when the
+    /// CPU saw the work finish (later than it did: gaps do not show).
+    pub fn gpu_spans(
+        &mut self,
+        passes: &[(Label, f64)],
+        started: Option<Instant>,
+        finished: Instant,
+    ) {
         if !self.tracing {
             return;
         }
+        self.gpu_calibrated = started.is_some();
         let total: f64 = passes.iter().map(|p| p.1).sum::<f64>() * 1e3;
-        let mut t = self.us(finished) - total;
+        let mut t = match started {
+            Some(s) => self.us(s),
+            None => self.us(finished) - total,
+        };
         for (name, ms) in passes {
             self.spans.push(Span {
                 name: name.clone(),
@@ -133,11 +147,16 @@ impl Timing {
             "name": "process_name", "ph": "M", "pid": 1,
             "args": {"name": "npr-ar live"}
         })];
+        let gpu = if self.gpu_calibrated {
+            "GPU (timestamps, calibrated to the CPU clock)"
+        } else {
+            "GPU (timestamps, each frame ending where the CPU saw it done)"
+        };
         for (t, name) in [
             ("render", "render thread (CPU)"),
             ("tracking", "tracking thread (CPU)"),
             ("capture", "capture thread (CPU)"),
-            ("gpu", "GPU (timestamps)"),
+            ("gpu", gpu),
         ] {
             events.push(serde_json::json!({
                 "name": "thread_name", "ph": "M", "pid": 1, "tid": tid(t),
@@ -173,7 +192,11 @@ mod tests {
         let mut t = Timing::new(true);
         let start = Instant::now();
         t.span("pre filters", "render", start);
-        t.gpu_spans(&[("mean".into(), 1.0), ("snn".into(), 2.0)], Instant::now());
+        t.gpu_spans(
+            &[("mean".into(), 1.0), ("snn".into(), 2.0)],
+            None,
+            Instant::now(),
+        );
         let v: serde_json::Value = serde_json::from_str(&t.chrome_trace()).unwrap();
         let ev = v["traceEvents"].as_array().unwrap();
         let x: Vec<_> = ev.iter().filter(|e| e["ph"] == "X").collect();
