@@ -18,6 +18,7 @@ pub mod io;
 pub mod limits;
 pub mod live;
 pub mod outputs;
+pub mod priority;
 pub mod scene;
 pub mod shaders;
 pub mod style;

@@ -381,6 +381,22 @@ fn the_demo_camera_renders_on_demand_and_counts_missed_slots() {
     let queued = s.pushed - s.taken - s.dropped;
     assert!(queued <= 1, "{s:?}");
     assert!(s.dropped >= 9, "the slots passed while waiting: {s:?}");
+    // Its thread yields to the renderer's (src/priority.rs): some capture
+    // thread of this process (tests run side by side) is at that nice.
+    let nices: Vec<i32> = std::fs::read_dir("/proc/self/task")
+        .unwrap()
+        .flatten()
+        .filter(|t| {
+            std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.trim() == "capture")
+        })
+        .filter_map(|t| {
+            npr_ar::priority::nice_of_stat(&std::fs::read_to_string(t.path().join("stat")).ok()?)
+        })
+        .collect();
+    assert!(
+        nices.contains(&npr_ar::priority::BACKGROUND_NICE),
+        "capture threads' nice values: {nices:?}"
+    );
     t.stop();
 }
 

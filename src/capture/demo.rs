@@ -462,6 +462,10 @@ impl LiveSource for DemoCamera {
     fn on_demand(&self) -> bool {
         true
     }
+    /// It stands in for a webcam, whose frames cost the host no CPU.
+    fn background(&self) -> bool {
+        true
+    }
     fn skipped(&self) -> u64 {
         self.skipped
     }

@@ -118,6 +118,11 @@ pub trait LiveSource: Send {
     }
     /// On demand: when the consumer is expected to take the next frame.
     fn expect_take(&mut self, _at: Instant) {}
+    /// A synthetic source whose frames cost the host what a camera's would
+    /// not: its thread runs at a lower priority (src/priority.rs).
+    fn background(&self) -> bool {
+        false
+    }
 }
 
 /// What the capture thread reports to the window and the log.
@@ -168,6 +173,10 @@ impl CaptureThread {
         let handle = std::thread::Builder::new()
             .name("capture".into())
             .spawn(move || {
+                if source.background() {
+                    // Best effort: at the default priority it only runs slower.
+                    let _ = crate::priority::set_this_thread_nice(crate::priority::BACKGROUND_NICE);
+                }
                 let mut open = opened;
                 let mut skipped = 0;
                 let mut cadence = Cadence::default();
@@ -321,6 +330,9 @@ impl LiveSource for Unplugging {
     }
     fn on_demand(&self) -> bool {
         self.inner.on_demand()
+    }
+    fn background(&self) -> bool {
+        self.inner.background()
     }
     fn skipped(&self) -> u64 {
         self.inner.skipped()
