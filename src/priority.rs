@@ -10,10 +10,11 @@
 /// The nice value the demo camera's thread runs at.
 pub const BACKGROUND_NICE: i32 = 10;
 
-/// Sets the calling thread's nice value (Linux: nice is per thread).
-/// Raising it needs no privilege; lowering it below the current value does.
+/// Lowers the calling thread's priority to nice `nice` (Linux: nice is per
+/// thread), never raising it: a process started at a higher nice keeps it.
 #[cfg(target_os = "linux")]
-pub fn set_this_thread_nice(nice: i32) -> std::io::Result<()> {
+pub fn lower_this_thread_priority(nice: i32) -> std::io::Result<()> {
+    let nice = this_thread_nice().map_or(nice, |now| now.max(nice));
     // SAFETY: gettid and setpriority take and return plain integers; on
     // Linux PRIO_PROCESS with a thread id names that one thread.
     let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, nice) };
@@ -25,7 +26,7 @@ pub fn set_this_thread_nice(nice: i32) -> std::io::Result<()> {
 }
 
 #[cfg(not(target_os = "linux"))]
-pub fn set_this_thread_nice(_nice: i32) -> std::io::Result<()> {
+pub fn lower_this_thread_priority(_nice: i32) -> std::io::Result<()> {
     Ok(())
 }
 
@@ -48,7 +49,7 @@ mod tests {
     fn a_thread_lowers_its_own_priority_only() {
         let before = super::this_thread_nice().unwrap();
         let inner = std::thread::spawn(|| {
-            super::set_this_thread_nice(super::BACKGROUND_NICE).unwrap();
+            super::lower_this_thread_priority(super::BACKGROUND_NICE).unwrap();
             super::this_thread_nice().unwrap()
         })
         .join()

@@ -175,7 +175,9 @@ impl CaptureThread {
             .spawn(move || {
                 if source.background() {
                     // Best effort: at the default priority it only runs slower.
-                    let _ = crate::priority::set_this_thread_nice(crate::priority::BACKGROUND_NICE);
+                    let _ = crate::priority::lower_this_thread_priority(
+                        crate::priority::BACKGROUND_NICE,
+                    );
                 }
                 let mut open = opened;
                 let mut skipped = 0;
