@@ -193,22 +193,6 @@ impl Tracker {
             .clone()
     }
 
-    /// Waits up to `timeout` for the result of frame `sequence` (or newer).
-    pub fn wait_for(&self, sequence: u64, timeout: Duration) -> Option<Arc<Tracked>> {
-        let end = Instant::now() + timeout;
-        loop {
-            if let Some(t) = self.latest() {
-                if t.sequence >= sequence {
-                    return Some(t);
-                }
-            }
-            if Instant::now() >= end {
-                return self.latest();
-            }
-            std::thread::sleep(Duration::from_micros(300));
-        }
-    }
-
     pub fn error(&self) -> Option<String> {
         self.shared
             .error
