@@ -14,6 +14,8 @@
 //! people who read or diff SPIR-V; `NPR_WRITE_SPIRV=1 cargo build` refreshes it
 //! and the `spirv_copy_in_step` test fails when it drifts.
 //! A GLSL error fails the build with `glsl/file:line: message`.
+//! The modules compile in parallel, one shaderc compiler per core; under
+//! `cargo clippy` unoptimized (nothing runs them there).
 extern crate glslang_static;
 
 use std::fmt::Write as _;
@@ -27,6 +29,10 @@ const PATHS: &[(&str, shaderc::ShaderKind)] = &[
     ("fragment", shaderc::ShaderKind::Fragment),
 ];
 
+/// A module to compile: its name, source, name in messages and stage.
+type Job = (String, String, String, shaderc::ShaderKind);
+type Compiled = Result<Vec<u32>, String>;
+
 fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("glsl");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
@@ -35,9 +41,8 @@ fn main() {
     println!("cargo:rerun-if-changed=glsl");
     println!("cargo:rerun-if-env-changed=NPR_WRITE_SPIRV");
 
-    let compiler = shaderc::Compiler::new().expect("shaderc compiler");
-    let mut errors = Vec::new();
-    let mut modules: Vec<(String, PathBuf)> = Vec::new();
+    // (module, source, name for messages, kind), compiled below.
+    let mut jobs: Vec<Job> = Vec::new();
 
     let mut sources = Vec::new();
     walk(&root, &mut sources);
@@ -64,10 +69,7 @@ fn main() {
                  #include \"paths/{path}.glsl\"\n"
             );
             let module = format!("{name}.{path}");
-            match compile(&compiler, &root, &src, &format!("<{module}>"), *kind) {
-                Ok(words) => modules.push((module.clone(), write(&spv_dir, &module, &words))),
-                Err(e) => errors.push(e),
-            }
+            jobs.push((module.clone(), src, format!("<{module}>"), *kind));
         }
     }
 
@@ -90,8 +92,19 @@ fn main() {
         };
         let src = fs::read_to_string(file).unwrap();
         let module = file.file_name().unwrap().to_string_lossy().to_string();
-        match compile(&compiler, &root, &src, &rel.to_string_lossy(), kind) {
-            Ok(words) => modules.push((module.clone(), write(&spv_dir, &module, &words))),
+        jobs.push((module, src, rel.to_string_lossy().to_string(), kind));
+    }
+
+    // Under clippy the modules are only embedded, never run: compile them
+    // unoptimized (errors still fail the check; spirv-opt's unrolling is
+    // most of the two minutes a build spends here).
+    let optimize = !std::env::var("RUSTC_WORKSPACE_WRAPPER").is_ok_and(|w| w.contains("clippy"));
+    let results = compile_all(&root, &jobs, optimize);
+    let mut errors = Vec::new();
+    let mut modules: Vec<(String, PathBuf)> = Vec::new();
+    for ((module, ..), result) in jobs.iter().zip(results) {
+        match result {
+            Ok(words) => modules.push((module.clone(), write(&spv_dir, module, &words))),
             Err(e) => errors.push(e),
         }
     }
@@ -120,7 +133,8 @@ fn main() {
     table.push_str("];\n");
     fs::write(out.join("shaders.rs"), table).unwrap();
 
-    if std::env::var_os("NPR_WRITE_SPIRV").is_some() {
+    // Never from a clippy run: the committed copy is the optimized build.
+    if optimize && std::env::var_os("NPR_WRITE_SPIRV").is_some() {
         let copy = root.parent().unwrap().join("spirv");
         fs::create_dir_all(&copy).unwrap();
         for entry in fs::read_dir(&copy).unwrap().flatten() {
@@ -152,19 +166,53 @@ fn write(dir: &Path, module: &str, words: &[u32]) -> PathBuf {
     path
 }
 
+/// Every job's SPIR-V or message, in the jobs' order, compiled on all cores
+/// (one compiler per thread): the modules are independent.
+fn compile_all(root: &Path, jobs: &[Job], optimize: bool) -> Vec<Compiled> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Compiled>>> = Mutex::new(jobs.iter().map(|_| None).collect());
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    std::thread::scope(|s| {
+        for _ in 0..threads.min(jobs.len()) {
+            s.spawn(|| {
+                let compiler = shaderc::Compiler::new().expect("shaderc compiler");
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some((_, src, name, kind)) = jobs.get(i) else {
+                        break;
+                    };
+                    let r = compile(&compiler, root, src, name, *kind, optimize);
+                    results.lock().unwrap()[i] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap()
+        .into_iter()
+        .map(|r| r.expect("every job compiled"))
+        .collect()
+}
+
 fn compile(
     compiler: &shaderc::Compiler,
     root: &Path,
     src: &str,
     name: &str,
     kind: shaderc::ShaderKind,
+    optimize: bool,
 ) -> Result<Vec<u32>, String> {
     let mut options = shaderc::CompileOptions::new().unwrap();
     options.set_target_env(
         shaderc::TargetEnv::Vulkan,
         shaderc::EnvVersion::Vulkan1_3 as u32,
     );
-    options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+    if optimize {
+        options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+    }
     options.set_warnings_as_errors();
     let root = root.to_path_buf();
     options.set_include_callback(move |requested, _ty, requester, _depth| {
