@@ -139,10 +139,11 @@ fn iterated_snn_is_exact() {
 fn odd_tiny_and_large_sizes() {
     let ctx = validating_context();
     // Two and three iterations: the compute-buffer path fuses pairs, whose
-    // intermediate rows clamp at every border of these sizes.
+    // intermediate rows clamp at every border of these sizes; Gooch is
+    // pointwise, so its two iterations run as two passes.
     let s = steps(
         "[[pre]]\nfilter = \"mean\"\niterations = 2\n[[pre]]\nfilter = \"snn\"\niterations = 3\n\
-         [[pre]]\nfilter = \"sobel\"\n",
+         [[pre]]\nfilter = \"sobel\"\n[[pre]]\nfilter = \"gooch\"\niterations = 2\n",
     );
     for (w, h) in [(1, 1), (2, 1), (1, 3), (13, 7), (70, 37), (641, 479)] {
         let input = demo::scene(w, h, 0.0, 5);
@@ -150,7 +151,7 @@ fn odd_tiny_and_large_sizes() {
         for path in PATHS {
             let actual = gpu_run(&ctx, &s, path, &input);
             let d = diff(&actual, &expected);
-            // Mean, SNN and Sobel on a few pixels: no tie flips here.
+            // Mean, SNN, Sobel and Gooch on a few pixels: no tie flips here.
             assert_eq!(d.max, 0, "{w}x{h} {path:?}: {d:?}");
         }
     }

@@ -197,6 +197,13 @@ fn registry_agrees_with_the_glsl_about_sampling_filters() {
         }
         let sampling = text.contains("#define NPR_SAMPLE");
         assert_eq!(sampling, spec.sampling, "{}: sampling flag", spec.name);
+        let pointwise = text.contains("#define NPR_POINTWISE");
+        assert_eq!(pointwise, spec.pointwise, "{}: pointwise flag", spec.name);
+        assert!(
+            !(sampling && pointwise),
+            "{}: pointwise is a 3x3 body",
+            spec.name
+        );
         assert!(
             spec.sampling || (spec.subpasses == 1 && !spec.original),
             "{}: subpasses and original need the sampling API",

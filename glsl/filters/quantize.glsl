@@ -2,6 +2,8 @@
 // lightness snaps to the centre of one of `bins` equal bins, with a tanh
 // step of sharpness phi_q (per Lab unit) at each bin boundary; a and b stay.
 #include "../include/color.glsl"
+// Reads only its own pixel (c): never fused.
+#define NPR_POINTWISE
 
 vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
                   vec4 bl, vec4 b, vec4 br) {

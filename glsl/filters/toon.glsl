@@ -1,5 +1,7 @@
 // Thesis: toon colouring of the video with the toon object shader's bands,
 // grey intensity in place of light intensity. P(0..2) color1, P(3..5) color2.
+// Reads only its own pixel (c): never fused.
+#define NPR_POINTWISE
 vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
                   vec4 bl, vec4 b, vec4 br) {
     float i = (c.r + c.g + c.b) / 3.0;

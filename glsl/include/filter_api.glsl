@@ -6,7 +6,9 @@
 // seen on screen (t is the row above), borders already clamped. Parameters
 // arrive as floats P(0)..P(15), in the order the filter declares them in
 // src/filters/registry.rs. One body serves every path (compute on images,
-// compute on packed buffers, full-screen fragment).
+// compute on packed buffers, full-screen fragment). A body that reads only
+// c says so with `#define NPR_POINTWISE` (and `pointwise` in the registry):
+// its iterations then run as single passes, never fused in pairs.
 
 // A filter with a larger footprint, or several passes per iteration, uses
 // the sampling API instead: it starts with `#define NPR_SAMPLE` and defines

@@ -4,8 +4,8 @@
 // the one-pass path stores it, and clamped at the borders as an image
 // would be, so the result is byte-identical to two separate passes.
 #include "../include/buffer_io.glsl"
-#ifdef NPR_SAMPLE
-// Sampling filters are never fused (chain.rs): an empty module.
+#if defined(NPR_SAMPLE) || defined(NPR_POINTWISE)
+// Sampling and pointwise filters are never fused (chain.rs): an empty module.
 void main() {}
 #else
 

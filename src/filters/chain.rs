@@ -407,7 +407,10 @@ impl FilterChain {
             }
             let mut left = step.iterations;
             while left > 0 {
-                let fused = path == ExecPath::ComputeBuffer && left >= 2 && !step.filter.sampling;
+                let fused = path == ExecPath::ComputeBuffer
+                    && left >= 2
+                    && !step.filter.sampling
+                    && !step.filter.pointwise;
                 let subpasses = step.filter.passes(&step.params);
                 let variant = step.filter.variant(&step.params);
                 let radius = step.filter.radius(&step.params);

@@ -66,6 +66,11 @@ pub struct FilterSpec {
     pub original: bool,
     /// A sampling filter (`filter_sample`): never fused in registers.
     pub sampling: bool,
+    /// A 3x3 body that reads only its own pixel (`#define NPR_POINTWISE`):
+    /// never fused either, as a fused pair would recompute a halo it does
+    /// not read (and its fused module, a minute of spirv-opt for quantize,
+    /// is not built).
+    pub pointwise: bool,
     /// A history step (`glsl/history/NAME.comp`): runs once per frame over
     /// the chain's picture with images kept from the previous frame, not as
     /// a filter body (see `src/filters/temporal.rs`).
@@ -98,6 +103,7 @@ const BODY: FilterSpec = FilterSpec {
     encodes_once: false,
     original: false,
     sampling: false,
+    pointwise: false,
     history: false,
     user: None,
 };
@@ -248,6 +254,7 @@ pub const FILTERS: &[FilterSpec] = &[
                 "band for intensity in (0.25, 0.5]",
             ),
         ],
+        pointwise: true,
         ..BODY
     },
     FilterSpec {
@@ -280,6 +287,7 @@ pub const FILTERS: &[FilterSpec] = &[
                 "weight of the surface in the cool colour",
             ),
         ],
+        pointwise: true,
         ..BODY
     },
     FilterSpec {
@@ -312,6 +320,7 @@ pub const FILTERS: &[FilterSpec] = &[
         encodes_once: true,
         original: true,
         sampling: true,
+        pointwise: false,
         history: false,
         user: None,
     },
@@ -326,6 +335,7 @@ pub const FILTERS: &[FilterSpec] = &[
         encodes_once: false,
         original: true,
         sampling: true,
+        pointwise: false,
         history: false,
         user: None,
     },
@@ -340,6 +350,7 @@ pub const FILTERS: &[FilterSpec] = &[
         encodes_once: false,
         original: true,
         sampling: true,
+        pointwise: false,
         history: false,
         user: None,
     },
@@ -356,6 +367,7 @@ pub const FILTERS: &[FilterSpec] = &[
                 "sharpness of the step between levels (per Lab unit)",
             ),
         ],
+        pointwise: true,
         ..BODY
     },
     FilterSpec {
@@ -386,6 +398,7 @@ pub const FILTERS: &[FilterSpec] = &[
         encodes_once: false,
         original: true,
         sampling: true,
+        pointwise: false,
         history: false,
         user: None,
     },

@@ -244,6 +244,7 @@ pub fn load(
     // Unique per content: a chain keeps pipelines by filter name.
     let name = format!("{stem}@{:08x}", key as u32);
     let sampling = source.contains("#define NPR_SAMPLE");
+    let pointwise = source.contains("#define NPR_POINTWISE");
     if passes > 1 && !sampling {
         return Err(UserError::plain(format!(
             "passes = {passes} needs a sampling filter (`#define NPR_SAMPLE` and filter_sample): a 3x3 body has one pass"
@@ -293,6 +294,7 @@ pub fn load(
         summary: "a user GLSL filter",
         params: Box::leak(params.into_boxed_slice()),
         sampling,
+        pointwise,
         subpasses: passes,
         user: Some(user),
         ..BODY_SPEC
