@@ -340,6 +340,23 @@ fn kuwahara_matches_reference() {
     check("kuwahara-odd", toml, &odd_scene(), 1, 0.005);
 }
 
+/// At its largest radius and stretch an ellipse holds up to 1225 taps a
+/// pixel: lavapipe ends an invocation's loops after 65535 iterations in
+/// all, so 16 rows of 8 pixels an invocation left rows of garbage on the
+/// packed-buffer path (kuwahara.glsl's NPR_ROWS keeps them under).
+#[test]
+fn kuwahara_at_its_largest_ellipse_matches_reference() {
+    let toml = "[[pre]]\nfilter = \"kuwahara\"\nradius = 12\nalpha = 0.1\n";
+    // Taps on the ellipse's rim go either way between float evaluations,
+    // more of them than at radius 4: a few pixels beyond one level (the
+    // garbage rows were 3% of the frame).
+    let allowed = "at most 0.5% of pixels differ, 0.01% by more than one level";
+    check_by("kuwahara-r12", toml, &scene(), allowed, |d| {
+        d.differing_pixels as f64 <= 0.005 * d.pixels as f64
+            && d.beyond_one as f64 <= 0.0001 * d.pixels as f64
+    });
+}
+
 // The flow-guided filters follow the tensor's direction through
 // discontinuous choices (the nearest pixel of a streamline step, a stroke
 // direction's bin, a stroke's end): where a float difference between GPU

@@ -22,6 +22,33 @@ vec4 filter_sample(ivec2 p) {\n\
     return vec4(src_at(p + ivec2(3, -2)).rgb * P3(0), 1.0);\n\
 }\n";
 
+/// An LCG stepped P(0) times from the pixel and its left neighbour: a
+/// loop no compiler unrolls. lavapipe ends an invocation's loops after
+/// 65535 iterations in all; 16 rows of 8 pixels an invocation on packed
+/// buffers left 511 a pixel, and the rest of the block unwritten.
+const LCG: &str = "uint lcg(vec4 c, vec4 l) {\n\
+    uint h = uint(c.r * 255.0 + 0.5) + 256u * uint(l.g * 255.0 + 0.5);\n\
+    for (int i = 0; i < int(P(0)); i++) {\n\
+        h = h * 1664525u + 1013904223u;\n\
+    }\n\
+    return h >> 24;\n\
+}\n";
+
+const LCG_BODY: &str =
+    "vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,\n\
+                  vec4 bl, vec4 b, vec4 br) {\n\
+    return vec4(float(lcg(c, l)) / 255.0, c.g, c.b, 1.0);\n\
+}\n";
+
+const LCG_SAMPLE: &str = "#define NPR_SAMPLE\n\
+vec4 filter_sample(ivec2 p) {\n\
+    vec4 c = src_at(p);\n\
+    return vec4(float(lcg(c, src_at(p - ivec2(1, 0)))) / 255.0, c.g, c.b, 1.0);\n\
+}\n";
+
+/// LCG's steps.
+const LCG_STEPS: u32 = 3000;
+
 fn frame_png(path: &Path) -> Frame {
     let f = npr_ar::demo::scene(640, 480, 0.0, 4);
     image::RgbaImage::from_raw(640, 480, f.rgba.clone())
@@ -56,6 +83,14 @@ fn reference(f: &Frame, which: &str) -> Frame {
                     let (l, r) = (at(f, x - 1, y), at(f, x + 1, y));
                     let d = |k: usize| (2 * l[k].abs_diff(r[k]) as u32).min(255) as u8;
                     [d(0), d(1), d(2), 255]
+                }
+                "lcg" => {
+                    let (c, l) = (at(f, x, y), at(f, x - 1, y));
+                    let mut h = c[0] as u32 + 256 * l[1] as u32;
+                    for _ in 0..LCG_STEPS {
+                        h = h.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    }
+                    [(h >> 24) as u8, c[1], c[2], 255]
                 }
                 _ => {
                     let s = at(f, x + 3, y - 2);
@@ -134,10 +169,29 @@ fn user_filters_match_their_cpu_reference_on_every_path() {
             ),
         ),
     ];
-    for (which, s) in &cases {
+    let steps = format!("steps = {LCG_STEPS}.0\n");
+    let decl = "[{ key = \"steps\", default = 1.0, min = 0.0, max = 10000.0 }]";
+    let lcg_cases = [
+        (
+            "lcg",
+            style(&d, "lcg.glsl", &format!("{LCG}{LCG_BODY}"), decl, &steps),
+        ),
+        (
+            "lcg",
+            style(
+                &d,
+                "lcg-sample.glsl",
+                &format!("{LCG}{LCG_SAMPLE}"),
+                decl,
+                &steps,
+            ),
+        ),
+    ];
+    for (which, s) in cases.iter().chain(&lcg_cases) {
         let want = reference(&src, which);
         for path in PATHS {
-            let out = d.join(format!("{which}-{path}.png"));
+            let name = s.file_stem().unwrap().to_string_lossy();
+            let out = d.join(format!("{name}-{path}.png"));
             let differing = differing_on(&input, s, path, &out, &want);
             assert_eq!(differing, 0, "{which} on {path}: {differing} pixels differ");
         }

@@ -13,6 +13,10 @@
 //   the flattest sector wins, so regions flatten and edges stay.
 // The tensor passes are glsl/include/tensor.glsl's.
 #define NPR_SAMPLE
+// Up to (2 radius + 1)(4 radius + 1) taps a pixel (1225 at radius 12, the
+// ellipse at its longest): 4 rows of 8 pixels per invocation on packed
+// buffers keep them under lavapipe's 65535 loop iterations (buffer_io.glsl).
+#define NPR_ROWS 4
 #include "../include/color.glsl"
 #include "../include/tensor.glsl"
 

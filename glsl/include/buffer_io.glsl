@@ -11,7 +11,20 @@ layout(set = 0, binding = 0) uniform usamplerBuffer src; // R32G32B32A32_UINT: 4
 layout(set = 0, binding = 1, std430) writeonly buffer Dst { u64vec4 dst[]; }; // 8 pixels per element
 
 const int BW = 8; // pixels per invocation in x: one store per row
-const int BH = 16; // rows per invocation (8 and 32 measured slower; 32 also compiles 8x longer)
+// Rows per invocation: 16 (8 and 32 measured slower; 32 also compiles 8x
+// longer), or fewer where a filter says `#define NPR_ROWS n` before its
+// body (n divides 32). lavapipe ends all loops of an invocation once their
+// iterations reach 65535 in all, and the stores after them go astray: 128
+// pixels of kuwahara's taps at radius 12 (up to 1225 a pixel) left rows of
+// garbage. A filter with long loops takes fewer rows; user filters with a
+// loop take one (src/filters/user.rs): 8191 iterations a pixel.
+#ifndef NPR_ROWS
+#define NPR_ROWS 16
+#endif
+#if NPR_ROWS < 1 || 32 % NPR_ROWS != 0
+#error "NPR_ROWS must divide 32"
+#endif
+const int BH = NPR_ROWS;
 // Workgroups cover 64x32 pixels (chain.rs BUFFER_BLOCK).
 layout(local_size_x = 64 / BW, local_size_y = 32 / BH) in;
 

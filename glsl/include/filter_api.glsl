@@ -52,6 +52,11 @@
 // and the path runs the taps: on packed buffers it loads each run of a
 // row once for all the pixels it serves instead of a fetch per tap and
 // pixel (glsl/include/separable.glsl has the pixel-by-pixel form).
+//
+// A filter whose loops run long (over 511 iterations a pixel) says
+// `#define NPR_ROWS n` before its code: the packed-buffer path then gives
+// an invocation 8 pixels of n rows, not 16 (buffer_io.glsl: lavapipe ends
+// an invocation's loops after 65535 iterations in all).
 
 layout(push_constant) uniform PassParams {
     ivec2 size;    // image size in pixels

@@ -410,7 +410,8 @@ impl FilterChain {
                 let fused = path == ExecPath::ComputeBuffer
                     && left >= 2
                     && !step.filter.sampling
-                    && !step.filter.pointwise;
+                    && !step.filter.pointwise
+                    && !step.filter.user.is_some_and(|u| u.loops);
                 let subpasses = step.filter.passes(&step.params);
                 let variant = step.filter.variant(&step.params);
                 let radius = step.filter.radius(&step.params);

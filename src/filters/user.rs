@@ -86,6 +86,11 @@ pub struct UserFilter {
     pub declaration: String,
     /// `passes = N`: passes per iteration (a sampling filter's NPR_SUBPASS).
     pub passes: u32,
+    /// Its source has a loop: on packed buffers one row of 8 pixels per
+    /// invocation (`NPR_ROWS` 1, unless it sets its own) and never fused,
+    /// so that lavapipe's 65535 loop iterations an invocation leave each
+    /// pixel 8191 (glsl/include/buffer_io.glsl).
+    pub loops: bool,
 }
 
 /// A user filter problem: where (the GLSL file and line, or none) and what.
@@ -250,7 +255,8 @@ pub fn load(
             "passes = {passes} needs a sampling filter (`#define NPR_SAMPLE` and filter_sample): a 3x3 body has one pass"
         )));
     }
-    let compiled = compile_all(&name, written, &source)?;
+    let loops = has_loop(&source);
+    let compiled = compile_all(&name, written, &source, loops)?;
     let params: Vec<ParamSpec> = declared
         .iter()
         .map(|d| match d {
@@ -288,6 +294,7 @@ pub fn load(
         file: file.to_path_buf(),
         declaration: decl,
         passes,
+        loops,
     }));
     let spec: &'static FilterSpec = Box::leak(Box::new(FilterSpec {
         name: leak(name),
@@ -323,10 +330,34 @@ fn embedded(requested: &str) -> Option<(&'static str, &'static str)> {
         .copied()
 }
 
+/// Whether GLSL source has a `for`, `while` or `do` outside comments (in a
+/// macro too): conservative, as a loop the compiler unrolls is counted.
+fn has_loop(source: &str) -> bool {
+    let mut code = String::with_capacity(source.len());
+    let mut rest = source;
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("//") {
+            rest = r.find('\n').map_or("", |i| &r[i..]);
+        } else if let Some(r) = rest.strip_prefix("/*") {
+            rest = r.find("*/").map_or("", |i| &r[i + 2..]);
+        } else {
+            let c = rest.chars().next().unwrap_or(' ');
+            code.push(c);
+            rest = &rest[c.len_utf8()..];
+            continue;
+        }
+        // A comment separates words.
+        code.push(' ');
+    }
+    code.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .any(|w| matches!(w, "for" | "while" | "do"))
+}
+
 fn compile_all(
     name: &str,
     written: &str,
     source: &str,
+    loops: bool,
 ) -> Result<Vec<(&'static str, Vec<u8>)>, UserError> {
     let compiler = shaderc::Compiler::new()
         .map_err(|e| UserError::plain(format!("shaderc could not start: {e}")))?;
@@ -362,10 +393,15 @@ fn compile_all(
                 )),
             }
         });
+        let rows = if loops {
+            "#ifndef NPR_ROWS\n#define NPR_ROWS 1\n#endif\n"
+        } else {
+            ""
+        };
         let root = format!(
             "#version 450\n#extension GL_GOOGLE_include_directive : require\n\
              #extension GL_EXT_control_flow_attributes : require\n\
-             #include \"include/filter_api.glsl\"\n#include \"<user>\"\n\
+             #include \"include/filter_api.glsl\"\n#include \"<user>\"\n{rows}\
              #include \"paths/{path}.glsl\"\n"
         );
         let words = compiler
@@ -409,6 +445,19 @@ fn located(report: &str, written: &str) -> UserError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn loops_are_found_outside_comments() {
+        assert!(has_loop("void f() { for (int i = 0; i < 9; i++) {} }"));
+        assert!(has_loop("while(x) {}"));
+        assert!(has_loop("do { } while (false);"));
+        assert!(has_loop("#define EACH for\n"));
+        assert!(!has_loop(
+            "// for each pixel\nvec4 forward; /* while */ float doit;"
+        ));
+        assert!(!has_loop("vec4 f(vec4 c) { return c; } /* unterminated"));
+        assert!(!has_loop(""));
+    }
 
     #[test]
     fn only_embedded_includes_resolve() {
