@@ -26,6 +26,10 @@ struct Cli {
     /// Vulkan device by index or name substring (see `npr-ar devices`).
     #[arg(long, global = true)]
     device: Option<String>,
+    /// Seconds the GPU may take over one submission before the run stops
+    /// with an error (a style's GLSL filter that never ends); 0: no limit.
+    #[arg(long, global = true, default_value_t = 120.0, value_name = "SECONDS")]
+    gpu_timeout: f64,
     #[command(subcommand)]
     command: Command,
 }
@@ -104,12 +108,20 @@ fn chain(e: &anyhow::Error) -> String {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    if cli.gpu_timeout.is_nan() || cli.gpu_timeout < 0.0 {
+        anyhow::bail!(
+            "--gpu-timeout {}: give seconds, or 0 for no limit",
+            cli.gpu_timeout
+        );
+    }
     let gpu = ContextOptions {
         validate: cli.validate,
         device: cli.device.clone(),
         presentation: None,
         no_int64: false,
         storage_range_cap: None,
+        gpu_timeout: (cli.gpu_timeout > 0.0)
+            .then(|| std::time::Duration::from_secs_f64(cli.gpu_timeout.min(1e9))),
     };
     match cli.command {
         Command::Stylize(o) => {

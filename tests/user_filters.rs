@@ -4,7 +4,8 @@
 //! outside the style's folder; a running `live` reloads an edited filter.
 mod common;
 
-use common::bin::{fails_with, npr, ok, tmp_dir};
+use common::bin::{fails_with, npr, npr_on, ok, tmp_dir};
+use common::display::xvfb;
 use npr_ar::frame::Frame;
 use std::path::Path;
 
@@ -44,6 +45,19 @@ const LCG_SAMPLE: &str = "#define NPR_SAMPLE\n\
 vec4 filter_sample(ivec2 p) {\n\
     vec4 c = src_at(p);\n\
     return vec4(float(lcg(c, src_at(p - ivec2(1, 0)))) / 255.0, c.g, c.b, 1.0);\n\
+}\n";
+
+/// Minutes of work at 640x480 on lavapipe (16 taps in a loop of P(0)).
+const SLOW: &str = "#define NPR_SAMPLE\n\
+vec4 filter_sample(ivec2 p) {\n\
+    vec4 s = vec4(0.0);\n\
+    for (int i = 0; i < int(P(0)); i++) {\n\
+        [[unroll]] for (int k = 0; k < 16; k++) {\n\
+            s += src_at(p + ivec2(k, i & 7));\n\
+        }\n\
+        s = fract(s * 1.0001);\n\
+    }\n\
+    return vec4(s.rgb, 1.0);\n\
 }\n";
 
 /// LCG's steps.
@@ -385,4 +399,52 @@ fn a_user_filter_of_two_separable_passes_matches_its_reference() {
     );
     fail("e3.glsl", BOX, "passes = \"two\"\n", ":5:");
     assert!(!d.join("x.png").exists());
+}
+
+/// A style's filter that would keep the GPU for minutes ends the run with
+/// one clear error once a submission outlives `--gpu-timeout`, headless
+/// and in a window (where lavapipe's present would otherwise wait for
+/// good). Without the limit, packed buffers cut its loops (8191
+/// iterations a pixel) and it finishes in about 20 s: no error, so this
+/// fails.
+#[test]
+fn a_filter_that_keeps_the_gpu_too_long_ends_the_run_with_an_error() {
+    let d = tmp_dir("user", "slow");
+    let input = d.join("in.png");
+    frame_png(&input);
+    let decl = "[{ key = \"n\", default = 1.0, min = 0.0, max = 100000.0 }]";
+    let s = style(&d, "slow.glsl", SLOW, decl, "n = 60000.0\n");
+    let s = s.to_str().unwrap();
+    let out = d.join("out.png");
+    let o = npr(
+        &[
+            "--gpu-timeout",
+            "2",
+            "stylize",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--style",
+            s,
+        ],
+        None,
+    );
+    fails_with(&o, "did not finish a submission within 2 s");
+    assert!(!out.exists(), "a half-made picture was written");
+    let x = xvfb(0);
+    let o = npr_on(
+        Some(&x.name),
+        &[
+            "--gpu-timeout",
+            "2",
+            "live",
+            "--source",
+            "demo",
+            "--style",
+            s,
+            "--frames",
+            "10",
+        ],
+    );
+    fails_with(&o, "did not finish a submission within 2 s");
 }

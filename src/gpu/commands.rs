@@ -292,11 +292,13 @@ impl Context {
         if !stream.pending.get() {
             return Ok(());
         }
+        self.hung_check()?;
         // SAFETY: the fence belongs to this device.
         unsafe {
-            check(
+            self.timed(
                 "vkWaitForFences",
-                self.device.wait_for_fences(&[stream.fence], true, u64::MAX),
+                self.device
+                    .wait_for_fences(&[stream.fence], true, self.timeout_ns),
             )?;
             check("vkResetFences", self.device.reset_fences(&[stream.fence]))?;
         }

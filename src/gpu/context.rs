@@ -24,6 +24,9 @@ pub struct ContextOptions {
     /// Lower the device's maxStorageBufferRange to this (tests of what
     /// larger frames do on a device with the limit).
     pub storage_range_cap: Option<u32>,
+    /// The longest wait for one submission before the device is given up
+    /// as hung ([`GpuError::Hung`]); `None` waits for ever.
+    pub gpu_timeout: Option<std::time::Duration>,
 }
 
 /// What the program needs to know about the chosen device.
@@ -121,6 +124,8 @@ pub struct Context {
     pub(crate) nearest_sampler: vk::Sampler,
     info: DeviceInfo,
     validating: bool,
+    /// `ContextOptions::gpu_timeout` in ns (u64::MAX: none).
+    pub(crate) timeout_ns: u64,
 }
 
 /// A device as listed by `npr-ar devices`.
@@ -503,6 +508,9 @@ impl Context {
             nearest_sampler,
             info,
             validating: validate,
+            timeout_ns: options
+                .gpu_timeout
+                .map_or(u64::MAX, |t| t.as_nanos().min(u64::MAX as u128 - 1) as u64),
         };
         ctx.name(ctx.queue, "main queue");
         ctx.name(ctx.command_pool, "main command pool");
@@ -574,12 +582,52 @@ impl Context {
         let _ = unsafe { d.set_debug_utils_object_name(&info) };
     }
 
-    /// Waits until the device is idle (before destroying in-flight objects).
+    /// Waits until the device is idle (before destroying in-flight objects):
+    /// for every submission's fence within the timeout, then for the rest.
     pub fn wait_idle(&self) -> Result<()> {
+        self.wait_submitted()?;
         // SAFETY: valid device.
         check("vkDeviceWaitIdle", unsafe {
             self.device.device_wait_idle()
         })
+    }
+
+    /// Waits for every submission made so far, within the timeout.
+    pub(crate) fn wait_submitted(&self) -> Result<()> {
+        self.hung_check()?;
+        let Some(fence) = self.shared.last_pending_fence() else {
+            return Ok(());
+        };
+        // SAFETY: a pending fence belongs to a live stream of this device; it
+        // is only waited on here, not reset.
+        let waited = unsafe { self.device.wait_for_fences(&[fence], true, self.timeout_ns) };
+        self.timed("vkWaitForFences", waited)
+    }
+
+    /// A wait's result; a timeout marks the device hung.
+    pub(crate) fn timed(&self, call: &'static str, r: ash::prelude::VkResult<()>) -> Result<()> {
+        if r == Err(vk::Result::TIMEOUT) {
+            self.shared.mark_hung();
+            return Err(self.hung_error());
+        }
+        check(call, r)
+    }
+
+    fn hung_error(&self) -> GpuError {
+        GpuError::Hung(self.timeout_ns as f64 * 1e-9)
+    }
+
+    /// Errs once a wait has timed out: nothing more is submitted or waited on.
+    pub(crate) fn hung_check(&self) -> Result<()> {
+        if self.shared.hung() {
+            return Err(self.hung_error());
+        }
+        Ok(())
+    }
+
+    /// Whether a submission outlived the timeout (see [`GpuError::Hung`]).
+    pub fn hung(&self) -> bool {
+        self.shared.hung()
     }
 
     /// Dropped objects not destroyed yet: a submission made before their
@@ -635,6 +683,22 @@ impl Context {
 
     fn teardown(&mut self) -> usize {
         if self.command_pool == vk::CommandPool::null() {
+            return 0;
+        }
+        if self.shared.hung() {
+            // The device still runs a submission: destroying what it uses,
+            // or waiting for it, is not possible. Everything is left to the
+            // process's exit, allocator and its memory included.
+            self.command_pool = vk::CommandPool::null();
+            if let Some(a) = self
+                .shared
+                .allocator
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take()
+            {
+                std::mem::forget(a);
+            }
             return 0;
         }
         // SAFETY: we own every object destroyed here; waiting idle first means

@@ -70,6 +70,8 @@ pub enum GpuError {
     /// A leak or a validation message found at the end of a run.
     #[error("{0}")]
     Teardown(String),
+    #[error("the GPU did not finish a submission within {0:.0} s: a style's GLSL filter that never ends, or work too large for this device (--gpu-timeout sets the limit, 0 for none)")]
+    Hung(f64),
 }
 
 pub type Result<T> = std::result::Result<T, GpuError>;

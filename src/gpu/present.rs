@@ -105,6 +105,10 @@ fn destroy_chain(shared: &Shared, swapchain_fn: &ash::khr::swapchain::Device, c:
 
 impl Drop for Presenter {
     fn drop(&mut self) {
+        if self.shared.hung() {
+            // The device still renders into the chain: left to the exit.
+            return;
+        }
         if self.shared.closed() {
             eprintln!("npr-ar: a window presenter outlived its context (leaked)");
             return;
@@ -389,6 +393,12 @@ impl Context {
             .wait_semaphores(&wait)
             .swapchains(&swapchains)
             .image_indices(&indices);
+        if self.info().is_cpu {
+            // lavapipe's present returns once the frame is rendered, waiting
+            // without a timeout (a hung filter would freeze the window for
+            // good): wait for it here first, within the context's.
+            self.wait_submitted()?;
+        }
         // SAFETY: the image was acquired and its frame submitted.
         let presented = unsafe { p.swapchain_fn.queue_present(self.queue, &info) };
         match presented {

@@ -35,6 +35,9 @@ pub(crate) struct Shared {
 #[derive(Default)]
 struct State {
     closed: bool,
+    /// A submission outlived the context's timeout: nothing is destroyed
+    /// from then on (the device may still use it).
+    hung: bool,
     /// Serial of the last submission.
     submitted: u64,
     /// Submissions not yet seen finished, by serial.
@@ -81,6 +84,11 @@ impl Shared {
 
     pub(crate) fn retire(&self, garbage: Garbage) {
         let mut s = self.state();
+        if s.hung {
+            // Left to the process's exit (see `mark_hung`).
+            std::mem::forget(garbage);
+            return;
+        }
         if s.closed {
             // The device is gone: nothing can be destroyed any more.
             eprintln!("npr-ar: a GPU object outlived its context (leaked)");
@@ -89,6 +97,21 @@ impl Shared {
         let serial = s.submitted;
         s.queue.push_back((serial, garbage));
         self.collect(&mut s);
+    }
+
+    /// A wait for a submission timed out: the device is given up.
+    pub(crate) fn mark_hung(&self) {
+        self.state().hung = true;
+    }
+
+    pub(crate) fn hung(&self) -> bool {
+        self.state().hung
+    }
+
+    /// The fence of the last submission not seen finished: it signals once
+    /// every earlier submission to the queue has finished too.
+    pub(crate) fn last_pending_fence(&self) -> Option<vk::Fence> {
+        self.state().pending.last_key_value().map(|(_, f)| *f)
     }
 
     /// The context has been torn down.
