@@ -19,6 +19,7 @@ pub mod limits;
 pub mod live;
 pub mod outputs;
 pub mod priority;
+pub mod sandbox;
 pub mod scene;
 pub mod shaders;
 pub mod style;

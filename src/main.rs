@@ -88,6 +88,13 @@ enum MarkersCommand {
 }
 
 fn main() {
+    // The sandboxed compiler of user GLSL filters (src/filters/user.rs).
+    if let Some(code) = npr_ar::filters::user::child_main() {
+        std::process::exit(code);
+    }
+    if let Ok(exe) = std::env::current_exe() {
+        npr_ar::filters::user::compile_in_child(exe);
+    }
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("npr-ar: error: {}", chain(&e));

@@ -47,18 +47,18 @@ vec4 filter_sample(ivec2 p) {\n\
     return vec4(float(lcg(c, src_at(p - ivec2(1, 0)))) / 255.0, c.g, c.b, 1.0);\n\
 }\n";
 
-/// Minutes of work at 640x480 on lavapipe (16 taps in a loop of P(0)).
-const SLOW: &str = "#define NPR_SAMPLE\n\
-vec4 filter_sample(ivec2 p) {\n\
-    vec4 s = vec4(0.0);\n\
-    for (int i = 0; i < int(P(0)); i++) {\n\
-        [[unroll]] for (int k = 0; k < 16; k++) {\n\
-            s += src_at(p + ivec2(k, i & 7));\n\
-        }\n\
-        s = fract(s * 1.0001);\n\
-    }\n\
-    return vec4(s.rgb, 1.0);\n\
-}\n";
+/// Minutes of work at 640x480 on lavapipe: 16 taps (written out; a user
+/// filter may not force an unroll) in a loop of P(0).
+fn slow_filter() -> String {
+    let taps: String = (0..16)
+        .map(|k| format!("        s += src_at(p + ivec2({k}, i & 7));\n"))
+        .collect();
+    format!(
+        "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) {{\n    vec4 s = vec4(0.0);\n    \
+         for (int i = 0; i < int(P(0)); i++) {{\n{taps}        s = fract(s * 1.0001);\n    }}\n    \
+         return vec4(s.rgb, 1.0);\n}}\n"
+    )
+}
 
 /// LCG's steps.
 const LCG_STEPS: u32 = 3000;
@@ -271,6 +271,34 @@ fn compile_errors_name_the_users_file_and_line() {
         "key must be a lowercase name",
     );
     fail("p4.glsl", EDGES, "[]", "gain = 1.0\n", "unknown key");
+    // Compile bombs stay in the compiler's child process: macros that
+    // double 30 times (1 KB of source took glslang 14 GiB in a minute
+    // in-process) end it at its memory cap; a forced unroll of a million
+    // steps (20 GiB in the driver) is refused, as are its extensions.
+    let mut bomb = String::from("#define X0 src_at(p)\n");
+    for i in 1..=30 {
+        bomb += &format!("#define X{i} (X{} + X{})\n", i - 1, i - 1);
+    }
+    bomb += "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) { return X30; }\n";
+    fail("bomb.glsl", &bomb, "[]", "", "out of its 2 GiB of memory");
+    let unroll = "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) {\n\
+        vec4 s = vec4(0.0);\n\
+        [[unroll]] for (int i = 0; i < 1000000; i++) { s += src_at(p + ivec2(i, 0)); }\n\
+        return s;\n}\n";
+    fail(
+        "unroll.glsl",
+        unroll,
+        "[]",
+        "",
+        "unroll.glsl:4: error: 'attribute' : required extension not requested",
+    );
+    fail(
+        "ext.glsl",
+        &format!("#extension GL_EXT_control_flow_attributes : enable\n{unroll}"),
+        "[]",
+        "",
+        "ext.glsl:1: #extension: a user filter gets npr-ar's extensions",
+    );
     // A style cannot name a file outside its folder.
     let s = d.join("escape.toml");
     std::fs::write(&s, "[[pre]]\nfilter = \"../secret.glsl\"\n").unwrap();
@@ -413,7 +441,7 @@ fn a_filter_that_keeps_the_gpu_too_long_ends_the_run_with_an_error() {
     let input = d.join("in.png");
     frame_png(&input);
     let decl = "[{ key = \"n\", default = 1.0, min = 0.0, max = 100000.0 }]";
-    let s = style(&d, "slow.glsl", SLOW, decl, "n = 60000.0\n");
+    let s = style(&d, "slow.glsl", &slow_filter(), decl, "n = 60000.0\n");
     let s = s.to_str().unwrap();
     let out = d.join("out.png");
     let o = npr(

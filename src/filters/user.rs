@@ -5,8 +5,9 @@
 //! in the step (`params = [{ key = "amount", default = 1.0, min = 0.0,
 //! max = 2.0 }, { key = "tint", color = [1.0, 0.8, 0.6] }]`, read as
 //! `P(0)`, `P(1..3)` in that order). It is compiled at run time with
-//! shaderc for every execution path, exactly as `build.rs` compiles the
-//! built-ins; errors name the user's file and line.
+//! shaderc for every execution path, as `build.rs` compiles the built-ins
+//! but unoptimized, in a child process with memory and time limits (see
+//! [`compile_in_child`]); errors name the user's file and line.
 //!
 //! A style is untrusted: the file must lie inside the style's folder (no
 //! absolute paths, no `..`, no symlink out), is read capped, and may
@@ -21,8 +22,10 @@
 use super::registry::{ColorDefault, FilterSpec, ParamKind, ParamSpec, BODY_SPEC, MAX_SLOTS};
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
+use std::io::{Read, Write};
 use std::path::{Component, Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
 
 /// npr-ar's GLSL a user filter is compiled with (the only includes it may use).
 const EMBEDDED: &[(&str, &str)] = &[
@@ -256,7 +259,14 @@ pub fn load(
         )));
     }
     let loops = has_loop(&source);
-    let compiled = compile_all(&name, written, &source, loops)?;
+    if let Some(line) = extension_line(&source) {
+        return Err(UserError {
+            file: Some((written.to_string(), line)),
+            message: "#extension: a user filter gets npr-ar's extensions and may not enable others"
+                .into(),
+        });
+    }
+    let compiled = compile(&name, written, &source, loops)?;
     let params: Vec<ParamSpec> = declared
         .iter()
         .map(|d| match d {
@@ -330,6 +340,187 @@ fn embedded(requested: &str) -> Option<(&'static str, &'static str)> {
         .copied()
 }
 
+/// The hidden first argument that makes the binary the compiler child.
+pub const CHILD_ARG: &str = "__compile-user-filter";
+/// The child's address space: O0 compiles of user filters take about
+/// 0.2 GiB (a Lab 3x3 body, fused: 229 MB peak for the whole run).
+const CHILD_MEMORY: u64 = 2 << 30;
+/// The child's CPU seconds, and the wall time it gets before it is killed.
+const CHILD_CPU_S: u64 = 30;
+const CHILD_WALL: Duration = Duration::from_secs(60);
+/// Most bytes of SPIR-V the child may hand back (all paths together).
+const CHILD_OUTPUT: u64 = 64 << 20;
+
+static CHILD_EXE: OnceLock<PathBuf> = OnceLock::new();
+
+/// From now on user filters compile in a child process of `exe` (npr-ar
+/// itself, which answers [`CHILD_ARG`] with [`child_main`]) under memory
+/// and time limits: a hostile filter can make glslang expand macros
+/// without end. Without it (library use) they compile in this process.
+pub fn compile_in_child(exe: PathBuf) {
+    let _ = CHILD_EXE.set(exe);
+}
+
+/// The compiler child's main, when this process was started as one:
+/// source on stdin, modules (or the error) on stdout; the exit code.
+pub fn child_main() -> Option<i32> {
+    let mut args = std::env::args().skip(1);
+    if args.next().as_deref() != Some(CHILD_ARG) {
+        return None;
+    }
+    let (Some(name), Some(written), Some(loops)) = (args.next(), args.next(), args.next()) else {
+        return Some(3);
+    };
+    if crate::sandbox::limit_this_process(CHILD_MEMORY, CHILD_CPU_S).is_err() {
+        return Some(3);
+    }
+    let mut source = String::new();
+    if std::io::stdin()
+        .take(crate::limits::MAX_TEXT_BYTES)
+        .read_to_string(&mut source)
+        .is_err()
+    {
+        return Some(3);
+    }
+    let mut out = Vec::new();
+    let code = match compile_all(&name, &written, &source, loops == "1") {
+        Ok(modules) => {
+            out.extend_from_slice(b"OK");
+            for (_, bytes) in modules {
+                out.extend_from_slice(&(bytes.len() as u32).to_le_bytes());
+                out.extend_from_slice(&bytes);
+            }
+            0
+        }
+        Err(e) => {
+            out.extend_from_slice(b"ER");
+            let line = e.file.map_or(0, |(_, l)| l as u32);
+            out.extend_from_slice(&line.to_le_bytes());
+            out.extend_from_slice(e.message.as_bytes());
+            2
+        }
+    };
+    let mut stdout = std::io::stdout().lock();
+    if stdout.write_all(&out).and_then(|_| stdout.flush()).is_err() {
+        return Some(3);
+    }
+    Some(code)
+}
+
+fn compile(
+    name: &str,
+    written: &str,
+    source: &str,
+    loops: bool,
+) -> Result<Vec<(&'static str, Vec<u8>)>, UserError> {
+    match CHILD_EXE.get() {
+        Some(exe) => compile_apart(exe, name, written, source, loops),
+        None => compile_all(name, written, source, loops),
+    }
+}
+
+/// [`compile_all`] in a child process under limits (see [`compile_in_child`]).
+fn compile_apart(
+    exe: &Path,
+    name: &str,
+    written: &str,
+    source: &str,
+    loops: bool,
+) -> Result<Vec<(&'static str, Vec<u8>)>, UserError> {
+    let failed = |what: String| UserError::plain(format!("{written}: {what}"));
+    let mut child = std::process::Command::new(exe)
+        .args([CHILD_ARG, name, written, if loops { "1" } else { "0" }])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .map_err(|e| failed(format!("cannot start the GLSL compiler process: {e}")))?;
+    // Both ends at once: either could fill its pipe.
+    let mut stdin = child.stdin.take().expect("piped");
+    let text = source.as_bytes().to_vec();
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(&text);
+    });
+    let mut stdout = child.stdout.take().expect("piped");
+    let reader = std::thread::spawn(move || {
+        let mut out = Vec::new();
+        let _ = (&mut stdout).take(CHILD_OUTPUT + 1).read_to_end(&mut out);
+        out
+    });
+    let started = Instant::now();
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break status,
+            Ok(None) if started.elapsed() < CHILD_WALL => {
+                std::thread::sleep(Duration::from_millis(5))
+            }
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                let _ = writer.join();
+                let _ = reader.join();
+                return Err(failed(format!(
+                    "compiling took over {} s (a filter must compile within that)",
+                    CHILD_WALL.as_secs()
+                )));
+            }
+        }
+    };
+    let _ = writer.join();
+    let out = reader.join().unwrap_or_default();
+    let code = status.code();
+    let parsed = match (code, out.get(..2)) {
+        (Some(0), Some(b"OK")) => parse_modules(&out[2..]),
+        (Some(2), Some(b"ER")) if out.len() >= 6 => {
+            let line = u32::from_le_bytes(out[2..6].try_into().expect("4 bytes")) as usize;
+            let message = String::from_utf8_lossy(&out[6..]).into_owned();
+            return Err(UserError {
+                file: (line > 0).then(|| (written.to_string(), line)),
+                message,
+            });
+        }
+        _ => None,
+    };
+    parsed.ok_or_else(|| {
+        failed(format!(
+            "the GLSL compiler stopped ({}): over its {} GiB of memory or {} s of CPU, or it crashed",
+            match code {
+                Some(c) => format!("exit code {c}"),
+                None => "killed by a signal".into(),
+            },
+            CHILD_MEMORY >> 30,
+            CHILD_CPU_S
+        ))
+    })
+}
+
+/// The child's modules, one per path in [`PATHS`] order, each length-prefixed.
+fn parse_modules(mut data: &[u8]) -> Option<Vec<(&'static str, Vec<u8>)>> {
+    if data.len() as u64 > CHILD_OUTPUT {
+        return None;
+    }
+    let mut out = Vec::new();
+    for (path, _) in PATHS {
+        let n = u32::from_le_bytes(data.get(..4)?.try_into().ok()?) as usize;
+        let bytes = data.get(4..4 + n)?.to_vec();
+        data = &data[4 + n..];
+        out.push((*path, bytes));
+    }
+    data.is_empty().then_some(out)
+}
+
+/// The line of the first `#extension` directive in `source`, if any.
+fn extension_line(source: &str) -> Option<usize> {
+    source
+        .lines()
+        .position(|l| {
+            l.trim_start()
+                .strip_prefix('#')
+                .is_some_and(|d| d.trim_start().starts_with("extension"))
+        })
+        .map(|i| i + 1)
+}
+
 /// Whether GLSL source has a `for`, `while` or `do` outside comments (in a
 /// macro too): conservative, as a loop the compiler unrolls is counted.
 fn has_loop(source: &str) -> bool {
@@ -369,7 +560,10 @@ fn compile_all(
             shaderc::TargetEnv::Vulkan,
             shaderc::EnvVersion::Vulkan1_3 as u32,
         );
-        options.set_optimization_level(shaderc::OptimizationLevel::Performance);
+        // Unoptimized: spirv-opt took a Lab 3x3 body 64 s and 13 GB (its
+        // fused pair inlines 308 copies), the driver optimizes anyway, and
+        // lavapipe ran the result as fast (8.6-12.8 against 10.3-12.9 ms).
+        options.set_optimization_level(shaderc::OptimizationLevel::Zero);
         let user_name = written.to_string();
         let user_source = source.to_string();
         options.set_include_callback(move |requested, _ty, _requester, depth| {
@@ -398,10 +592,13 @@ fn compile_all(
         } else {
             ""
         };
+        // Loop attributes only after the user's code: `[[unroll]]` there
+        // is an error, as a forced unroll of a million steps took the
+        // driver 20 GiB (it may not enable extensions itself).
         let root = format!(
             "#version 450\n#extension GL_GOOGLE_include_directive : require\n\
-             #extension GL_EXT_control_flow_attributes : require\n\
              #include \"include/filter_api.glsl\"\n#include \"<user>\"\n{rows}\
+             #extension GL_EXT_control_flow_attributes : require\n\
              #include \"paths/{path}.glsl\"\n"
         );
         let words = compiler
@@ -412,7 +609,14 @@ fn compile_all(
                 "main",
                 Some(&options),
             )
-            .map_err(|e| located(&e.to_string(), written))?;
+            .map_err(|e| match e {
+                // glslang's allocation failing (the child's memory cap).
+                shaderc::Error::InternalError(_) => UserError::plain(format!(
+                    "{written}: the GLSL compiler failed inside (out of its {} GiB of memory?)",
+                    CHILD_MEMORY >> 30
+                )),
+                e => located(&e.to_string(), written),
+            })?;
         out.push((*path, words.as_binary_u8().to_vec()));
     }
     Ok(out)
