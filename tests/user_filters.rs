@@ -299,6 +299,22 @@ fn compile_errors_name_the_users_file_and_line() {
         "",
         "ext.glsl:1: #extension: a user filter gets npr-ar's extensions",
     );
+    // Code the driver would compile for minutes (3000 taps written out:
+    // 2.5 minutes and 1.4 GB in lavapipe's pipeline creation) is refused
+    // by its SPIR-V size.
+    let taps: String = (0..3000)
+        .map(|k| {
+            format!(
+                "s += src_at(p + ivec2({}, {}));\n",
+                k % 61 - 30,
+                k / 61 - 30
+            )
+        })
+        .collect();
+    let big = format!(
+        "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) {{\nvec4 s = vec4(0.0);\n{taps}return s;\n}}\n"
+    );
+    fail("big.glsl", &big, "[]", "", "KiB a user filter may take");
     // A style cannot name a file outside its folder.
     let s = d.join("escape.toml");
     std::fs::write(&s, "[[pre]]\nfilter = \"../secret.glsl\"\n").unwrap();

@@ -267,6 +267,15 @@ pub fn load(
         });
     }
     let compiled = compile(&name, written, &source, loops)?;
+    if let Some((path, bytes)) = compiled.iter().find(|(_, b)| b.len() > MAX_MODULE_BYTES) {
+        return Err(UserError::plain(format!(
+            "{written}: compiles to {} KiB of SPIR-V on the {path} path, over the {} KiB a \
+             user filter may take (the driver's compile time grows faster than the size: \
+             700 taps written out took it 9 s, 3000 taps 2.5 minutes); loop over the taps instead",
+            bytes.len() >> 10,
+            MAX_MODULE_BYTES >> 10
+        )));
+    }
     let params: Vec<ParamSpec> = declared
         .iter()
         .map(|d| match d {
@@ -348,6 +357,9 @@ const CHILD_MEMORY: u64 = 2 << 30;
 /// The child's CPU seconds, and the wall time it gets before it is killed.
 const CHILD_CPU_S: u64 = 30;
 const CHILD_WALL: Duration = Duration::from_secs(60);
+/// Most bytes of SPIR-V a user filter's module may have (unoptimized).
+/// Filters here take 2-30 KiB; 700 taps written out 120 KiB.
+const MAX_MODULE_BYTES: usize = 128 << 10;
 /// Most bytes of SPIR-V the child may hand back (all paths together).
 const CHILD_OUTPUT: u64 = 64 << 20;
 
