@@ -143,6 +143,12 @@ struct StyleFile {
     object: Option<ObjectFile>,
 }
 
+/// Most steps in a style (pre and post together); the built-ins take 1-6.
+pub const MAX_STEPS: usize = 256;
+/// Most iterations of all steps together: a frame's passes (a step takes
+/// up to 1000; the built-ins 2-12).
+pub const MAX_PASSES: u64 = 2048;
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ObjectFile {
@@ -289,10 +295,25 @@ impl Style {
                 }
             }
         }
+        // A style from the internet must not make a frame of millions of
+        // passes: 20000 steps of 1000 iterations (840 KB) took 14 GB in
+        // two minutes of recording them.
+        let (mut steps_in_all, mut passes) = (0usize, 0u64);
         for (stage, steps) in [("pre", &file.pre), ("post", &file.post)] {
             let mut out = Vec::new();
             for (i, table) in steps.iter().flatten().enumerate() {
-                out.push(parse_step(&cx, &style, stage, i, table)?);
+                let step = parse_step(&cx, &style, stage, i, table)?;
+                steps_in_all += 1;
+                passes += step.iterations as u64;
+                if steps_in_all > MAX_STEPS || passes > MAX_PASSES {
+                    let mut e = cx.err(table.span().start, "");
+                    e.message = format!(
+                        "{stage}[{i}]: a style may have at most {MAX_STEPS} steps and \
+                         {MAX_PASSES} iterations in all (pre and post together)"
+                    );
+                    return Err(e);
+                }
+                out.push(step);
             }
             if stage == "pre" {
                 style.pre = out;

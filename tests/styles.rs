@@ -136,6 +136,25 @@ fn malformed_toml_names_line() {
     assert!(e.starts_with("my.toml:2:"), "{e}");
 }
 
+/// A frame of millions of passes (20000 steps of 1000 iterations took 14
+/// GB in two minutes) is refused at the step that crosses the limit.
+#[test]
+fn a_style_has_at_most_256_steps_and_2048_iterations() {
+    let step = "[[pre]]\nfilter = \"mean\"\niterations = 1000\n";
+    let ok = Style::parse(&step.repeat(2), "my.toml").unwrap();
+    assert_eq!(ok.pass_count(), 2000);
+    let e = err(&step.repeat(3));
+    assert!(
+        e.starts_with("my.toml:7:1: pre[2]") && e.contains("2048 iterations in all"),
+        "{e}"
+    );
+    let e = err(&"[[post]]\nfilter = \"mean\"\niterations = 0\n".repeat(257));
+    assert!(
+        e.contains("post[256]") && e.contains("at most 256 steps"),
+        "{e}"
+    );
+}
+
 #[test]
 fn missing_filter_key_is_reported() {
     let e = err("[[pre]]\niterations = 2\n");
