@@ -181,6 +181,30 @@ def setup(d):
     shutil.copy(small, os.path.join(out_seq, "0002.png"))
     p["out_seq"] = os.path.join(out_seq, "%04d.png")
     p["small"] = small
+    # Styles whose GLSL filter is a compile or GPU bomb (2026-12-22).
+    styles = os.path.join(d, "styles")
+    os.makedirs(os.path.join(styles, "shaders"))
+    def user_style(name, glsl, extra=""):
+        open(os.path.join(styles, "shaders", name + ".glsl"), "w").write(glsl)
+        path = os.path.join(styles, name + ".toml")
+        open(path, "w").write(f'[[pre]]\nfilter = "shaders/{name}.glsl"\n{extra}')
+        return path
+    sample = "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) {\n%s}\n"
+    macros = "#define X0 src_at(p)\n" + "".join(
+        f"#define X{i} (X{i - 1} + X{i - 1})\n" for i in range(1, 31))
+    p["glsl_macros"] = user_style("macros", macros + sample % "return X30;\n")
+    p["glsl_unroll"] = user_style("unroll", sample % (
+        "vec4 s = vec4(0.0);\n[[unroll]] for (int i = 0; i < 1000000; i++) { s += src_at(p + ivec2(i, 0)); }\n"
+        "return s;\n"))
+    p["glsl_taps"] = user_style("taps", sample % ("vec4 s = vec4(0.0);\n" + "".join(
+        f"s += src_at(p + ivec2({k % 61 - 30}, {k // 61 - 30}));\n" for k in range(3000)) + "return s;\n"))
+    p["glsl_slow"] = user_style("slow", sample % (
+        "vec4 s = vec4(0.0);\nfor (int i = 0; i < int(P(0)); i++) {\n" + "".join(
+            f"s += src_at(p + ivec2({k}, i & 7));\n" for k in range(16)) + "s = fract(s * 1.0001);\n}\n"
+        "return vec4(s.rgb, 1.0);\n"),
+        'params = [{ key = "n", default = 1.0, min = 0.0, max = 100000.0 }]\nn = 60000.0\n')
+    p["style_passes"] = os.path.join(d, "passes.toml")
+    open(p["style_passes"], "w").write('[[pre]]\nfilter = "mean"\niterations = 1000\n' * 20000)
     p["d"] = d
     return p
 
@@ -238,6 +262,11 @@ def cases(p):
         ("9 CRLF Y4M header", ["stylize", p["y4m_crlf"], "-o", o("crlf.y4m")], refuse),
         ("9 bench --iterations 5000", ["bench", "--sizes", "64x48", "--iterations", "5000"], refuse),
         ("9 PNG sheet carries pHYs", ["markers", "generate", "-o", o("phys.png")], "ok"),
+        ("10 GLSL macros doubling 30 times", ["stylize", p["small"], "-o", o("g1.png"), "--style", p["glsl_macros"]], refuse),
+        ("10 GLSL [[unroll]] of 10^6 steps", ["stylize", p["small"], "-o", o("g2.png"), "--style", p["glsl_unroll"]], refuse),
+        ("10 GLSL of 3000 taps written out", ["stylize", p["small"], "-o", o("g3.png"), "--style", p["glsl_taps"]], refuse),
+        ("10 GLSL minutes of GPU, --gpu-timeout 2", ["--gpu-timeout", "2", "stylize", "demo", "-o", o("g4"), "--style", p["glsl_slow"]], refuse),
+        ("10 style of 20000 x 1000 passes", ["stylize", p["small"], "-o", o("g5.png"), "--style", p["style_passes"]], refuse),
     ]
 
 

@@ -280,7 +280,7 @@ fn compile_errors_name_the_users_file_and_line() {
         bomb += &format!("#define X{i} (X{} + X{})\n", i - 1, i - 1);
     }
     bomb += "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) { return X30; }\n";
-    fail("bomb.glsl", &bomb, "[]", "", "out of its 2 GiB of memory");
+    fail("bomb.glsl", &bomb, "[]", "", "out of its 1 GiB of memory");
     let unroll = "#define NPR_SAMPLE\nvec4 filter_sample(ivec2 p) {\n\
         vec4 s = vec4(0.0);\n\
         [[unroll]] for (int i = 0; i < 1000000; i++) { s += src_at(p + ivec2(i, 0)); }\n\

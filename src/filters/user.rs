@@ -353,7 +353,7 @@ fn embedded(requested: &str) -> Option<(&'static str, &'static str)> {
 pub const CHILD_ARG: &str = "__compile-user-filter";
 /// The child's address space: O0 compiles of user filters take about
 /// 0.2 GiB (a Lab 3x3 body, fused: 229 MB peak for the whole run).
-const CHILD_MEMORY: u64 = 2 << 30;
+const CHILD_MEMORY: u64 = 1 << 30;
 /// The child's CPU seconds, and the wall time it gets before it is killed.
 const CHILD_CPU_S: u64 = 30;
 const CHILD_WALL: Duration = Duration::from_secs(60);
