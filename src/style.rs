@@ -302,16 +302,24 @@ impl Style {
         for (stage, steps) in [("pre", &file.pre), ("post", &file.post)] {
             let mut out = Vec::new();
             for (i, table) in steps.iter().flatten().enumerate() {
-                let step = parse_step(&cx, &style, stage, i, table)?;
-                steps_in_all += 1;
-                passes += step.iterations as u64;
-                if steps_in_all > MAX_STEPS || passes > MAX_PASSES {
+                let too_many = || {
                     let mut e = cx.err(table.span().start, "");
                     e.message = format!(
                         "{stage}[{i}]: a style may have at most {MAX_STEPS} steps and \
                          {MAX_PASSES} iterations in all (pre and post together)"
                     );
-                    return Err(e);
+                    e
+                };
+                // Counted before the step is parsed: a step may name a user
+                // filter, which compiles.
+                steps_in_all += 1;
+                if steps_in_all > MAX_STEPS {
+                    return Err(too_many());
+                }
+                let step = parse_step(&cx, &style, stage, i, table)?;
+                passes += step.iterations as u64;
+                if passes > MAX_PASSES {
+                    return Err(too_many());
                 }
                 out.push(step);
             }

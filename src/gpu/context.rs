@@ -625,11 +625,6 @@ impl Context {
         Ok(())
     }
 
-    /// Whether a submission outlived the timeout (see [`GpuError::Hung`]).
-    pub fn hung(&self) -> bool {
-        self.shared.hung()
-    }
-
     /// Dropped objects not destroyed yet: a submission made before their
     /// drop has not been seen finished.
     pub fn pending_releases(&self) -> usize {
