@@ -388,3 +388,89 @@ fn flow_hatching_matches_reference() {
     check_flow("flow-hatching", toml, &scene());
     check_flow("flow-hatching-odd", toml, &odd_scene());
 }
+
+/// The canon's filters keep their intermediates at full precision with
+/// `rgba16f` (Lab, 16-bit lightness and tensors stored as plain floats, not
+/// in byte pairs): branches no 8-bit test runs. The CPU reference models
+/// the 8-bit encodings only, so this holds them near it by measured bounds
+/// (640x480 and 317x239, 2026-12-22): mean difference at most 0.53 levels,
+/// at most 0.12% of pixels more than 8 levels away, 0.99% where a
+/// flow-guided step's direction bins and streamlines turn on those
+/// differences. A wrong decode moves whole regions. The two image paths
+/// give the same bytes.
+#[test]
+fn rgba16f_canon_filters_stay_near_the_8bit_reference() {
+    let ctx = validating_context();
+    let cases = [
+        ("bilateral", "filter = \"bilateral\"\niterations = 2\n"),
+        ("dog", "filter = \"dog\"\n"),
+        ("xdog", "filter = \"xdog\"\nbackground = \"paper\"\n"),
+        ("flow-xdog", "filter = \"xdog\"\nflow = \"tensor\"\n"),
+        ("flow-dog", "filter = \"dog\"\nflow = \"tensor\"\n"),
+        ("quantize", "filter = \"quantize\"\nbins = 6\n"),
+        ("kuwahara", "filter = \"kuwahara\"\nradius = 4\n"),
+        (
+            "halftone-cmyk",
+            "filter = \"halftone\"\nmode = \"cmyk\"\ncell = 7\n",
+        ),
+        (
+            "halftone-shade",
+            "filter = \"halftone\"\nmode = \"shade\"\ncell = 7\n",
+        ),
+        ("hatching", "filter = \"hatching\"\n"),
+        (
+            "flow-hatching",
+            "filter = \"hatching\"\nflow = \"tensor\"\n",
+        ),
+        ("snn", "filter = \"snn\"\niterations = 3\n"),
+    ];
+    for (name, case) in cases {
+        let s = steps(&format!("[[pre]]\n{case}"));
+        for input in [scene(), odd_scene()] {
+            let expected = reference::run(&input, &s);
+            let mut outs = Vec::new();
+            for path in [PathChoice::ComputeImage, PathChoice::Fragment] {
+                let mut chain =
+                    FilterChain::from_steps(&ctx, &s, Precision::Rgba16f, path).unwrap();
+                let mut out = Frame::new(1, 1);
+                chain.run(&ctx, &input, &mut out).unwrap();
+                drop(chain);
+                outs.push(out);
+            }
+            let size = format!("{name} {}x{}", input.width, input.height);
+            assert!(
+                outs[0] == outs[1],
+                "{size}: the paths differ: {:?}",
+                diff(&outs[1], &outs[0])
+            );
+            let px = |f: &Frame| {
+                f.rgba
+                    .chunks_exact(4)
+                    .map(|p| [p[0], p[1], p[2]])
+                    .collect::<Vec<_>>()
+            };
+            let (got, want) = (px(&outs[0]), px(&expected));
+            let sum: u64 = got
+                .iter()
+                .zip(&want)
+                .flat_map(|(a, b)| (0..3).map(|k| a[k].abs_diff(b[k]) as u64))
+                .sum();
+            let mean = sum as f64 / (3 * got.len()) as f64;
+            let far = got
+                .iter()
+                .zip(&want)
+                .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b[k]) > 8))
+                .count();
+            let far_allowed = if name.starts_with("flow") {
+                0.015
+            } else {
+                0.002
+            };
+            if mean > 0.75 || far as f64 > far_allowed * got.len() as f64 {
+                dump_failure(&format!("rgba16f-{name}"), &outs[0], &expected);
+                panic!("{size}: mean difference {mean:.3} levels (allowed 0.75), {far} pixels beyond 8 (allowed {far_allowed})");
+            }
+        }
+    }
+    finish(ctx);
+}
