@@ -222,18 +222,24 @@ fn background_frame(spec: &str, size: Option<(u32, u32)>) -> Result<Frame> {
         .next_frame()?
         .with_context(|| format!("{spec}: no frame"))?;
     Ok(match size {
-        Some((w, h)) if (w, h) != (frame.width, frame.height) => {
-            let img = image::RgbaImage::from_raw(frame.width, frame.height, frame.rgba)
-                .expect("frame size");
-            let r = image::imageops::resize(&img, w, h, image::imageops::FilterType::Triangle);
-            Frame {
-                width: w,
-                height: h,
-                rgba: r.into_raw(),
-            }
-        }
-        _ => frame,
+        Some((w, h)) => resized(frame, w, h),
+        None => frame,
     })
+}
+
+/// `frame` at `w`x`h` (a triangle filter), or as it is at that size.
+fn resized(frame: Frame, w: u32, h: u32) -> Frame {
+    if (w, h) == (frame.width, frame.height) {
+        return frame;
+    }
+    let img =
+        image::RgbaImage::from_raw(frame.width, frame.height, frame.rgba).expect("frame size");
+    let r = image::imageops::resize(&img, w, h, image::imageops::FilterType::Triangle);
+    Frame {
+        width: w,
+        height: h,
+        rgba: r.into_raw(),
+    }
 }
 
 /// Every number of a render is finite and in a range that draws something.
@@ -297,8 +303,15 @@ fn render_with(
 
 /// `npr-ar styles --sheet`: every built-in style on the demo frame with the
 /// teapot, as `render` draws it, at half size in a labelled grid.
-pub fn style_sheet(gpu: &ContextOptions, output: &str, force: bool) -> Result<String> {
-    use crate::style::BUILTIN;
+/// `npr-ar styles --sheet`: `styles` (each with its object) on `input` (the
+/// demo frame when None), in half-size tiles four to a row, each named.
+pub fn style_sheet(
+    gpu: &ContextOptions,
+    output: &str,
+    force: bool,
+    input: Option<&str>,
+    styles: &[Style],
+) -> Result<String> {
     let o = RenderOptions {
         model: "teapot".into(),
         model_size: 1.0,
@@ -318,9 +331,21 @@ pub fn style_sheet(gpu: &ContextOptions, output: &str, force: bool) -> Result<St
         path: PathChoice::Auto,
     };
     let loaded = crate::scene::models::load(&o.model, o.model_size)?;
-    let background = background_frame("demo", None)?;
-    let (tw, th, bar, cols) = (background.width / 2, background.height / 2, 24, 4u32);
-    let rows = (BUILTIN.len() as u32).div_ceil(cols);
+    let background = match input {
+        None => background_frame("demo", None)?,
+        Some(spec) => {
+            // Any picture, scaled to fit 640x640 (as the demo frame's 640
+            // wide): the tiles stay a readable half of that.
+            let f = background_frame(spec, None)?;
+            let k = 640.0 / f.width.max(f.height) as f64;
+            let size = |v: u32| ((v as f64 * k).round() as u32).max(2);
+            let (w, h) = (size(f.width), size(f.height));
+            resized(f, w, h)
+        }
+    };
+    let (tw, th, bar) = (background.width / 2, background.height / 2, 24);
+    let cols = (styles.len() as u32).clamp(1, 4);
+    let rows = (styles.len() as u32).div_ceil(cols);
     let mut sheet = Frame::new(tw * cols, (th + bar) * rows);
     for p in sheet.rgba.chunks_exact_mut(4) {
         p.copy_from_slice(&[24, 24, 24, 255]);
@@ -332,9 +357,8 @@ pub fn style_sheet(gpu: &ContextOptions, output: &str, force: bool) -> Result<St
     let result = (|| -> Result<()> {
         let mut renderer = crate::scene::renderer::ObjectRenderer::new(&ctx, &loaded.mesh)?;
         let height = loaded.mesh.bounds().max.z;
-        for (i, (name, _)) in BUILTIN.iter().enumerate() {
-            let style = Style::load(name)?;
-            let f = render_with(&ctx, &mut renderer, &style, &o, &background, height)?;
+        for (i, style) in styles.iter().enumerate() {
+            let f = render_with(&ctx, &mut renderer, style, &o, &background, height)?;
             let (x0, y0) = ((i as u32 % cols) * tw, (i as u32 / cols) * (th + bar));
             for y in 0..th {
                 for x in 0..tw {
@@ -349,7 +373,10 @@ pub fn style_sheet(gpu: &ContextOptions, output: &str, force: bool) -> Result<St
                     sheet.set_pixel(x0 + x, y0 + y, sum.map(|v| ((v + 2) / 4) as u8));
                 }
             }
-            crate::live::overlay::draw_text(&mut sheet, x0 + 6, y0 + th + 4, 2, name);
+            // As much of the name as the tile holds (16 pixels a letter).
+            let fits = ((tw.saturating_sub(12)) / 16) as usize;
+            let name: String = style.name.chars().take(fits).collect();
+            crate::live::overlay::draw_text(&mut sheet, x0 + 6, y0 + th + 4, 2, &name);
         }
         Ok(())
     })();

@@ -57,7 +57,7 @@ enum Command {
     /// List the bundled models.
     Models,
     /// List the built-in styles; with --sheet, render each on the demo frame
-    /// into one contact sheet to pick by eye.
+    /// (or your own picture) into one contact sheet to pick by eye.
     Styles(StylesOptions),
     /// List Vulkan devices and the features npr-ar uses.
     Devices,
@@ -71,6 +71,14 @@ struct StylesOptions {
     /// Write a contact sheet of every built-in style (PNG).
     #[arg(long)]
     sheet: Option<String>,
+    /// The sheet's picture instead of the demo frame: an image, or the first
+    /// frame of a sequence or Y4M, scaled to fit 640x640.
+    #[arg(long, value_name = "IMAGE", requires = "sheet")]
+    input: Option<String>,
+    /// List (and put on the sheet) these styles instead of the built-ins: a
+    /// built-in name or a style file; repeat for several.
+    #[arg(long, value_name = "STYLE")]
+    style: Vec<String>,
     /// Overwrite an existing sheet.
     #[arg(long)]
     force: bool,
@@ -175,7 +183,18 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Styles(o) => {
-            for (name, _) in style::BUILTIN {
+            // Sixteen rows of four: beyond that a sheet is no longer one
+            // picture to pick from (and its size grows without bound).
+            if o.sheet.is_some() && o.style.len() > 64 {
+                anyhow::bail!("{} styles named; a sheet holds at most 64", o.style.len());
+            }
+            let names: Vec<String> = if o.style.is_empty() {
+                style::BUILTIN.iter().map(|(n, _)| n.to_string()).collect()
+            } else {
+                o.style.clone()
+            };
+            let mut styles = Vec::new();
+            for name in &names {
                 let s = Style::load(name)?;
                 let steps = |v: &[style::Step]| {
                     if v.is_empty() {
@@ -186,17 +205,27 @@ fn run(cli: Cli) -> Result<()> {
                         .collect::<Vec<_>>()
                         .join(" ")
                 };
-                println!("{name:12} {}", s.description);
+                println!("{:12} {}", s.name, s.description);
                 println!(
                     "{:12} pre: {} | post: {}",
                     "",
                     steps(&s.pre),
                     steps(&s.post)
                 );
+                styles.push(s);
             }
             if let Some(sheet) = &o.sheet {
-                let dest = app::style_sheet(&gpu, sheet, o.force)?;
-                eprintln!("npr-ar: contact sheet of every built-in style -> {dest}");
+                let input = o.input.as_deref();
+                let dest = app::style_sheet(&gpu, sheet, o.force, input, &styles)?;
+                let what = if o.style.is_empty() {
+                    "every built-in style"
+                } else {
+                    "the styles named"
+                };
+                eprintln!(
+                    "npr-ar: contact sheet of {what} on {} -> {dest}",
+                    input.unwrap_or("the demo frame")
+                );
             }
             Ok(())
         }

@@ -845,6 +845,85 @@ fn template_markers_train_print_and_track() {
     );
 }
 
+/// `styles --sheet --input --style`: the styles named, in that order, on
+/// the user's picture scaled to fit 640x640: a style without steps shows
+/// the picture itself; a bad style file fails before anything is written.
+#[test]
+fn styles_contact_sheet_of_named_styles_on_a_picture() {
+    let d = tmp("sheet-input");
+    let (input, out, plain) = (
+        d.join("flat.png"),
+        d.join("sheet.png"),
+        d.join("plain.toml"),
+    );
+    let _ = std::fs::remove_file(&out);
+    // 400x300 of one colour: 640x480 once scaled, tiles of 320x240.
+    let colour = [40u8, 90, 200, 255];
+    image::RgbaImage::from_pixel(400, 300, image::Rgba(colour))
+        .save(&input)
+        .unwrap();
+    std::fs::write(&plain, "name = \"plain\"\ndescription = \"no steps\"\n").unwrap();
+    let (i, o, p) = (
+        input.to_str().unwrap(),
+        out.to_str().unwrap(),
+        plain.to_str().unwrap(),
+    );
+    let run = npr(
+        &[
+            "--validate",
+            "styles",
+            "--sheet",
+            o,
+            "--input",
+            i,
+            "--style",
+            p,
+            "--style",
+            "comic",
+        ],
+        None,
+    );
+    ok(&run);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    // Listed in the order given, the file by its style's name.
+    let listed: Vec<&str> = stdout.lines().filter(|l| !l.starts_with(' ')).collect();
+    assert!(listed.len() == 2 && listed[0].starts_with("plain") && listed[1].starts_with("comic"));
+    let sheet = image::open(&out).unwrap().to_rgba8();
+    assert_eq!(sheet.dimensions(), (2 * 320, 240 + 24));
+    // The top left of each tile is the wall, far from the object.
+    let corner = |x0: u32| -> Vec<[u8; 4]> {
+        (0..40)
+            .flat_map(|y| (x0..x0 + 40).map(move |x| (x, y)))
+            .map(|(x, y)| sheet.get_pixel(x, y).0)
+            .collect()
+    };
+    assert!(
+        corner(0).iter().all(|p| *p == colour),
+        "plain tile: {:?}",
+        corner(0)[0]
+    );
+    let comic = corner(320);
+    let moved = comic.iter().filter(|p| p[..3] != colour[..3]).count();
+    assert!(
+        moved > 1000,
+        "comic left the picture as it was ({:?})",
+        comic[0]
+    );
+    // A broken style file: its error, and no sheet.
+    std::fs::remove_file(&out).unwrap();
+    std::fs::write(&plain, "[[post]]\nfilter = \"nope\"\n").unwrap();
+    let bad = npr(&["styles", "--sheet", o, "--input", i, "--style", p], None);
+    fails_with(&bad, "plain.toml");
+    assert!(!out.exists());
+    // --input without a sheet says so.
+    let lone = npr(&["styles", "--input", i], None);
+    assert!(
+        lone.code == 2 && lone.stderr.contains("--sheet"),
+        "{}",
+        lone.stderr
+    );
+}
+
 /// `styles --sheet`: one tile per built-in style, each unlike the others,
 /// and an existing sheet is not overwritten without --force.
 #[test]
