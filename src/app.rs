@@ -141,7 +141,7 @@ pub struct RenderOptions {
     pub model_size: f32,
     #[arg(long, default_value = crate::style::DEFAULT_STYLE)]
     pub style: String,
-    /// Override the style's [object] shading.
+    /// Override the style's `[object]` shading.
     #[arg(long, value_enum)]
     pub shading: Option<crate::style::Shading>,
     /// Silhouette width in pixels (0 = none); overrides the style.

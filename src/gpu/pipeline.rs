@@ -75,7 +75,7 @@ pub struct GraphicsPipelineDesc<'a> {
     pub depth: Option<DepthTest>,
     pub dynamic_line_width: bool,
     pub color_format: vk::Format,
-    /// Specialization constants of the fragment stage: constant_id i = spec[i].
+    /// Specialization constants of the fragment stage: `constant_id` i = `spec[i]`.
     pub fragment_spec: &'a [u32],
 }
 

@@ -429,7 +429,7 @@ impl FrameSource for Prefetched {
     }
 }
 
-/// Opens an input (see [`open_file_input`]) and reads its first frame now:
+/// Opens an input (see `open_file_input`) and reads its first frame now:
 /// an input without frames, or with a first frame that cannot be decoded,
 /// is an error here.
 pub fn open_input(spec: &str, allow_gaps: bool) -> Result<Box<dyn FrameSource>, IoError> {

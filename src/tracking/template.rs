@@ -569,7 +569,7 @@ fn refine_quad(g: &GrayF, q: &[[f64; 2]; 4]) -> Option<[[f64; 2]; 4]> {
 }
 
 /// The inner half of a square (ARToolKit: 25% border each side) sampled as
-/// 16x16 RGB, row 0 along corners[0] -> corners[1].
+/// 16x16 RGB, row 0 along `corners[0]` -> `corners[1]`.
 pub fn sample_pattern(frame: &Frame, corners: &[[f64; 2]; 4]) -> Vec<f32> {
     let (w, h) = (frame.width as usize, frame.height as usize);
     // Bilinear, so a cell smaller than a few pixels is averaged over its
