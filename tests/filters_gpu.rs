@@ -4,7 +4,7 @@ mod common;
 
 use common::{diff, dump_failure, finish, reference, validating_context};
 use npr_ar::demo;
-use npr_ar::filters::{FilterChain, PathChoice};
+use npr_ar::filters::{ExecPath, FilterChain, PathChoice};
 use npr_ar::frame::Frame;
 use npr_ar::style::{Precision, Style};
 
@@ -472,5 +472,51 @@ fn rgba16f_canon_filters_stay_near_the_8bit_reference() {
             }
         }
     }
+    finish(ctx);
+}
+
+/// `--path auto` takes packed buffers on lavapipe, and the device bounds
+/// their size (128 MiB of storage there: a 35 Mpx photo does not fit). A
+/// frame beyond that moves the chain to images, with the same bytes; the
+/// explicit path says which to use instead.
+#[test]
+fn auto_path_moves_to_images_beyond_the_buffer_limits() {
+    // Storage buffers capped at 1 MiB: 640x480 (1.2 MB) is beyond, 320x240 not.
+    let ctx = npr_ar::gpu::Context::new(&npr_ar::gpu::ContextOptions {
+        validate: true,
+        storage_range_cap: Some(1 << 20),
+        ..Default::default()
+    })
+    .unwrap();
+    let s = steps(
+        "[[pre]]\nfilter = \"mean\"\niterations = 2\n[[pre]]\nfilter = \"sobel\"\n\
+         [[pre]]\nfilter = \"toon\"\n",
+    );
+    let (small, big) = (demo::scene(320, 240, 1.0, 2), scene());
+    let mut chain = FilterChain::from_steps(&ctx, &s, Precision::Rgba8, PathChoice::Auto).unwrap();
+    assert_eq!(chain.path(), ExecPath::ComputeBuffer);
+    for (input, path, same_as) in [
+        (&small, ExecPath::ComputeBuffer, PathChoice::ComputeBuffer),
+        (&big, ExecPath::ComputeImage, PathChoice::ComputeImage),
+        (&small, ExecPath::ComputeImage, PathChoice::ComputeImage),
+    ] {
+        let mut out = Frame::new(1, 1);
+        chain.run(&ctx, input, &mut out).unwrap();
+        let size = format!("{}x{}", input.width, input.height);
+        assert_eq!(chain.path(), path, "{size}");
+        assert!(
+            out == gpu_run(&ctx, &s, same_as, input),
+            "{size}: not {same_as:?}'s bytes"
+        );
+    }
+    drop(chain);
+    let mut explicit =
+        FilterChain::from_steps(&ctx, &s, Precision::Rgba8, PathChoice::ComputeBuffer).unwrap();
+    let e = explicit
+        .run(&ctx, &big, &mut Frame::new(1, 1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("use --path compute-image"), "{e}");
+    drop(explicit);
     finish(ctx);
 }

@@ -30,7 +30,8 @@ use crate::shaders;
 /// Which execution path to use; `Auto` picks per device.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PathChoice {
-    /// Per device: compute-buffer on CPU devices (lavapipe), compute-image on GPUs.
+    /// Per device: compute-buffer on CPU devices (lavapipe), compute-image on
+    /// GPUs, and compute-image for frames beyond the device's buffer limits.
     Auto,
     ComputeImage,
     ComputeBuffer,
@@ -193,6 +194,11 @@ pub struct FilterChain {
     /// The timestamps' names for the stage last recorded (made once, not
     /// per frame; a new plan drops them).
     labels: Option<StageLabels>,
+    /// The steps planned (kept for a change of path).
+    steps: Vec<Step>,
+    /// The path was chosen for the device (`PathChoice::Auto`): a frame too
+    /// large for its buffers moves the chain to compute-image.
+    auto: bool,
 }
 
 /// "{stage} upload", "{stage}: {filter}" per dispatch, "{stage} readback".
@@ -307,6 +313,8 @@ impl FilterChain {
             blocks: Vec::new(),
             marks: true,
             labels: None,
+            steps: Vec::new(),
+            auto: choice == PathChoice::Auto,
         };
         chain.plan(ctx, steps, Vec::new())?;
         Ok(chain)
@@ -353,6 +361,7 @@ impl FilterChain {
     ) -> Result<()> {
         let path = self.path;
         self.labels = None;
+        self.steps = steps.to_vec();
         let mut at = 0;
         while at < steps.len() {
             let step = &steps[at];
@@ -815,6 +824,22 @@ impl FilterChain {
                 return Ok(());
             }
         }
+        if self.path == ExecPath::ComputeBuffer && self.auto && !buffers_fit(ctx, width, height) {
+            // A photo of 35 Mpx is more than lavapipe's 128 MiB storage
+            // buffers hold: the same steps on images, from here on (what
+            // the old chain made is released once its frames are done).
+            let steps = std::mem::take(&mut self.steps);
+            let images =
+                FilterChain::from_steps(ctx, &steps, self.precision, PathChoice::ComputeImage)?;
+            let (marks, round_trip) = (self.marks, self.round_trip.take());
+            *self = FilterChain {
+                marks,
+                round_trip,
+                auto: true,
+                ..images
+            };
+            return self.prepare(ctx, slot, width, height);
+        }
         // A new size: the old targets are released once the frames still
         // running with them have finished.
         self.targets[slot] = None;
@@ -829,18 +854,11 @@ impl FilterChain {
             ExecPath::ComputeBuffer => width.div_ceil(BUFFER_BLOCK.0) * BUFFER_BLOCK.0,
             _ => width,
         };
-        if self.path == ExecPath::ComputeBuffer {
-            let info = ctx.info();
-            let padded =
-                stride as u64 * height.div_ceil(BUFFER_BLOCK.1) as u64 * BUFFER_BLOCK.1 as u64;
-            if padded > info.max_texel_buffer_elements as u64
-                || padded * 4 > info.max_storage_buffer_range as u64
-            {
-                return Err(FilterError::Unsupported(format!(
-                    "{width}x{height} exceeds the texel/storage buffer limits of {}; use --path compute-image",
-                    info.name
-                )));
-            }
+        if self.path == ExecPath::ComputeBuffer && !buffers_fit(ctx, width, height) {
+            return Err(FilterError::Unsupported(format!(
+                "{width}x{height} exceeds the texel/storage buffer limits of {}; use --path compute-image",
+                ctx.info().name
+            )));
         }
         let mut t = Targets {
             width,
@@ -995,6 +1013,17 @@ impl FilterChain {
         }
         b
     }
+}
+
+/// Whether the compute-buffer path's packed buffers for a `width`x`height`
+/// frame (rows padded to whole workgroups) are within the device's texel
+/// and storage buffer limits.
+fn buffers_fit(ctx: &Context, width: u32, height: u32) -> bool {
+    let info = ctx.info();
+    let stride = width.div_ceil(BUFFER_BLOCK.0) as u64 * BUFFER_BLOCK.0 as u64;
+    let padded = stride * height.div_ceil(BUFFER_BLOCK.1) as u64 * BUFFER_BLOCK.1 as u64;
+    padded <= info.max_texel_buffer_elements as u64
+        && padded * 4 <= info.max_storage_buffer_range as u64
 }
 
 /// A filter pipeline: (filter, fused pair, subpass, variant, radius, hands
