@@ -301,10 +301,9 @@ fn render_with(
     run_steps(ctx, &style.post, style.precision, o.path, &composite)
 }
 
-/// `npr-ar styles --sheet`: every built-in style on the demo frame with the
-/// teapot, as `render` draws it, at half size in a labelled grid.
-/// `npr-ar styles --sheet`: `styles` (each with its object) on `input` (the
-/// demo frame when None), in half-size tiles four to a row, each named.
+/// `npr-ar styles --sheet`: `styles` on `input` (the demo frame when None)
+/// with the teapot, as `render` draws it, in half-size tiles four to a row,
+/// each named.
 pub fn style_sheet(
     gpu: &ContextOptions,
     output: &str,
@@ -334,8 +333,8 @@ pub fn style_sheet(
     let background = match input {
         None => background_frame("demo", None)?,
         Some(spec) => {
-            // Any picture, scaled to fit 640x640 (as the demo frame's 640
-            // wide): the tiles stay a readable half of that.
+            // Any picture, scaled to fit 640x640 (the demo frame is 640
+            // wide), so that the tiles are as large as the demo's.
             let f = background_frame(spec, None)?;
             let k = 640.0 / f.width.max(f.height) as f64;
             let size = |v: u32| ((v as f64 * k).round() as u32).max(2);
