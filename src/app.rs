@@ -922,3 +922,79 @@ pub fn train_pattern(o: &TrainOptions) -> Result<String> {
     )?;
     Ok(output.to_string())
 }
+
+/// Options of `npr-ar page` (the command line parses straight into them).
+#[derive(Clone, Debug, clap::Args)]
+pub struct PageOptions {
+    /// The panels in reading order: images, or the first frame of a
+    /// sequence or Y4M (`live` screenshots, `stylize` frames); at most 64.
+    #[arg(required = true, num_args = 1..)]
+    pub panels: Vec<String>,
+    /// The page (PNG).
+    #[arg(short, long)]
+    pub output: String,
+    /// Panels per row (1..=8); a last row with fewer shares the width.
+    #[arg(long, default_value_t = 2)]
+    pub columns: u32,
+    /// Page width in pixels (300..=8000).
+    #[arg(long, default_value_t = 1200)]
+    pub width: u32,
+    /// A title line above the panels.
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Caption of the next panel (the first --caption is panel 1's; "" for none).
+    #[arg(long)]
+    pub caption: Vec<String>,
+    /// Overwrite an existing page.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `npr-ar page`: the panels laid out as a comic page.
+pub fn comic_page(o: &PageOptions) -> Result<String> {
+    if o.panels.len() > crate::page::MAX_PANELS {
+        bail!(
+            "{} panels; a page holds at most {}",
+            o.panels.len(),
+            crate::page::MAX_PANELS
+        );
+    }
+    if o.caption.len() > o.panels.len() {
+        bail!("{} captions for {} panels", o.caption.len(), o.panels.len());
+    }
+    if !(1..=8).contains(&o.columns) {
+        bail!("--columns must be 1..=8, not {}", o.columns);
+    }
+    if !(300..=8000).contains(&o.width) {
+        bail!("--width must be 300..=8000 pixels, not {}", o.width);
+    }
+    let png = std::path::Path::new(&o.output)
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        bail!("{}: a page is written as PNG (name it .png)", o.output);
+    }
+    // The output is checked (and an existing file refused) before any panel
+    // is read.
+    let one = io::DemoSource::new(1, o.width, o.width);
+    let mut sink = io::open_output(&o.output, &one, o.force)?;
+    let mut panels = Vec::new();
+    for p in &o.panels {
+        // No panel is wider than the page: a large photo is made smaller
+        // first, not kept at full size for every panel.
+        let f = background_frame(p, None)?;
+        let k = (o.width.min(2048) as f64 / f.width.max(f.height) as f64).min(1.0);
+        let size = |v: u32| ((v as f64 * k).round() as u32).max(1);
+        let (w, h) = (size(f.width), size(f.height));
+        panels.push(resized(f, w, h));
+    }
+    let layout = crate::page::Layout {
+        width: o.width,
+        columns: o.columns,
+        title: o.title.clone().unwrap_or_default(),
+        captions: o.caption.clone(),
+    };
+    let page = crate::page::compose(&panels, &layout).map_err(anyhow::Error::msg)?;
+    sink.write(&page)?;
+    Ok(sink.finish()?)
+}

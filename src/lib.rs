@@ -18,6 +18,7 @@ pub mod io;
 pub mod limits;
 pub mod live;
 pub mod outputs;
+pub mod page;
 pub mod priority;
 pub mod sandbox;
 pub mod scene;

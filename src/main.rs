@@ -56,6 +56,9 @@ enum Command {
     Live(Box<npr_ar::live::LiveOptions>),
     /// List the bundled models.
     Models,
+    /// Lay captures out as a comic page (the thesis' AR comic book): panels in
+    /// reading order with borders, gutters and caption boxes.
+    Page(app::PageOptions),
     /// List the built-in styles; with --sheet, render each on the demo frame
     /// (or your own picture) into one contact sheet to pick by eye.
     Styles(StylesOptions),
@@ -173,6 +176,14 @@ fn run(cli: Cli) -> Result<()> {
             command: MarkersCommand::Train(o),
         } => {
             eprintln!("npr-ar: trained {}", app::train_pattern(&o)?);
+            Ok(())
+        }
+        Command::Page(o) => {
+            eprintln!(
+                "npr-ar: comic page of {} panels -> {}",
+                o.panels.len(),
+                app::comic_page(&o)?
+            );
             Ok(())
         }
         Command::Models => {

@@ -845,6 +845,95 @@ fn template_markers_train_print_and_track() {
     );
 }
 
+/// `page`: captures as a comic page. Three flat panels two to a row on a
+/// 600-pixel page: margins 20, gutters 12, borders 3, cells 274x205 (the
+/// first panel's 4:3), the last row's one panel 560 wide, a portrait
+/// panel cropped to fill its cell, a caption box with ink in it.
+#[test]
+fn comic_page_of_three_panels() {
+    let d = tmp("page");
+    let out = d.join("page.png");
+    let _ = std::fs::remove_file(&out);
+    let mut panels = Vec::new();
+    for (name, w, h, c) in [
+        ("r", 400, 300, [200u8, 30, 30]),
+        ("g", 400, 300, [30, 180, 60]),
+        ("b", 200, 300, [40, 60, 210]),
+    ] {
+        let p = d.join(format!("{name}.png"));
+        image::RgbImage::from_pixel(w, h, image::Rgb(c))
+            .save(&p)
+            .unwrap();
+        panels.push((p.to_str().unwrap().to_string(), c));
+    }
+    let o = out.to_str().unwrap();
+    let mut args = vec!["page"];
+    args.extend(panels.iter().map(|(p, _)| p.as_str()));
+    args.extend(["-o", o, "--width", "600", "--caption", "Meanwhile..."]);
+    let run = npr(&args, None);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let page = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(page.dimensions(), (600, 20 + 205 + 12 + 205 + 20));
+    let near = |x: u32, y: u32, c: [u8; 3]| {
+        let p = page.get_pixel(x, y).0;
+        assert!(
+            (0..3).all(|k| p[k].abs_diff(c[k]) <= 1),
+            "({x}, {y}) is {p:?}, not {c:?}"
+        );
+    };
+    let (ink, paper) = ([0, 0, 0], [255, 255, 255]);
+    near(157, 150, panels[0].1);
+    near(443, 122, panels[1].1);
+    near(300, 339, panels[2].1);
+    near(570, 339, panels[2].1);
+    for (x, y) in [(21, 100), (292, 100), (21, 339), (578, 339), (300, 238)] {
+        near(x, y, ink);
+    }
+    for (x, y) in [(5, 5), (300, 100), (300, 230), (581, 339), (590, 450)] {
+        near(x, y, paper);
+    }
+    // The caption box in panel 1's corner: its colour, and letters in ink.
+    near(25, 25, [255, 244, 196]);
+    let inked = (29..220)
+        .flat_map(|x| (29..45).map(move |y| (x, y)))
+        .filter(|(x, y)| page.get_pixel(*x, *y).0 == [0, 0, 0])
+        .count();
+    assert!(inked > 100, "{inked} ink pixels in the caption");
+    // Refusals, each before anything is written.
+    let before = std::fs::read(&out).unwrap();
+    fails_with(&npr(&["page", &panels[0].0, "-o", o], None), "exists");
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    let other = d.join("other.png");
+    let o2 = other.to_str().unwrap();
+    fails_with(
+        &npr(&["page", "/nonexistent/x.png", "-o", o2], None),
+        "does not exist",
+    );
+    fails_with(&npr(&["page", &panels[0].0, "-o", "page.y4m"], None), "PNG");
+    fails_with(
+        &npr(
+            &[
+                "page",
+                &panels[0].0,
+                "-o",
+                o2,
+                "--caption",
+                "a",
+                "--caption",
+                "b",
+            ],
+            None,
+        ),
+        "2 captions for 1 panels",
+    );
+    let many = vec![panels[0].0.as_str(); 65];
+    let mut args = vec!["page"];
+    args.extend(many);
+    args.extend(["-o", o2]);
+    fails_with(&npr(&args, None), "at most 64");
+    assert!(!other.exists());
+}
+
 /// `styles --sheet --input --style`: the styles named, in that order, on
 /// the user's picture scaled to fit 640x640: a style without steps shows
 /// the picture itself; a bad style file fails before anything is written.

@@ -243,6 +243,11 @@ pub fn draw_box(frame: &mut Frame, lines: &[String], bottom: bool) {
 
 /// Draws one line of ASCII text in white at (`x`, `y`), glyphs scaled by `s`.
 pub fn draw_text(frame: &mut Frame, x: u32, y: u32, s: u32, text: &str) {
+    draw_text_in(frame, x, y, s, text, [255, 255, 255]);
+}
+
+/// [`draw_text`] in colour `rgb`.
+pub fn draw_text_in(frame: &mut Frame, x: u32, y: u32, s: u32, text: &str, rgb: [u8; 3]) {
     for (k, ch) in text.chars().enumerate() {
         let glyph = BASIC_LEGACY[if ch.is_ascii() {
             ch as usize
@@ -261,7 +266,7 @@ pub fn draw_text(frame: &mut Frame, x: u32, y: u32, s: u32, text: &str) {
                         let (px, py) = (gx + col * s + dx, y + row as u32 * s + dy);
                         if px < frame.width && py < frame.height {
                             let i = ((py * frame.width + px) * 4) as usize;
-                            frame.rgba[i..i + 3].copy_from_slice(&[255, 255, 255]);
+                            frame.rgba[i..i + 3].copy_from_slice(&rgb);
                         }
                     }
                 }

@@ -1,0 +1,198 @@
+//! The thesis' "AR comic book" as a page: captures (`live` screenshots,
+//! `stylize` frames) laid out as comic panels in reading order, with black
+//! borders, white gutters and caption boxes. CPU only.
+#![forbid(unsafe_code)]
+
+use crate::frame::Frame;
+use crate::live::overlay::draw_text_in;
+
+/// At most this many panels on a page (eight rows of eight).
+pub const MAX_PANELS: usize = 64;
+
+/// How a page is laid out; sizes in pixels.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    pub width: u32,
+    pub columns: u32,
+    /// A title line above the panels (empty: none).
+    pub title: String,
+    /// Panel i's caption box (missing or empty: none).
+    pub captions: Vec<String>,
+}
+
+/// Caption boxes: pale yellow, as printed comics have them.
+const CAPTION: [u8; 3] = [255, 244, 196];
+const INK: [u8; 3] = [0, 0, 0];
+/// Glyph scale of captions (16 pixels a letter) and of the title (32).
+const CAPTION_SCALE: u32 = 2;
+const TITLE_SCALE: u32 = 4;
+
+/// The page's margin, gutter and border widths for a page `width` wide.
+pub fn spacing(width: u32) -> (u32, u32, u32) {
+    (width / 30, width / 50, (width / 240).max(3))
+}
+
+/// The page: panels `columns` to a row, all as high as the first panel's
+/// shape gives the first row's cells; a last row with fewer panels shares
+/// the whole width. Each picture fills its cell, cropped at the centre.
+/// A page beyond `limits::MAX_SIDE` or `limits::MAX_PIXELS` is refused
+/// before it is allocated.
+pub fn compose(panels: &[Frame], layout: &Layout) -> Result<Frame, String> {
+    let w = layout.width;
+    let (margin, gutter, border) = spacing(w);
+    let cols = layout.columns.clamp(1, 8).min(panels.len().max(1) as u32);
+    let inner = w - 2 * margin;
+    let cell_w = |k: u32| (inner - (k - 1) * gutter) / k;
+    let first = panels.first().map_or((4, 3), |f| (f.width, f.height));
+    let cell_h = ((cell_w(cols) as u64 * first.1 as u64 / first.0 as u64) as u32)
+        .clamp(cell_w(cols) / 4, cell_w(cols) * 4)
+        .max(2 * border + 2);
+    let rows = (panels.len() as u32).div_ceil(cols);
+    let title_h = if layout.title.is_empty() {
+        0
+    } else {
+        8 * TITLE_SCALE + gutter
+    };
+    let h = 2 * margin as u64
+        + title_h as u64
+        + rows as u64 * cell_h as u64
+        + rows.saturating_sub(1) as u64 * gutter as u64;
+    if h > crate::limits::MAX_SIDE as u64 || h * w as u64 > crate::limits::MAX_PIXELS {
+        return Err(format!(
+            "the page would be {w}x{h} pixels, over the limit of {} on a side and {} in all; \
+             put more panels in a row or make --width smaller",
+            crate::limits::MAX_SIDE,
+            crate::limits::MAX_PIXELS
+        ));
+    }
+    let mut page = Frame::new(w, (h as u32).max(2 * margin + 1));
+    page.rgba.fill(255);
+    if !layout.title.is_empty() {
+        let fits = (inner / (8 * TITLE_SCALE)) as usize;
+        let title: String = layout.title.chars().take(fits).collect();
+        draw_text_in(&mut page, margin, margin, TITLE_SCALE, &title, INK);
+    }
+    for (i, panel) in panels.iter().enumerate() {
+        let (row, col) = (i as u32 / cols, i as u32 % cols);
+        let in_row = (panels.len() as u32 - row * cols).min(cols);
+        let cw = cell_w(in_row);
+        let (x0, y0) = (
+            margin + col * (cw + gutter),
+            margin + title_h + row * (cell_h + gutter),
+        );
+        fill(&mut page, x0, y0, cw, cell_h, INK);
+        let (pw, ph) = (cw - 2 * border, cell_h - 2 * border);
+        blit(&mut page, x0 + border, y0 + border, &cover(panel, pw, ph));
+        if let Some(text) = layout.captions.get(i).filter(|t| !t.is_empty()) {
+            caption(&mut page, x0 + border, y0 + border, pw, text);
+        }
+    }
+    Ok(page)
+}
+
+/// `f` scaled to cover `w`x`h` and cropped at the centre.
+fn cover(f: &Frame, w: u32, h: u32) -> Frame {
+    let k = (w as f64 / f.width as f64).max(h as f64 / f.height as f64);
+    let (sw, sh) = (
+        ((f.width as f64 * k).ceil() as u32).max(w),
+        ((f.height as f64 * k).ceil() as u32).max(h),
+    );
+    let img = image::RgbaImage::from_raw(f.width, f.height, f.rgba.clone()).expect("frame size");
+    let scaled = image::imageops::resize(&img, sw, sh, image::imageops::FilterType::Triangle);
+    let (cx, cy) = ((sw - w) / 2, (sh - h) / 2);
+    let cropped = image::imageops::crop_imm(&scaled, cx, cy, w, h).to_image();
+    Frame {
+        width: w,
+        height: h,
+        rgba: cropped.into_raw(),
+    }
+}
+
+fn fill(page: &mut Frame, x0: u32, y0: u32, w: u32, h: u32, rgb: [u8; 3]) {
+    for y in y0..(y0 + h).min(page.height) {
+        for x in x0..(x0 + w).min(page.width) {
+            page.set_pixel(x, y, [rgb[0], rgb[1], rgb[2], 255]);
+        }
+    }
+}
+
+fn blit(page: &mut Frame, x0: u32, y0: u32, f: &Frame) {
+    for y in 0..f.height {
+        for x in 0..f.width {
+            let p = f.pixel(x, y);
+            page.set_pixel(x0 + x, y0 + y, [p[0], p[1], p[2], 255]);
+        }
+    }
+}
+
+/// A caption box in the panel's top left corner: the text wrapped at
+/// spaces to the panel's width, at most four lines, outlined in ink.
+fn caption(page: &mut Frame, x0: u32, y0: u32, panel_w: u32, text: &str) {
+    let (pad, glyph) = (6, 8 * CAPTION_SCALE);
+    let per_line = ((panel_w.saturating_sub(2 * pad + 4)) / glyph).max(1) as usize;
+    let lines = wrap(text, per_line, 4);
+    let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32;
+    let (bw, bh) = (
+        longest * glyph + 2 * pad,
+        lines.len() as u32 * (glyph + 4) + 2 * pad,
+    );
+    fill(page, x0, y0, bw + 4, bh + 4, INK);
+    fill(page, x0, y0, bw + 2, bh + 2, CAPTION);
+    for (n, line) in lines.iter().enumerate() {
+        let y = y0 + pad + n as u32 * (glyph + 4);
+        draw_text_in(page, x0 + pad, y, CAPTION_SCALE, line, INK);
+    }
+}
+
+/// `text` in lines of at most `width` characters, broken at spaces where
+/// it can be, at most `max_lines` (the last one cut).
+pub fn wrap(text: &str, width: usize, max_lines: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in text.split_whitespace() {
+        let mut word: Vec<char> = word.chars().collect();
+        loop {
+            let used = line.chars().count();
+            let room = if used == 0 {
+                width
+            } else {
+                width.saturating_sub(used + 1)
+            };
+            if word.len() <= room {
+                if used > 0 {
+                    line.push(' ');
+                }
+                line.extend(word.iter());
+                break;
+            }
+            if used == 0 {
+                // A word longer than a line: cut it.
+                line.extend(word.drain(..width));
+            }
+            lines.push(std::mem::take(&mut line));
+            if lines.len() == max_lines {
+                return lines;
+            }
+        }
+    }
+    if !line.is_empty() && lines.len() < max_lines {
+        lines.push(line);
+    }
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wrap;
+
+    #[test]
+    fn captions_wrap_at_spaces_and_cut_long_words() {
+        assert_eq!(
+            wrap("meanwhile, at the lab", 10, 4),
+            ["meanwhile,", "at the lab"]
+        );
+        assert_eq!(wrap("abcdefghijkl", 5, 4), ["abcde", "fghij", "kl"]);
+        assert_eq!(wrap("a b c d e f", 1, 3), ["a", "b", "c"]);
+        assert!(wrap("   ", 5, 4).is_empty());
+    }
+}
