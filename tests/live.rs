@@ -454,6 +454,122 @@ fn headless_live_runs_the_frame_loop_without_a_display() {
     );
 }
 
+/// `n`, the comic book: a panel once the self-timer has run (a second n
+/// meanwhile changes nothing), saved as a screenshot; with the page's last
+/// panel the page, in `npr-ar page`'s layout; at exit a page of the panels
+/// left.
+#[test]
+fn comic_panels_after_the_self_timer_make_pages() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("live-comic");
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |name: &str, extra: &[&str]| -> (Out, PathBuf) {
+        let d = dir.join(name);
+        let mut args = vec![
+            "--validate",
+            "live",
+            "--headless",
+            "--source",
+            "demo",
+            "--style",
+            "thesis",
+        ];
+        args.extend_from_slice(extra);
+        args.extend(["--screenshots", d.to_str().unwrap()]);
+        let o = npr(None, &args);
+        assert_clean(&o);
+        (o, d)
+    };
+    let (o, d) = run(
+        "timer",
+        &[
+            "--frames",
+            "40",
+            "--keys-at",
+            "3:n,4:n,20:n",
+            "--comic-timer",
+            "0.3",
+            "--comic-panels",
+            "2",
+        ],
+    );
+    let panels: Vec<u64> = o
+        .stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("npr-ar: comic panel "))
+        .map(|l| {
+            l.split("(frame ")
+                .nth(1)
+                .unwrap()
+                .split(')')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(panels.len(), 2, "{}", o.stderr);
+    // 0.3 s after the key at frame 3: several frames at the camera's 30 fps.
+    assert!(panels[0] > 5 && panels[1] > 22, "{panels:?}");
+    let page = image::open(d.join("npr-ar-page-0001.png"))
+        .unwrap()
+        .to_rgb8();
+    // Two 640x480 panels in a row of a 1200-pixel page: margins 40,
+    // gutter 24, cells 548x411 with 5-pixel borders.
+    assert_eq!(page.dimensions(), (1200, 40 + 411 + 40));
+    let first = image::open(d.join("npr-ar-0001.png")).unwrap().to_rgb8();
+    let mean = |img: &image::RgbImage, x0: u32, y0: u32, w: u32, h: u32| -> [f64; 3] {
+        let mut s = [0.0; 3];
+        for y in y0..y0 + h {
+            for x in x0..x0 + w {
+                for (acc, v) in s.iter_mut().zip(img.get_pixel(x, y).0) {
+                    *acc += v as f64;
+                }
+            }
+        }
+        s.map(|v| v / (w * h) as f64)
+    };
+    let (a, b) = (mean(&page, 45, 45, 538, 401), mean(&first, 0, 0, 640, 480));
+    assert!(
+        (0..3).all(|k| (a[k] - b[k]).abs() < 3.0),
+        "cell {a:?} against panel {b:?}"
+    );
+    assert!(
+        page.get_pixel(42, 200).0 == [0, 0, 0] && page.get_pixel(600, 200).0 == [255, 255, 255]
+    );
+    // At once, one panel, then the end of the run: a page of one.
+    let (o, d) = run(
+        "exit",
+        &["--frames", "12", "--keys-at", "5:n", "--comic-timer", "0"],
+    );
+    assert!(
+        o.stderr.contains("comic panel 1 of 4 (frame 5)"),
+        "{}",
+        o.stderr
+    );
+    let page = image::open(d.join("npr-ar-page-0001.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(page.dimensions(), (1200, 40 + 840 + 40));
+    let bad = npr(
+        None,
+        &[
+            "live",
+            "--headless",
+            "--source",
+            "demo",
+            "--frames",
+            "2",
+            "--comic-timer",
+            "100",
+        ],
+    );
+    assert!(
+        bad.code != 0 && bad.stderr.contains("--comic-timer"),
+        "{}",
+        bad.stderr
+    );
+}
+
 /// After its warm-up the render thread allocates nothing per frame: in a
 /// window with the most passes (`comic`: temporal history, 11 dispatches)
 /// with the timing overlay and the parameter panel open (what a profiling

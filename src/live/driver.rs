@@ -35,6 +35,8 @@ pub(super) enum Shot {
     At(Box<ScreenshotInfo>),
     /// F12 / Print.
     Key,
+    /// n: a comic panel (of this frame).
+    Comic(u64),
 }
 
 #[derive(Default)]
@@ -292,6 +294,10 @@ impl App<'_> {
         }
         if std::mem::take(&mut self.want_shot) {
             shots.push(Shot::Key);
+        }
+        if self.comic_due.is_some_and(|t| Instant::now() >= t) {
+            self.comic_due = None;
+            shots.push(Shot::Comic(self.frames));
         }
         // The frame's objects, in a vector kept from the last frame.
         let mut draw = std::mem::take(&mut self.draw);
@@ -630,6 +636,7 @@ impl App<'_> {
                         Ok(p) => eprintln!("npr-ar: screenshot {p}"),
                         Err(e) => eprintln!("npr-ar: screenshot failed: {e:#}"),
                     },
+                    Shot::Comic(n) => self.comic_panel(&frame, n),
                 }
             }
         }

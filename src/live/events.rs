@@ -46,6 +46,13 @@ impl App<'_> {
             // The next frame's pixels are copied out and saved when its
             // slot comes round (no stall).
             Action::Screenshot => self.want_shot = true,
+            // A second n while the timer runs changes nothing.
+            Action::ComicPanel => {
+                if self.comic_due.is_none() {
+                    let wait = std::time::Duration::from_secs_f64(self.o.comic_timer);
+                    self.comic_due = Some(Instant::now() + wait);
+                }
+            }
             Action::Light(da, de) => {
                 self.light.0 += da;
                 self.light.1 = (self.light.1 + de).clamp(-85.0, 85.0);

@@ -18,6 +18,8 @@ pub enum Action {
     Finish,
     /// `r`: start/end (or pause/resume) the recording.
     Record,
+    /// `n`: a comic panel after the self-timer (`--comic-timer`).
+    ComicPanel,
     /// The live parameter panel.
     Tune(super::tune::Tune),
     /// Light azimuth / elevation change, degrees.
@@ -72,6 +74,7 @@ pub fn action_for(key: &Key) -> Option<Action> {
             "?" => Action::ToggleHelp,
             "q" => Action::Quit,
             "r" => Action::Record,
+            "n" => Action::ComicPanel,
             "p" => Action::Tune(Tune::Toggle),
             "[" => Action::Tune(Tune::Step(-1)),
             "]" => Action::Tune(Tune::Step(1)),
@@ -112,6 +115,7 @@ pub const HELP: &[&str] = &[
     "arrows  rotate the light   mouse drag  rotate the object",
     "p  parameters: [ ] step  , . parameter  - = change  w save style",
     "r  record (Y4M; --record: pause)   F12 / Print  screenshot",
+    "n  comic panel after the self-timer (a page every --comic-panels)",
     "Esc / q  quit",
     "calibrate --live: Space  take a view   Enter  calibrate",
 ];

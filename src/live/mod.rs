@@ -103,9 +103,18 @@ pub struct LiveOptions {
     /// Save frame N (1-based) as a PNG: --screenshot-at N FILE.
     #[arg(long, num_args = 2, value_names = ["N", "FILE"], value_parser = screenshot_arg)]
     pub screenshot_at: Option<Vec<ScreenshotArg>>,
-    /// Folder for screenshots taken with F12 / Print.
+    /// Folder for screenshots taken with F12 / Print, and for the comic
+    /// book's panels and pages (n).
     #[arg(long, default_value = "screenshots")]
     pub screenshots: String,
+    /// Seconds from n to the comic panel's capture (a self-timer, so that
+    /// the one pressing it can step into the picture; 0: at once).
+    #[arg(long, default_value_t = 3.0)]
+    pub comic_timer: f64,
+    /// Panels a comic page holds: when the last is taken the page is
+    /// written beside them (a page of fewer at exit).
+    #[arg(long, default_value_t = 4)]
+    pub comic_panels: usize,
     /// Write a Chrome trace (JSON, opens in Perfetto) of CPU and GPU spans.
     #[arg(long)]
     pub trace: Option<String>,
@@ -253,6 +262,8 @@ impl LiveOptions {
             frames: None,
             screenshot_at: None,
             screenshots: "screenshots".into(),
+            comic_timer: 3.0,
+            comic_panels: 4,
             trace: None,
             summary_json: None,
             outputs: Vec::new(),
@@ -490,6 +501,10 @@ struct App<'o> {
     last_gpu: Vec<(crate::gpu::Label, f64)>,
     last_tracking_ms: f64,
     screenshot: Option<ScreenshotInfo>,
+    /// The comic book (n): when the self-timer's panel is due, and the
+    /// panels of the page under way.
+    comic_due: Option<Instant>,
+    comic: Vec<Frame>,
     /// `--screenshot-at` (frame, file).
     shot_at: Option<(u64, String)>,
     outputs: Outputs,
@@ -566,6 +581,12 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
     }
     if !(1..=240).contains(&o.camera_fps) {
         bail!("--camera-fps must be 1..240, got {}", o.camera_fps);
+    }
+    if !(0.0..=60.0).contains(&o.comic_timer) {
+        bail!("--comic-timer must be 0..60 seconds, got {}", o.comic_timer);
+    }
+    if !(1..=16).contains(&o.comic_panels) {
+        bail!("--comic-panels must be 1..16, got {}", o.comic_panels);
     }
     if !(o.model_size > 0.0 && o.model_size <= 100.0) {
         bail!("--model-size must be in (0, 100] marker sides");
@@ -746,6 +767,8 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         frames: 0,
         gpu,
         want_shot: false,
+        comic_due: None,
+        comic: Vec::new(),
         last_status: CaptureStatus::Starting,
         last_lost_present: Instant::now(),
         timing: Timing::new(o.trace.is_some()),
@@ -948,6 +971,58 @@ impl App<'_> {
                 Err(crate::io::IoError::Exists(_)) => continue,
                 Err(e) => return Err(e.into()),
             }
+        }
+    }
+
+    /// A comic panel read back: saved as a screenshot, kept for the page;
+    /// with the page's last panel, the page.
+    fn comic_panel(&mut self, pic: &Frame, frame: u64) {
+        match self.save_screenshot(pic) {
+            Ok(p) => eprintln!(
+                "npr-ar: comic panel {} of {} (frame {frame}): {p}",
+                self.comic.len() + 1,
+                self.o.comic_panels
+            ),
+            Err(e) => eprintln!("npr-ar: comic panel not saved: {e:#}"),
+        }
+        self.comic.push(pic.clone());
+        if self.comic.len() >= self.o.comic_panels {
+            self.comic_page();
+        }
+    }
+
+    /// The panels so far as a page (`npr-ar page`'s layout), next free
+    /// `screenshots/npr-ar-page-NNNN.png`; never overwrites.
+    fn comic_page(&mut self) {
+        let panels = std::mem::take(&mut self.comic);
+        if panels.is_empty() {
+            return;
+        }
+        let layout = crate::page::Layout {
+            width: 1200,
+            columns: 2,
+            title: String::new(),
+            captions: Vec::new(),
+        };
+        let saved = (|| -> Result<String> {
+            let page = crate::page::compose(&panels, &layout).map_err(anyhow::Error::msg)?;
+            let png = crate::io::encode_png(page.width, page.height, &page.rgba, None)?;
+            for n in 1.. {
+                let path = format!("{}/npr-ar-page-{n:04}.png", self.o.screenshots);
+                if std::path::Path::new(&path).exists() {
+                    continue;
+                }
+                match crate::io::write_new(&path, &png, false) {
+                    Ok(()) => return Ok(path),
+                    Err(crate::io::IoError::Exists(_)) => continue,
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            unreachable!("an unbounded range")
+        })();
+        match saved {
+            Ok(p) => eprintln!("npr-ar: comic page ({} panels): {p}", panels.len()),
+            Err(e) => eprintln!("npr-ar: comic page not saved: {e:#}"),
         }
     }
 

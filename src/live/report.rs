@@ -57,6 +57,8 @@ impl App<'_> {
             (None, None) => self.collect_all(),
             _ => Ok(()),
         };
+        // A page under way is written as it stands.
+        self.comic_page();
         let _ = self.ctx.wait_idle();
         let rebuilds = self.presenter.as_ref().map_or(0, |p| p.rebuilds());
         // The presenter goes before its window.
@@ -325,6 +327,16 @@ impl App<'_> {
             }
         }
         self.streams.lines_into(&mut bottom);
+        if let Some(due) = self.comic_due {
+            let left = due.saturating_duration_since(std::time::Instant::now());
+            let _ = write!(
+                bottom.line(),
+                "comic panel {} of {} in {:.0} s",
+                self.comic.len() + 1,
+                self.o.comic_panels,
+                left.as_secs_f64().ceil()
+            );
+        }
         if let Some(e) = &self.reload_error {
             bottom.push(&crate::limits::clip(e, 150));
             bottom.push("(the last good style keeps running; save a fix to reload)");
