@@ -348,6 +348,25 @@ fn open_source(o: &LiveOptions) -> Result<(Box<dyn LiveSource>, Option<Intrinsic
     })
 }
 
+/// Writes `bytes` to the next free `{dir}/{prefix}NNNN.png` after number
+/// `*n` (left at the one used); never overwrites (written aside and linked
+/// into place, as every output).
+fn write_numbered(dir: &str, prefix: &str, n: &mut u32, bytes: &[u8]) -> Result<String> {
+    loop {
+        *n += 1;
+        let path = format!("{dir}/{prefix}{:04}.png", *n);
+        if std::path::Path::new(&path).exists() {
+            continue;
+        }
+        match crate::io::write_new(&path, bytes, false) {
+            Ok(()) => return Ok(path),
+            // Taken meanwhile (another run): the next number.
+            Err(crate::io::IoError::Exists(_)) => continue,
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
 /// One object of the scene: what it stands on, where and how it is drawn,
 /// and its pose while held.
 struct Entry {
@@ -519,6 +538,8 @@ struct App<'o> {
     /// When the style file was saved, until its chain has run.
     reloaded: Option<std::time::SystemTime>,
     shots: u32,
+    /// The last comic page's number.
+    pages: u32,
     window_size: (u32, u32),
     storm_ticks: u64,
     /// The frame the style storm last switched at.
@@ -792,6 +813,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         reload_error: None,
         reloaded: None,
         shots: 0,
+        pages: 0,
         window_size: o.camera_size,
         storm_ticks: 0,
         storm_styled: 0,
@@ -955,23 +977,10 @@ impl App<'_> {
         bail!("no free name to save the style under")
     }
 
-    /// Next free `screenshots/npr-ar-NNNN.png`; never overwrites (written
-    /// aside and linked into place, as every output).
+    /// Next free `screenshots/npr-ar-NNNN.png`.
     fn save_screenshot(&mut self, pic: &Frame) -> Result<String> {
         let png = crate::io::encode_png(pic.width, pic.height, &pic.rgba, None)?;
-        loop {
-            self.shots += 1;
-            let path = format!("{}/npr-ar-{:04}.png", self.o.screenshots, self.shots);
-            if std::path::Path::new(&path).exists() {
-                continue;
-            }
-            match crate::io::write_new(&path, &png, false) {
-                Ok(()) => return Ok(path),
-                // Taken meanwhile (another run): the next number.
-                Err(crate::io::IoError::Exists(_)) => continue,
-                Err(e) => return Err(e.into()),
-            }
-        }
+        write_numbered(&self.o.screenshots, "npr-ar-", &mut self.shots, &png)
     }
 
     /// A comic panel read back: saved as a screenshot, kept for the page;
@@ -1007,18 +1016,7 @@ impl App<'_> {
         let saved = (|| -> Result<String> {
             let page = crate::page::compose(&panels, &layout).map_err(anyhow::Error::msg)?;
             let png = crate::io::encode_png(page.width, page.height, &page.rgba, None)?;
-            for n in 1.. {
-                let path = format!("{}/npr-ar-page-{n:04}.png", self.o.screenshots);
-                if std::path::Path::new(&path).exists() {
-                    continue;
-                }
-                match crate::io::write_new(&path, &png, false) {
-                    Ok(()) => return Ok(path),
-                    Err(crate::io::IoError::Exists(_)) => continue,
-                    Err(e) => return Err(e.into()),
-                }
-            }
-            unreachable!("an unbounded range")
+            write_numbered(&self.o.screenshots, "npr-ar-page-", &mut self.pages, &png)
         })();
         match saved {
             Ok(p) => eprintln!("npr-ar: comic page ({} panels): {p}", panels.len()),
