@@ -945,6 +945,10 @@ pub struct PageOptions {
     /// Caption of the next panel (the first --caption is panel 1's; "" for none).
     #[arg(long)]
     pub caption: Vec<String>,
+    /// A speech bubble: PANEL:X,Y:TEXT, its tail pointing at X,Y (fractions
+    /// of the panel: 0,0 top left) of panel PANEL (from 1); repeatable.
+    #[arg(long, value_name = "PANEL:X,Y:TEXT")]
+    pub bubble: Vec<String>,
     /// Overwrite an existing page.
     #[arg(long)]
     pub force: bool,
@@ -965,6 +969,19 @@ pub fn comic_page(o: &PageOptions) -> Result<String> {
     if !(1..=8).contains(&o.columns) {
         bail!("--columns must be 1..=8, not {}", o.columns);
     }
+    if o.bubble.len() > 4 * o.panels.len() {
+        bail!(
+            "{} bubbles for {} panels; at most 4 a panel",
+            o.bubble.len(),
+            o.panels.len()
+        );
+    }
+    let bubbles = o
+        .bubble
+        .iter()
+        .map(|b| crate::page::Bubble::parse(b, o.panels.len()))
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(anyhow::Error::msg)?;
     if !(300..=8000).contains(&o.width) {
         bail!("--width must be 300..=8000 pixels, not {}", o.width);
     }
@@ -993,6 +1010,7 @@ pub fn comic_page(o: &PageOptions) -> Result<String> {
         columns: o.columns,
         title: o.title.clone().unwrap_or_default(),
         captions: o.caption.clone(),
+        bubbles,
     };
     let page = crate::page::compose(&panels, &layout).map_err(anyhow::Error::msg)?;
     sink.write(&page)?;

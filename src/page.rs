@@ -18,6 +18,55 @@ pub struct Layout {
     pub title: String,
     /// Panel i's caption box (missing or empty: none).
     pub captions: Vec<String>,
+    pub bubbles: Vec<Bubble>,
+}
+
+/// A speech bubble: its text, and the point its tail points at (the
+/// speaker), as fractions of the panel's width and height.
+#[derive(Clone, Debug)]
+pub struct Bubble {
+    /// 0-based panel.
+    pub panel: usize,
+    pub at: (f32, f32),
+    pub text: String,
+}
+
+impl Bubble {
+    /// `PANEL:X,Y:TEXT` (PANEL from 1; X and Y from 0 to 1).
+    pub fn parse(s: &str, panels: usize) -> Result<Bubble, String> {
+        let bad = |why: &str| {
+            format!("--bubble {s:?}: {why} (expected PANEL:X,Y:TEXT, e.g. 2:0.5,0.6:Hello!)")
+        };
+        let mut parts = s.splitn(3, ':');
+        let (Some(p), Some(xy), Some(text)) = (parts.next(), parts.next(), parts.next()) else {
+            return Err(bad("three parts"));
+        };
+        let panel: usize = p
+            .trim()
+            .parse()
+            .map_err(|_| bad("the panel is a number from 1"))?;
+        if panel == 0 || panel > panels {
+            return Err(bad(&format!("panel {panel} of {panels}")));
+        }
+        let v: Vec<f32> = xy
+            .split(',')
+            .filter_map(|v| v.trim().parse().ok())
+            .collect();
+        let [x, y] = v[..] else {
+            return Err(bad("X,Y are two numbers"));
+        };
+        if !(0.0..=1.0).contains(&x) || !(0.0..=1.0).contains(&y) {
+            return Err(bad("X and Y are fractions of the panel, 0 to 1"));
+        }
+        if text.trim().is_empty() {
+            return Err(bad("no text"));
+        }
+        Ok(Bubble {
+            panel: panel - 1,
+            at: (x, y),
+            text: text.to_string(),
+        })
+    }
 }
 
 /// Caption boxes: pale yellow, as printed comics have them.
@@ -86,6 +135,9 @@ pub fn compose(panels: &[Frame], layout: &Layout) -> Result<Frame, String> {
         if let Some(text) = layout.captions.get(i).filter(|t| !t.is_empty()) {
             caption(&mut page, x0 + border, y0 + border, pw, text);
         }
+        for b in layout.bubbles.iter().filter(|b| b.panel == i) {
+            bubble(&mut page, (x0 + border, y0 + border, pw, ph), b);
+        }
     }
     Ok(page)
 }
@@ -141,6 +193,69 @@ fn caption(page: &mut Frame, x0: u32, y0: u32, panel_w: u32, text: &str) {
     for (n, line) in lines.iter().enumerate() {
         let y = y0 + pad + n as u32 * (glyph + 4);
         draw_text_in(page, x0 + pad, y, CAPTION_SCALE, line, INK);
+    }
+}
+
+/// A white speech bubble outlined in ink, above the point it points at
+/// (below where there is no room above), inside the panel `(x, y, w, h)`.
+fn bubble(page: &mut Frame, (x0, y0, pw, ph): (u32, u32, u32, u32), b: &Bubble) {
+    let glyph = 8 * CAPTION_SCALE;
+    let per_line = ((pw as f32 * 0.6) as u32 / glyph).clamp(1, 18) as usize;
+    let lines = wrap(&b.text, per_line, 4);
+    let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(1) as f32;
+    let (hw, hh) = (
+        longest * glyph as f32 / 2.0,
+        lines.len() as f32 * (glyph + 4) as f32 / 2.0,
+    );
+    // The ellipse round the text's box, and the outline's width.
+    let (a, e, t) = (hw * 1.42 + 6.0, hh * 1.42 + 6.0, 3.0);
+    let (pwf, phf) = (pw as f32, ph as f32);
+    let (px, py) = (b.at.0 * pwf, b.at.1 * phf);
+    let tail = (phf / 8.0).max(16.0);
+    let cx = px.clamp(a + t + 1.0, (pwf - a - t - 1.0).max(a + t + 1.0));
+    let above = py - e - tail;
+    let cy = if above - e - t >= 1.0 {
+        above
+    } else {
+        py + e + tail
+    };
+    let cy = cy.clamp(e + t + 1.0, (phf - e - t - 1.0).max(e + t + 1.0));
+    let base = (a * 0.28).max(6.0);
+    let region = |page: &mut Frame, inside: &dyn Fn(f32, f32) -> bool, rgb: [u8; 3]| {
+        for y in 0..ph {
+            for x in 0..pw {
+                if inside(x as f32 + 0.5, y as f32 + 0.5) {
+                    page.set_pixel(x0 + x, y0 + y, [rgb[0], rgb[1], rgb[2], 255]);
+                }
+            }
+        }
+    };
+    let ellipse = |grow: f32| {
+        move |x: f32, y: f32| {
+            let (u, v) = ((x - cx) / (a + grow), (y - cy) / (e + grow));
+            u * u + v * v <= 1.0
+        }
+    };
+    // The tail: from the ellipse's middle to the point, its tip kept in ink.
+    let triangle = |inset: f32| {
+        let tip = (px, py + if py > cy { -inset * 2.0 } else { inset * 2.0 });
+        let (l, r) = ((cx - base + inset, cy), (cx + base - inset, cy));
+        move |x: f32, y: f32| {
+            let side =
+                |p: (f32, f32), q: (f32, f32)| (q.0 - p.0) * (y - p.1) - (q.1 - p.1) * (x - p.0);
+            let (d1, d2, d3) = (side(l, r), side(r, tip), side(tip, l));
+            (d1 >= 0.0 && d2 >= 0.0 && d3 >= 0.0) || (d1 <= 0.0 && d2 <= 0.0 && d3 <= 0.0)
+        }
+    };
+    region(page, &triangle(-t), INK);
+    region(page, &ellipse(t), INK);
+    region(page, &ellipse(0.0), [255, 255, 255]);
+    region(page, &triangle(t * 0.5), [255, 255, 255]);
+    for (n, line) in lines.iter().enumerate() {
+        let w = line.chars().count() as f32 * glyph as f32;
+        let x = (cx - w / 2.0).max(0.0) as u32;
+        let y = (cy - hh + n as f32 * (glyph + 4) as f32 + 2.0).max(0.0) as u32;
+        draw_text_in(page, x0 + x, y0 + y, CAPTION_SCALE, line, INK);
     }
 }
 

@@ -869,7 +869,16 @@ fn comic_page_of_three_panels() {
     let o = out.to_str().unwrap();
     let mut args = vec!["page"];
     args.extend(panels.iter().map(|(p, _)| p.as_str()));
-    args.extend(["-o", o, "--width", "600", "--caption", "Meanwhile..."]);
+    args.extend([
+        "-o",
+        o,
+        "--width",
+        "600",
+        "--caption",
+        "Meanwhile...",
+        "--bubble",
+        "3:0.5,0.8:Hi!",
+    ]);
     let run = npr(&args, None);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let page = image::open(&out).unwrap().to_rgb8();
@@ -884,7 +893,7 @@ fn comic_page_of_three_panels() {
     let (ink, paper) = ([0, 0, 0], [255, 255, 255]);
     near(157, 150, panels[0].1);
     near(443, 122, panels[1].1);
-    near(300, 339, panels[2].1);
+    near(100, 339, panels[2].1);
     near(570, 339, panels[2].1);
     for (x, y) in [(21, 100), (292, 100), (21, 339), (578, 339), (300, 238)] {
         near(x, y, ink);
@@ -899,6 +908,22 @@ fn comic_page_of_three_panels() {
         .filter(|(x, y)| page.get_pixel(*x, *y).0 == [0, 0, 0])
         .count();
     assert!(inked > 100, "{inked} ink pixels in the caption");
+    // Panel 3's bubble (interior 23..577 x 240..436): pointing at (300,
+    // 397), centred 2 * 20.2 + 24.5 px above it: white inside, an ink
+    // outline above, ink letters, an ink tip at the point.
+    let ink_near = |x0: u32, y0: u32, r: u32| {
+        (x0 - r..=x0 + r)
+            .flat_map(|x| (y0 - r..=y0 + r).map(move |y| (x, y)))
+            .any(|(x, y)| page.get_pixel(x, y).0 == [0, 0, 0])
+    };
+    near(265, 353, paper);
+    near(300, 331, ink);
+    let letters = (276..324)
+        .flat_map(|x| (345..361).map(move |y| (x, y)))
+        .filter(|(x, y)| page.get_pixel(*x, *y).0 == [0, 0, 0])
+        .count();
+    assert!(letters > 20, "{letters} ink pixels of the bubble's text");
+    assert!(ink_near(300, 399, 2), "no tail at the point");
     // Refusals, each before anything is written.
     let before = std::fs::read(&out).unwrap();
     fails_with(&npr(&["page", &panels[0].0, "-o", o], None), "exists");
@@ -925,6 +950,13 @@ fn comic_page_of_three_panels() {
             None,
         ),
         "2 captions for 1 panels",
+    );
+    fails_with(
+        &npr(
+            &["page", &panels[0].0, "-o", o2, "--bubble", "2:0.5,0.5:hi"],
+            None,
+        ),
+        "panel 2 of 1",
     );
     let many = vec![panels[0].0.as_str(); 65];
     let mut args = vec!["page"];

@@ -1012,6 +1012,7 @@ impl App<'_> {
             columns: 2,
             title: String::new(),
             captions: Vec::new(),
+            bubbles: Vec::new(),
         };
         let saved = (|| -> Result<String> {
             let page = crate::page::compose(&panels, &layout).map_err(anyhow::Error::msg)?;
