@@ -221,9 +221,16 @@ fn bubble(page: &mut Frame, (x0, y0, pw, ph): (u32, u32, u32, u32), b: &Bubble) 
     };
     let cy = cy.clamp(e + t + 1.0, (phf - e - t - 1.0).max(e + t + 1.0));
     let base = (a * 0.28).max(6.0);
-    let region = |page: &mut Frame, inside: &dyn Fn(f32, f32) -> bool, rgb: [u8; 3]| {
-        for y in 0..ph {
-            for x in 0..pw {
+    // The pixels of the panel within `(x0, y0, x1, y1)` that `inside` holds.
+    let region = |page: &mut Frame,
+                  (bx0, by0, bx1, by1): (f32, f32, f32, f32),
+                  inside: &dyn Fn(f32, f32) -> bool,
+                  rgb: [u8; 3]| {
+        let span = |lo: f32, hi: f32, n: u32| {
+            (lo.max(0.0) as u32).min(n)..(hi.max(0.0).ceil() as u32).min(n)
+        };
+        for y in span(by0, by1, ph) {
+            for x in span(bx0, bx1, pw) {
                 if inside(x as f32 + 0.5, y as f32 + 0.5) {
                     page.set_pixel(x0 + x, y0 + y, [rgb[0], rgb[1], rgb[2], 255]);
                 }
@@ -247,10 +254,14 @@ fn bubble(page: &mut Frame, (x0, y0, pw, ph): (u32, u32, u32, u32), b: &Bubble) 
             (d1 >= 0.0 && d2 >= 0.0 && d3 >= 0.0) || (d1 <= 0.0 && d2 <= 0.0 && d3 <= 0.0)
         }
     };
-    region(page, &triangle(-t), INK);
-    region(page, &ellipse(t), INK);
-    region(page, &ellipse(0.0), [255, 255, 255]);
-    region(page, &triangle(t * 0.5), [255, 255, 255]);
+    // Bounds of the ellipse and of the tail, with room for the outline.
+    let oval = (cx - a - t, cy - e - t, cx + a + t, cy + e + t);
+    let (ty0, ty1) = (cy.min(py) - 3.0 * t, cy.max(py) + 3.0 * t);
+    let spike = (cx.min(px) - base - t, ty0, cx.max(px) + base + t, ty1);
+    region(page, spike, &triangle(-t), INK);
+    region(page, oval, &ellipse(t), INK);
+    region(page, oval, &ellipse(0.0), [255, 255, 255]);
+    region(page, spike, &triangle(t * 0.5), [255, 255, 255]);
     for (n, line) in lines.iter().enumerate() {
         let w = line.chars().count() as f32 * glyph as f32;
         let x = (cx - w / 2.0).max(0.0) as u32;
