@@ -88,11 +88,17 @@ pub fn spacing(width: u32) -> (u32, u32, u32) {
 /// before it is allocated.
 pub fn compose(panels: &[Frame], layout: &Layout) -> Result<Frame, String> {
     let w = layout.width;
+    // Narrower, eight cells would not hold their borders.
+    if !(300..=8000).contains(&w) {
+        return Err(format!("a page is 300 to 8000 pixels wide, not {w}"));
+    }
     let (margin, gutter, border) = spacing(w);
     let cols = layout.columns.clamp(1, 8).min(panels.len().max(1) as u32);
     let inner = w - 2 * margin;
     let cell_w = |k: u32| (inner - (k - 1) * gutter) / k;
-    let first = panels.first().map_or((4, 3), |f| (f.width, f.height));
+    let first = panels
+        .first()
+        .map_or((4, 3), |f| (f.width.max(1), f.height));
     let cell_h = ((cell_w(cols) as u64 * first.1 as u64 / first.0 as u64) as u32)
         .clamp(cell_w(cols) / 4, cell_w(cols) * 4)
         .max(2 * border + 2);
@@ -309,7 +315,24 @@ pub fn wrap(text: &str, width: usize, max_lines: usize) -> Vec<String> {
 
 #[cfg(test)]
 mod tests {
-    use super::wrap;
+    use super::{compose, wrap, Layout};
+
+    #[test]
+    fn a_page_too_narrow_for_its_borders_is_refused() {
+        let layout = |width| Layout {
+            width,
+            columns: 8,
+            title: String::new(),
+            captions: Vec::new(),
+            bubbles: Vec::new(),
+        };
+        let panels = vec![crate::frame::Frame::new(4, 3); 8];
+        assert!(compose(&panels, &layout(10))
+            .unwrap_err()
+            .contains("not 10"));
+        // The narrowest page: eight cells of 29 pixels, borders of 3.
+        assert_eq!(compose(&panels, &layout(300)).unwrap().width, 300);
+    }
 
     #[test]
     fn captions_wrap_at_spaces_and_cut_long_words() {
