@@ -187,6 +187,28 @@ void main() {
         store_row(o.x, o.y + j, out_row);
     }
 }
+#elif defined(NPR_POINTWISE)
+// A pointwise body reads only its own pixel: there is no window to slide,
+// so the rows are a loop, not unrolled. Unrolled over 16 rows, quantize's
+// Lab conversions took spirv-opt 17 s and lavapipe 2.8 s to compile.
+void main() {
+    ivec2 o = ivec2(gl_GlobalInvocationID.xy) * ivec2(BW, BH);
+    for (int j = 0; j < BH; j++) {
+        // Padding rows below the image read its last row; padding pixels
+        // right of it are written but never read.
+        int y = min(o.y + j, pc.size.y - 1);
+        int t = (y * pc.stride + o.x) >> 2;
+        vec4 out_row[BW];
+        [[unroll]] for (int k = 0; k < BW / 4; k++) {
+            uvec4 q = texelFetch(src, t + k);
+            [[unroll]] for (int i = 0; i < 4; i++) {
+                vec4 c = npr_unpack(q[i]);
+                out_row[4 * k + i] = filter_pixel(ivec2(o.x + 4 * k + i, o.y + j), c, c, c, c, c, c, c, c, c);
+            }
+        }
+        store_row(o.x, o.y + j, out_row);
+    }
+}
 #else
 #define SOURCE_ROW load_row
 // Image rows need no set-up and clamp at the top on their own.
