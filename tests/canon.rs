@@ -4,7 +4,8 @@
 //! gives its declared number of lightness levels. Validation on.
 mod common;
 
-use common::{finish, reference::color, validating_context};
+use common::reference::{self, color};
+use common::{finish, validating_context};
 use npr_ar::filters::{FilterChain, PathChoice};
 use npr_ar::frame::Frame;
 use npr_ar::style::{Precision, Style};
@@ -89,6 +90,9 @@ fn edge_aware_filters_remove_noise_and_keep_the_edge_better_than_the_mean() {
         p[..3].copy_from_slice(&[v, v, v]);
     }
     let before = psnr(&noisy, &clean);
+    let mean_step = &Style::parse("[[pre]]\nfilter = \"mean\"\n", "mean.toml")
+        .unwrap()
+        .pre[0];
     let filters = [
         (
             "bilateral x2",
@@ -99,14 +103,13 @@ fn edge_aware_filters_remove_noise_and_keep_the_edge_better_than_the_mean() {
     for (name, toml) in filters {
         let out = run(&ctx, toml, &noisy);
         let (gain, width) = (psnr(&out, &clean) - before, edge_width(&out));
-        // The fewest mean passes that remove as much noise.
+        // The fewest mean passes that remove as much noise, one pass at a
+        // time on the CPU reference (the GPU's bytes, filters_gpu.rs): a
+        // chain per count took most of this test's 38 s.
         let mut mean = None;
+        let mut m = noisy.clone();
         for n in 1..=40 {
-            let m = run(
-                &ctx,
-                &format!("[[pre]]\nfilter = \"mean\"\niterations = {n}\n"),
-                &noisy,
-            );
+            m = reference::pass(&m, mean_step);
             if psnr(&m, &clean) - before >= gain {
                 mean = Some((n, edge_width(&m)));
                 break;
