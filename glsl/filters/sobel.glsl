@@ -1,6 +1,10 @@
 // Thesis: Sobel edges per channel, weighted to grey; at or over the threshold
 // the pixel is ink (black), else the background: the image, white or paper.
-// P(0) threshold, P(1) background (0 image, 1 white, 2 paper).
+// P(0) threshold; the background (0 image, 1 white, 2 paper) is
+// NPR_VARIANT, so only the one in use is compiled: with it a run-time
+// branch, the paper's noise was compiled into every pixel of the packed
+// path's 8x16 block (833 KB of SPIR-V, 1-1.5 s of lavapipe's pipeline
+// build for any background).
 vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
                   vec4 bl, vec4 b, vec4 br) {
     vec3 gx = 2.0 * (l.rgb - r.rgb) + tl.rgb + bl.rgb - tr.rgb - br.rgb;
@@ -13,7 +17,7 @@ vec4 filter_pixel(ivec2 p, vec4 tl, vec4 t, vec4 tr, vec4 l, vec4 c, vec4 r,
     if (g >= P(0) - 0.5 / 25500.0) {
         return vec4(0.0, 0.0, 0.0, c.a);
     }
-    int background = int(P(1));
+    int background = NPR_VARIANT;
     if (background == 1) {
         return vec4(1.0, 1.0, 1.0, c.a);
     }

@@ -231,6 +231,7 @@ pub const FILTERS: &[FilterSpec] = &[
             ),
             BACKGROUND,
         ],
+        variant_by: Some("background"),
         ..BODY
     },
     FilterSpec {
