@@ -492,24 +492,30 @@ fn comic_panels_after_the_self_timer_make_pages() {
             "2",
         ],
     );
-    let panels: Vec<u64> = o
+    // "(frame F, S s after n)"
+    let panels: Vec<(u64, f64)> = o
         .stderr
         .lines()
         .filter_map(|l| l.strip_prefix("npr-ar: comic panel "))
         .map(|l| {
-            l.split("(frame ")
+            let inside = l
+                .split("(frame ")
                 .nth(1)
                 .unwrap()
                 .split(')')
                 .next()
-                .unwrap()
-                .parse()
-                .unwrap()
+                .unwrap();
+            let (frame, waited) = inside.split_once(", ").unwrap();
+            let waited = waited.strip_suffix(" s after n").unwrap();
+            (frame.parse().unwrap(), waited.parse().unwrap())
         })
         .collect();
     assert_eq!(panels.len(), 2, "{}", o.stderr);
-    // 0.3 s after the key at frame 3: several frames at the camera's 30 fps.
-    assert!(panels[0] > 5 && panels[1] > 22, "{panels:?}");
+    // The keys at frames 3 (the one at 4 changes nothing while the timer
+    // runs) and 20, each panel 0.3 s later: frames later, however many
+    // frames a loaded machine gives in 0.3 s.
+    assert!(panels[0].0 > 3 && panels[1].0 > 20, "{panels:?}");
+    assert!(panels.iter().all(|p| p.1 >= 0.3), "{panels:?}");
     let page = image::open(d.join("npr-ar-page-0001.png"))
         .unwrap()
         .to_rgb8();
@@ -542,7 +548,8 @@ fn comic_panels_after_the_self_timer_make_pages() {
         &["--frames", "12", "--keys-at", "5:n", "--comic-timer", "0"],
     );
     assert!(
-        o.stderr.contains("comic panel 1 of 4 (frame 5)"),
+        o.stderr
+            .contains("comic panel 1 of 4 (frame 5, 0.00 s after n)"),
         "{}",
         o.stderr
     );

@@ -35,8 +35,8 @@ pub(super) enum Shot {
     At(Box<ScreenshotInfo>),
     /// F12 / Print.
     Key,
-    /// n: a comic panel (of this frame).
-    Comic(u64),
+    /// n: a comic panel of this frame, and seconds since the key.
+    Comic(u64, f64),
 }
 
 #[derive(Default)]
@@ -295,9 +295,12 @@ impl App<'_> {
         if std::mem::take(&mut self.want_shot) {
             shots.push(Shot::Key);
         }
-        if self.comic_due.is_some_and(|t| Instant::now() >= t) {
-            self.comic_due = None;
-            shots.push(Shot::Comic(self.frames));
+        if let Some((pressed, due)) = self.comic_due {
+            let now = Instant::now();
+            if now >= due {
+                self.comic_due = None;
+                shots.push(Shot::Comic(self.frames, (now - pressed).as_secs_f64()));
+            }
         }
         // The frame's objects, in a vector kept from the last frame.
         let mut draw = std::mem::take(&mut self.draw);
@@ -636,7 +639,7 @@ impl App<'_> {
                         Ok(p) => eprintln!("npr-ar: screenshot {p}"),
                         Err(e) => eprintln!("npr-ar: screenshot failed: {e:#}"),
                     },
-                    Shot::Comic(n) => self.comic_panel(&frame, n),
+                    Shot::Comic(n, waited) => self.comic_panel(&frame, n, waited),
                 }
             }
         }

@@ -50,7 +50,8 @@ impl App<'_> {
             Action::ComicPanel => {
                 if self.comic_due.is_none() {
                     let wait = std::time::Duration::from_secs_f64(self.o.comic_timer);
-                    self.comic_due = Some(Instant::now() + wait);
+                    let now = Instant::now();
+                    self.comic_due = Some((now, now + wait));
                 }
             }
             Action::Light(da, de) => {

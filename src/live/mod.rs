@@ -520,9 +520,9 @@ struct App<'o> {
     last_gpu: Vec<(crate::gpu::Label, f64)>,
     last_tracking_ms: f64,
     screenshot: Option<ScreenshotInfo>,
-    /// The comic book (n): when the self-timer's panel is due, and the
-    /// panels of the page under way.
-    comic_due: Option<Instant>,
+    /// The comic book (n): when n was pressed and the self-timer's panel
+    /// is due, and the panels of the page under way.
+    comic_due: Option<(Instant, Instant)>,
     comic: Vec<Frame>,
     /// `--screenshot-at` (frame, file).
     shot_at: Option<(u64, String)>,
@@ -985,10 +985,10 @@ impl App<'_> {
 
     /// A comic panel read back: saved as a screenshot, kept for the page;
     /// with the page's last panel, the page.
-    fn comic_panel(&mut self, pic: &Frame, frame: u64) {
+    fn comic_panel(&mut self, pic: &Frame, frame: u64, waited: f64) {
         match self.save_screenshot(pic) {
             Ok(p) => eprintln!(
-                "npr-ar: comic panel {} of {} (frame {frame}): {p}",
+                "npr-ar: comic panel {} of {} (frame {frame}, {waited:.2} s after n): {p}",
                 self.comic.len() + 1,
                 self.o.comic_panels
             ),

@@ -327,7 +327,7 @@ impl App<'_> {
             }
         }
         self.streams.lines_into(&mut bottom);
-        if let Some(due) = self.comic_due {
+        if let Some((_, due)) = self.comic_due {
             let left = due.saturating_duration_since(std::time::Instant::now());
             let _ = write!(
                 bottom.line(),
