@@ -230,8 +230,14 @@ fn registry_agrees_with_the_glsl_about_sampling_filters() {
         );
         assert!(spec.subpasses >= 1, "{}", spec.name);
         // A specialized choice is read as NPR_VARIANT, never as its P().
-        if let Some(key) = spec.variant_by {
+        for key in spec.variant_by {
             let slot = spec.slot(key).unwrap();
+            let kind = spec.params.iter().find(|p| p.key == *key).unwrap().kind;
+            assert!(
+                matches!(kind, npr_ar::filters::registry::ParamKind::Choice { .. }),
+                "{}: {key} is not a choice",
+                spec.name
+            );
             assert!(text.contains("NPR_VARIANT"), "{}: variant", spec.name);
             assert!(
                 !text.contains(&format!("P({slot})")),
@@ -240,6 +246,30 @@ fn registry_agrees_with_the_glsl_about_sampling_filters() {
             );
         }
     }
+}
+
+/// Several specialized choices make one NPR_VARIANT, the first key fastest
+/// (xdog.glsl: flow + 2 * background).
+#[test]
+fn variant_combines_its_choices() {
+    let variant = |toml: &str| {
+        let step = &Style::parse(toml, "v.toml").unwrap().pre[0];
+        step.filter.variant(&step.params)
+    };
+    assert_eq!(variant("[[pre]]\nfilter = \"dog\"\n"), 0);
+    assert_eq!(variant("[[pre]]\nfilter = \"dog\"\nflow = \"tensor\"\n"), 1);
+    assert_eq!(
+        variant("[[pre]]\nfilter = \"xdog\"\nbackground = \"paper\"\n"),
+        4
+    );
+    assert_eq!(
+        variant("[[pre]]\nfilter = \"xdog\"\nbackground = \"white\"\nflow = \"tensor\"\n"),
+        3
+    );
+    assert_eq!(
+        variant("[[pre]]\nfilter = \"sobel\"\nbackground = \"paper\"\n"),
+        2
+    );
 }
 
 /// `scale` takes the pyramid's levels only, and never on a history step.

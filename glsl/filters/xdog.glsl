@@ -23,10 +23,14 @@
 #include "../include/color.glsl"
 #include "../include/tensor.glsl"
 
+// NPR_VARIANT is flow + 2 * background (registry: variant_by), so the
+// paper's noise is compiled only into the pipelines that draw on paper.
+const bool NPR_FLOW = NPR_VARIANT % 2 != 0;
+
 vec4 ink_over(ivec2 p, float s) {
     float eps = P(3);
     float phi = P(4);
-    int background = int(P(5));
+    int background = NPR_VARIANT / 2;
     float ink = s >= eps ? 1.0 : 1.0 + tanh(phi * (s - eps));
     vec4 c = orig_at(p);
     vec3 paper = background == 0 ? c.rgb : (background == 1 ? vec3(1.0) : npr_paper(p));
@@ -118,7 +122,7 @@ vec4 flow_dog(ivec2 p) {
 }
 
 vec4 filter_sample(ivec2 p) {
-    if (NPR_VARIANT != 0) {
+    if (NPR_FLOW) {
         return flow_dog(p);
     }
     // Pass 0; passes 1 and 2 are the separable kernel below.
@@ -140,7 +144,7 @@ struct SepAcc {
 };
 
 int sep_dir() {
-    return NPR_VARIANT != 0 ? 0 : NPR_SUBPASS;
+    return NPR_FLOW ? 0 : NPR_SUBPASS;
 }
 
 // Not NPR_RADIUS: with the taps unrolled (20% fewer instructions) the

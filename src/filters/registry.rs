@@ -48,10 +48,12 @@ pub struct FilterSpec {
     /// Passes per iteration set by a choice parameter instead: its key and
     /// the count for each of its options.
     pub subpasses_by: Option<(&'static str, &'static [u32])>,
-    /// A choice parameter whose option index is the shaders' NPR_VARIANT
-    /// (specialization constant 1): each option gets its own pipeline with
-    /// the other options' code folded away.
-    pub variant_by: Option<&'static str>,
+    /// Choice parameters whose option indices make the shaders'
+    /// NPR_VARIANT (specialization constant 1), the first key fastest:
+    /// with keys a (n options) and b, NPR_VARIANT = a + n * b. Each
+    /// combination in use gets its own pipeline, the other options' code
+    /// folded away.
+    pub variant_by: &'static [&'static str],
     /// A separable filter's taps on each side, from its parameters: the
     /// shaders' NPR_RADIUS (specialization constant 2), so the tap loops
     /// are unrolled, one pipeline per radius in use.
@@ -98,7 +100,7 @@ const BODY: FilterSpec = FilterSpec {
     params: &[],
     subpasses: 1,
     subpasses_by: None,
-    variant_by: None,
+    variant_by: &[],
     radius: None,
     encodes_once: false,
     original: false,
@@ -231,7 +233,7 @@ pub const FILTERS: &[FilterSpec] = &[
             ),
             BACKGROUND,
         ],
-        variant_by: Some("background"),
+        variant_by: &["background"],
         ..BODY
     },
     FilterSpec {
@@ -312,7 +314,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 3,
         subpasses_by: None,
-        variant_by: None,
+        variant_by: &[],
         radius: Some(Radius {
             factor: 2.0,
             of: &["sigma_d"],
@@ -331,7 +333,7 @@ pub const FILTERS: &[FilterSpec] = &[
         params: &dog_params(0.98, 1.0, 0.0, 100.0),
         subpasses: 3,
         subpasses_by: Some(("flow", &[3, 5])),
-        variant_by: Some("flow"),
+        variant_by: &["flow", "background"],
         radius: None,
         encodes_once: false,
         original: true,
@@ -346,7 +348,7 @@ pub const FILTERS: &[FilterSpec] = &[
         params: &dog_params(20.0, 100.0, 0.4, 6.0),
         subpasses: 3,
         subpasses_by: Some(("flow", &[3, 5])),
-        variant_by: Some("flow"),
+        variant_by: &["flow", "background"],
         radius: None,
         encodes_once: false,
         original: true,
@@ -394,7 +396,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 4,
         subpasses_by: None,
-        variant_by: None,
+        variant_by: &[],
         radius: None,
         encodes_once: false,
         original: true,
@@ -423,7 +425,7 @@ pub const FILTERS: &[FilterSpec] = &[
             ),
         ],
         sampling: true,
-        variant_by: Some("mode"),
+        variant_by: &["mode"],
         ..BODY
     },
     FilterSpec {
@@ -462,7 +464,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 1,
         subpasses_by: Some(("flow", &[1, 4])),
-        variant_by: Some("flow"),
+        variant_by: &["flow"],
         original: true,
         sampling: true,
         ..BODY
@@ -514,9 +516,20 @@ impl FilterSpec {
 
     /// NPR_VARIANT with these parameter values (0 without `variant_by`).
     pub fn variant(&self, params: &[f32]) -> u32 {
-        self.variant_by
-            .and_then(|key| self.slot(key))
-            .map_or(0, |s| params[s] as u32)
+        let (mut v, mut stride) = (0, 1);
+        for key in self.variant_by {
+            let (Some(slot), Some(spec)) =
+                (self.slot(key), self.params.iter().find(|p| p.key == *key))
+            else {
+                continue;
+            };
+            let ParamKind::Choice { options, .. } = spec.kind else {
+                continue;
+            };
+            v += params[slot] as u32 * stride;
+            stride *= options.len() as u32;
+        }
+        v
     }
 
     /// NPR_RADIUS with these parameter values (0: none declared; the
