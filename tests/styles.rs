@@ -270,6 +270,8 @@ fn variant_combines_its_choices() {
         variant("[[pre]]\nfilter = \"sobel\"\nbackground = \"paper\"\n"),
         2
     );
+    // hatching draws on paper unless told otherwise.
+    assert_eq!(variant("[[pre]]\nfilter = \"hatching\"\n"), 4);
 }
 
 /// `scale` takes the pyramid's levels only, and never on a history step.

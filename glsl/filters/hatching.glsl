@@ -78,8 +78,10 @@ vec4 filter_sample(ivec2 p) {
     float angle = P(0);
     float spacing = P(1);
     float tones = P(2);
-    int background = int(P(3));
-    bool flow = NPR_VARIANT != 0;
+    // NPR_VARIANT is flow + 2 * background (registry: variant_by): the
+    // paper's noise only in the pipelines that draw on paper.
+    int background = NPR_VARIANT / 2;
+    bool flow = NPR_VARIANT % 2 != 0;
     float sigma_t = P(5);
     if (flow && NPR_SUBPASS < 2) {
         return tensor_passes01(p, sigma_t);

@@ -464,7 +464,7 @@ pub const FILTERS: &[FilterSpec] = &[
         ],
         subpasses: 1,
         subpasses_by: Some(("flow", &[1, 4])),
-        variant_by: &["flow"],
+        variant_by: &["flow", "background"],
         original: true,
         sampling: true,
         ..BODY
