@@ -269,6 +269,56 @@ fn every_builtin_style_on_every_path() {
     finish(ctx);
 }
 
+/// Chains on one context share pipelines: a style built again, in a new
+/// chain or by rebuilding one (a style `live` comes back to), builds no
+/// pipeline, and gives the same bytes.
+#[test]
+fn chains_share_the_contexts_pipelines() {
+    let ctx = validating_context();
+    let input = demo::scene(320, 240, 1.0, 3);
+    let steps = |name: &str| Style::load(name).unwrap().all_steps();
+    let run = |chain: &mut FilterChain| {
+        let mut out = Frame::new(1, 1);
+        chain.run(&ctx, &input, &mut out).unwrap();
+        out
+    };
+    let path = PathChoice::ComputeBuffer;
+    let mut comic = FilterChain::from_steps(&ctx, &steps("comic"), Precision::Rgba8, path).unwrap();
+    let first = run(&mut comic);
+    drop(comic);
+    let built = ctx.pipelines_built();
+    assert!(built >= 5, "{built}");
+    let mut again = FilterChain::from_steps(&ctx, &steps("comic"), Precision::Rgba8, path).unwrap();
+    assert_eq!(
+        ctx.pipelines_built(),
+        built,
+        "a second comic chain built pipelines"
+    );
+    assert!(run(&mut again) == first);
+    // Another style builds its own filters only, and coming back builds none.
+    let thesis = again.rebuild(&ctx, &steps("thesis")).unwrap();
+    let with_thesis = ctx.pipelines_built();
+    assert!(with_thesis > built);
+    let mut back = thesis.rebuild(&ctx, &steps("comic")).unwrap();
+    assert_eq!(
+        ctx.pipelines_built(),
+        with_thesis,
+        "coming back to comic built pipelines"
+    );
+    assert!(run(&mut back) == first);
+    // Another path is other pipelines.
+    let _image = FilterChain::from_steps(
+        &ctx,
+        &steps("comic"),
+        Precision::Rgba8,
+        PathChoice::ComputeImage,
+    )
+    .unwrap();
+    assert!(ctx.pipelines_built() > with_thesis);
+    drop((back, _image));
+    finish(ctx);
+}
+
 /// An odd size: partial workgroups and clamped borders on every side.
 fn odd_scene() -> Frame {
     demo::scene(317, 239, 2.0, 5)

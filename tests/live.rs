@@ -331,6 +331,11 @@ fn frames_in_flight_keep_the_frame_on_the_gpu() {
         );
         assert!(s["fence_waits_per_frame"].as_f64().unwrap() <= 1.0);
         assert!(s["render_thread_cpu_ms"]["p50"].as_f64().unwrap() > 0.0);
+        // Nothing is compiled after start-up unless the style changes.
+        let built = &s["pipelines_built"];
+        assert!(built["at_start"].as_u64().unwrap() > 0, "{built}");
+        let storm = extra.contains(&"--style-storm");
+        assert_eq!(built["later"].as_u64().unwrap() > 0, storm, "{n}: {built}");
         // Measured from the GPU's own timestamps, so never negative.
         assert!(s["gpu_idle_ms"]["p50"].as_f64().unwrap() >= 0.0, "{n}");
         let img = image::open(&shot).unwrap().to_rgba8();

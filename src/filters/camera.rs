@@ -12,6 +12,7 @@ use crate::gpu::{
     self, vk, Access, Barrier, Binding, Buffer, Context, MemoryLocation, Pipeline, PipelineLayout,
     Recorder,
 };
+use std::sync::Arc;
 
 type Result<T> = std::result::Result<T, FilterError>;
 
@@ -63,8 +64,8 @@ impl CameraFormat {
 /// The conversion pipeline; buffers and descriptor sets belong to callers
 /// (one per frame slot), made with [`CameraConvert::buffers`].
 pub struct CameraConvert {
-    layout: PipelineLayout,
-    pipeline: Pipeline,
+    layout: Arc<PipelineLayout>,
+    pipeline: Arc<Pipeline>,
 }
 
 /// A native-format input and an RGBA output for one frame size and format,

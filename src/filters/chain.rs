@@ -23,9 +23,10 @@ use super::{Precision, Step};
 use crate::frame::Frame;
 use crate::gpu::{
     self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
-    Label, MemoryLocation, Pipeline, PipelineLayout, RoundTrip,
+    Label, MemoryLocation, Pipeline, PipelineId, PipelineLayout, RoundTrip,
 };
 use crate::shaders;
+use std::sync::Arc;
 
 /// Which execution path to use; `Auto` picks per device.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -172,8 +173,8 @@ enum Storage {
 pub struct FilterChain {
     path: ExecPath,
     precision: Precision,
-    layout: PipelineLayout,
-    pipelines: Vec<Pipeline>,
+    layout: Arc<PipelineLayout>,
+    pipelines: Vec<Arc<Pipeline>>,
     /// What each pipeline was built for (see PipelineKey).
     keys: Vec<PipelineKey>,
     passes: Vec<Pass>,
@@ -291,7 +292,7 @@ impl FilterChain {
                 vk::ShaderStageFlags::FRAGMENT,
             ),
         };
-        let layout = ctx.create_pipeline_layout(
+        let layout = ctx.shared_layout(
             &format!("{} filter layout", path.name()),
             bindings,
             stages,
@@ -316,26 +317,25 @@ impl FilterChain {
             steps: Vec::new(),
             auto: choice == PathChoice::Auto,
         };
-        chain.plan(ctx, steps, Vec::new())?;
+        chain.plan(ctx, steps)?;
         Ok(chain)
     }
 
-    /// The same chain with new steps (same precision and path), keeping the
-    /// pipelines it already has: a key press in `live` compiles at most the
-    /// filters that were not in the chain before. The caller makes sure no
-    /// frame using the chain is in flight.
+    /// The same chain with new steps (same precision and path): a key press
+    /// in `live` compiles at most the filters that neither this chain nor
+    /// any other on the context has built (the context's store keeps
+    /// them). The caller makes sure no frame using the chain is in flight.
     pub fn rebuild(mut self, ctx: &Context, steps: &[Step]) -> Result<FilterChain> {
         self.targets.clear();
-        let old: Vec<(PipelineKey, Pipeline)> = std::mem::take(&mut self.keys)
-            .into_iter()
-            .zip(std::mem::take(&mut self.pipelines))
-            .collect();
+        self.keys.clear();
+        // Held until the new plan has taken what it keeps.
+        let _old = std::mem::take(&mut self.pipelines);
         self.passes.clear();
         self.dispatches.clear();
         // A new chain starts its histories afresh.
         self.histories.clear();
         self.blocks.clear();
-        self.plan(ctx, steps, old)?;
+        self.plan(ctx, steps)?;
         Ok(self)
     }
 
@@ -350,15 +350,10 @@ impl FilterChain {
         }
     }
 
-    /// Lays out the dispatches for `steps` and builds the pipelines they
-    /// need (in parallel: pipeline compilation dominates start-up on
-    /// lavapipe), taking what it can from `reuse` and dropping the rest.
-    fn plan(
-        &mut self,
-        ctx: &Context,
-        steps: &[Step],
-        reuse: Vec<(PipelineKey, Pipeline)>,
-    ) -> Result<()> {
+    /// Lays out the dispatches for `steps` and takes the pipelines they
+    /// need from the context's store, which builds the missing ones (in
+    /// parallel: pipeline compilation dominates start-up on lavapipe).
+    fn plan(&mut self, ctx: &Context, steps: &[Step]) -> Result<()> {
         let path = self.path;
         self.labels = None;
         self.steps = steps.to_vec();
@@ -476,40 +471,30 @@ impl FilterChain {
                 }
             }
         }
-        let mut reuse: Vec<Option<(PipelineKey, Pipeline)>> = reuse.into_iter().map(Some).collect();
-        let mut slots: Vec<Option<Pipeline>> = self
-            .keys
-            .iter()
-            .map(|k| {
-                reuse
-                    .iter_mut()
-                    .find(|r| r.as_ref().is_some_and(|(rk, _)| rk == k))
-                    .and_then(|r| r.take())
-                    .map(|(_, p)| p)
-            })
-            .collect();
-        // Pipelines no step uses any more go with `reuse`.
-        drop(reuse);
         let format = format_of(self.precision);
-        let missing: Vec<usize> = (0..slots.len()).filter(|i| slots[*i].is_none()).collect();
-        let (layout, keys) = (&self.layout, &self.keys);
-        let built = ctx.build_pipelines(&missing, |&i| {
-            let (name, fused, subpass, variant, radius, hands_on) = keys[i];
-            let spec = [subpass, variant, radius, hands_on as u32];
-            build_pipeline(ctx, path, layout, name, format, fused, &spec)
-        });
+        let layout = &self.layout;
+        let built = ctx.shared_pipelines(
+            layout,
+            &self.keys,
+            |&(name, fused, subpass, variant, radius, hands_on)| {
+                let spec = [subpass, variant, radius, hands_on as u32];
+                let modules = pipeline_modules(path, name, fused);
+                // Unknown modules fail in the build, with their name.
+                let modules: Vec<_> = modules.iter().filter_map(|(_, m)| *m).collect();
+                PipelineId::new(&modules, &[&spec[..], &[format.as_raw() as u32]].concat())
+            },
+            |&(name, fused, subpass, variant, radius, hands_on)| {
+                let spec = [subpass, variant, radius, hands_on as u32];
+                build_pipeline(ctx, path, layout, name, format, fused, &spec)
+            },
+        );
         match built {
-            Ok(made) => {
-                for (i, p) in missing.into_iter().zip(made) {
-                    slots[i] = Some(p);
-                }
-            }
+            Ok(made) => self.pipelines = made,
             Err(e) => {
                 self.keys.clear();
                 return Err(e.into());
             }
         }
-        self.pipelines = slots.into_iter().map(|p| p.expect("built")).collect();
         if !self.histories.is_empty() && self.temporal.is_none() {
             self.temporal = Some(TemporalPass::new(ctx)?);
         }
@@ -1035,6 +1020,31 @@ fn buffers_fit(ctx: &Context, width: u32, height: u32) -> bool {
 /// iterations that hand their encoding on.
 type PipelineKey = (&'static str, bool, u32, u32, u32, bool);
 
+/// The modules of a filter's pipeline on `path`: its own, and on the
+/// fragment path the full-screen vertex shader before it.
+fn pipeline_modules(
+    path: ExecPath,
+    filter: &str,
+    fused: bool,
+) -> Vec<(String, Option<&'static [u8]>)> {
+    let suffix = if fused {
+        "compute_buffer2"
+    } else {
+        path.shader_suffix()
+    };
+    let mut names = vec![format!("{filter}.{suffix}")];
+    if path == ExecPath::Fragment {
+        names.insert(0, "fullscreen.vert".into());
+    }
+    names
+        .into_iter()
+        .map(|n| {
+            let m = shaders::spirv(&n);
+            (n, m)
+        })
+        .collect()
+}
+
 fn build_pipeline(
     ctx: &Context,
     path: ExecPath,
@@ -1044,21 +1054,15 @@ fn build_pipeline(
     fused: bool,
     spec: &[u32],
 ) -> gpu::Result<Pipeline> {
-    let suffix = if fused {
-        "compute_buffer2"
-    } else {
-        path.shader_suffix()
-    };
-    let module = format!("{filter}.{suffix}");
-    let spirv =
-        shaders::spirv(&module).ok_or_else(|| gpu::GpuError::MissingShader(module.clone()))?;
+    let mut modules = Vec::new();
+    for (n, m) in pipeline_modules(path, filter, fused) {
+        modules.push(m.ok_or(gpu::GpuError::MissingShader(n))?);
+    }
     let name = format!("{filter} ({})", path.name());
     Ok(match path {
         ExecPath::Fragment => {
-            let vs = shaders::spirv("fullscreen.vert")
-                .ok_or_else(|| gpu::GpuError::MissingShader("fullscreen.vert".into()))?;
-            ctx.create_fullscreen_pipeline(&name, layout, vs, spirv, format, spec)?
+            ctx.create_fullscreen_pipeline(&name, layout, modules[0], modules[1], format, spec)?
         }
-        _ => ctx.create_compute_pipeline(&name, layout, spirv, spec)?,
+        _ => ctx.create_compute_pipeline(&name, layout, modules[0], spec)?,
     })
 }

@@ -10,10 +10,11 @@ use crate::gpu::{
     PipelineLayout, PICTURE_USAGE,
 };
 use std::collections::HashMap;
+use std::sync::Arc;
 
 pub struct HistoryBlend {
-    layout: PipelineLayout,
-    pipeline: Pipeline,
+    layout: Arc<PipelineLayout>,
+    pipeline: Arc<Pipeline>,
     history: Option<Image>,
     /// Has the history image been written by an earlier frame?
     primed: bool,

@@ -15,9 +15,13 @@ use crate::gpu::{
     self, vk, Access, Binding, Buffer, BufferView, Context, DescriptorPool, FrameRecorder, Image,
     MemoryLocation, Pipeline, PipelineLayout, PICTURE_USAGE,
 };
+use std::sync::Arc;
 
 const PUSH_BYTES: u32 = 20;
 const BUFFER_PUSH_BYTES: u32 = 32;
+
+/// A pass's layout and pipeline (from the context's store).
+type Pass = (Arc<PipelineLayout>, Arc<Pipeline>);
 
 /// The pipelines, shared by every block of a chain: on storage images, and
 /// on the compute-buffer path's packed buffers, where the chain's picture
@@ -25,9 +29,9 @@ const BUFFER_PUSH_BYTES: u32 = 32;
 /// factor).
 pub struct PyramidPass {
     /// Down and up on storage images (image and fragment chains only).
-    images: Option<[(PipelineLayout, Pipeline); 2]>,
+    images: Option<[Pass; 2]>,
     /// Down and up at factors 2 and 4 (compute-buffer chains only).
-    buffers: Option<[[(PipelineLayout, Pipeline); 2]; 2]>,
+    buffers: Option<[[Pass; 2]; 2]>,
 }
 
 impl PyramidPass {
@@ -42,7 +46,7 @@ impl PyramidPass {
                 D::UNIFORM_TEXEL_BUFFER,
                 D::UNIFORM_TEXEL_BUFFER,
             ];
-            let pass = |f: u32| -> gpu::Result<[(PipelineLayout, Pipeline); 2]> {
+            let pass = |f: u32| -> gpu::Result<[Pass; 2]> {
                 Ok([
                     ctx.create_compute_pass(
                         &format!("pyramid down {f}x (buffers)"),
@@ -74,12 +78,12 @@ impl PyramidPass {
     }
 
     /// The image passes, down and up.
-    fn image_passes(&self) -> &[(PipelineLayout, Pipeline); 2] {
+    fn image_passes(&self) -> &[Pass; 2] {
         self.images.as_ref().expect("made for an image path")
     }
 
     /// The buffer path's down and up for a factor.
-    fn buffer_passes(&self, factor: u32) -> &[(PipelineLayout, Pipeline); 2] {
+    fn buffer_passes(&self, factor: u32) -> &[Pass; 2] {
         let all = self.buffers.as_ref().expect("made for the buffer path");
         &all[usize::from(factor == 4)]
     }
@@ -207,11 +211,7 @@ impl Block {
         fr.image(picture, Access::ComputeStorageRead);
         fr.image_discard(&s.guide, Access::ComputeWrite);
         fr.image_discard(&s.small, Access::ComputeWrite);
-        let run = |fr: &mut FrameRecorder<'_, '_>,
-                   p: &(PipelineLayout, Pipeline),
-                   set,
-                   w: u32,
-                   h: u32| {
+        let run = |fr: &mut FrameRecorder<'_, '_>, p: &Pass, set, w: u32, h: u32| {
             let rec = fr.rec();
             rec.bind(&p.1, set);
             rec.push_words(&p.0, &push);

@@ -10,6 +10,7 @@ use crate::gpu::{
     MemoryLocation, Pipeline, PipelineLayout,
 };
 use std::collections::HashMap;
+use std::sync::Arc;
 
 const PUSH_BYTES: u32 = 28;
 /// Rows a workgroup covers; a band of rows is a multiple.
@@ -78,8 +79,8 @@ impl ChainInput {
 
 /// The pipeline, shared by every temporal step of a chain.
 pub struct TemporalPass {
-    layout: PipelineLayout,
-    pipeline: Pipeline,
+    layout: Arc<PipelineLayout>,
+    pipeline: Arc<Pipeline>,
 }
 
 impl TemporalPass {

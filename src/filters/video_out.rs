@@ -16,6 +16,7 @@ use crate::gpu::{
     MemoryLocation, Pipeline, PipelineLayout, Recorder, PICTURE_USAGE,
 };
 use crate::outputs::{VideoFormat, CB_SCALE, CR_SCALE, LUMA_SCALE};
+use std::sync::Arc;
 
 type Result<T> = std::result::Result<T, FilterError>;
 
@@ -24,8 +25,8 @@ const GROUP: u32 = 64;
 const MAX_GROUPS_X: u32 = 4096;
 
 pub struct VideoConvert {
-    layout: PipelineLayout,
-    pipeline: Pipeline,
+    layout: Arc<PipelineLayout>,
+    pipeline: Arc<Pipeline>,
 }
 
 /// A picture's pixels as packed RGBA8, for the conversions of its frame.

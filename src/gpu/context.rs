@@ -1,4 +1,5 @@
 use super::retire::Shared;
+use super::store::Store;
 use super::{check, GpuError, Result};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
@@ -126,6 +127,8 @@ pub struct Context {
     validating: bool,
     /// `ContextOptions::gpu_timeout` in ns (u64::MAX: none).
     pub(crate) timeout_ns: u64,
+    /// Pipelines and layouts shared by every chain and pass (`store`).
+    pub(crate) store: Store,
 }
 
 /// A device as listed by `npr-ar devices`.
@@ -511,6 +514,7 @@ impl Context {
             timeout_ns: options
                 .gpu_timeout
                 .map_or(u64::MAX, |t| t.as_nanos().min(u64::MAX as u128 - 1) as u64),
+            store: Store::new(),
         };
         ctx.name(ctx.queue, "main queue");
         ctx.name(ctx.command_pool, "main command pool");
@@ -680,6 +684,8 @@ impl Context {
         if self.command_pool == vk::CommandPool::null() {
             return 0;
         }
+        // What only the store holds goes the way of every dropped object.
+        self.store.clear();
         if self.shared.hung() {
             // The device still runs a submission: destroying what it uses,
             // or waiting for it, is not possible. Everything is left to the

@@ -3,7 +3,9 @@
 //! Design notes
 //! - One [`Context`] owns the instance, device, queue, allocator and the
 //!   validation messenger. Every other object ([`Buffer`], [`Image`],
-//!   [`Pipeline`], ...) has exactly one owner and is released when dropped:
+//!   [`Pipeline`], ...) has exactly one owner and is released when dropped
+//!   (pipelines and their layouts are shared, `Arc`s from the context's
+//!   store, and released when the last goes; see `store`):
 //!   it goes to a queue keyed by the submissions' fences and is destroyed
 //!   once every frame submitted before the drop has finished (`retire`). So
 //!   an owner may drop anything at any time, with no wait and no way to
@@ -26,6 +28,7 @@ mod pipeline;
 mod present;
 mod resources;
 mod retire;
+mod store;
 
 pub use ash::vk;
 pub use commands::{Access, Barrier, CommandStream, Recorder, TimestampPool};
@@ -42,6 +45,7 @@ pub use pipeline::{
 };
 pub use present::{fit_rect, Acquired, PresentMode, PresentOutcome, Presenter};
 pub use resources::{Buffer, BufferView, Image};
+pub use store::{PipelineId, KEEP_UNUSED};
 
 /// Errors of the Vulkan layer.
 #[derive(Debug, thiserror::Error)]

@@ -1,4 +1,5 @@
 use super::retire::{Garbage, Shared};
+use super::store::{LayoutKey, PipelineId};
 use super::{check, Buffer, BufferView, Context, GpuError, Image, Result};
 use ash::vk;
 use std::sync::Arc;
@@ -194,6 +195,7 @@ impl Context {
         unsafe { self.device.destroy_shader_module(module, None) };
         let raw = check("vkCreateComputePipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, name);
+        self.store.count_built(1);
         Ok(Pipeline {
             shared: self.shared.clone(),
             raw,
@@ -203,20 +205,93 @@ impl Context {
     }
 
     /// A one-set compute pass: its layout (`bindings`, `push_bytes` of push
-    /// constants) and pipeline from the embedded module `module`.
+    /// constants) and pipeline from the embedded module `module`, both
+    /// from the context's store.
     pub fn create_compute_pass(
         &self,
         name: &str,
         bindings: &[vk::DescriptorType],
         push_bytes: u32,
         module: &str,
-    ) -> Result<(PipelineLayout, Pipeline)> {
+    ) -> Result<(Arc<PipelineLayout>, Arc<Pipeline>)> {
         let spirv = crate::shaders::spirv(module)
             .ok_or_else(|| super::GpuError::MissingShader(module.into()))?;
         let layout =
-            self.create_pipeline_layout(name, bindings, vk::ShaderStageFlags::COMPUTE, push_bytes)?;
-        let pipeline = self.create_compute_pipeline(name, &layout, spirv, &[])?;
-        Ok((layout, pipeline))
+            self.shared_layout(name, bindings, vk::ShaderStageFlags::COMPUTE, push_bytes)?;
+        let mut p = self.shared_pipelines(
+            &layout,
+            &[()],
+            |_| PipelineId::new(&[spirv], &[]),
+            |_| self.create_compute_pipeline(name, &layout, spirv, &[]),
+        )?;
+        Ok((layout, p.remove(0)))
+    }
+
+    /// The context's layout for this description, made on first use: the
+    /// chains and passes that bind the same things share it, and so can
+    /// share pipelines.
+    pub fn shared_layout(
+        &self,
+        name: &str,
+        bindings: &[vk::DescriptorType],
+        stages: vk::ShaderStageFlags,
+        push_constant_bytes: u32,
+    ) -> Result<Arc<PipelineLayout>> {
+        let key = LayoutKey {
+            bindings: bindings.to_vec(),
+            stages,
+            push_bytes: push_constant_bytes,
+        };
+        let mut layouts = self.store.layouts();
+        if let Some((_, l)) = layouts.iter().find(|(k, _)| *k == key) {
+            return Ok(l.clone());
+        }
+        let l =
+            Arc::new(self.create_pipeline_layout(name, bindings, stages, push_constant_bytes)?);
+        layouts.push((key, l.clone()));
+        Ok(l)
+    }
+
+    /// One pipeline per item: the store's where one was built on `layout`
+    /// with the same `id`, the rest built in parallel ([`Context::build_pipelines`])
+    /// and kept in the store. `layout` should come from
+    /// [`Context::shared_layout`]; on any other nothing is shared.
+    pub fn shared_pipelines<T: Sync>(
+        &self,
+        layout: &Arc<PipelineLayout>,
+        items: &[T],
+        id: impl Fn(&T) -> PipelineId,
+        build: impl Fn(&T) -> Result<Pipeline> + Sync,
+    ) -> Result<Vec<Arc<Pipeline>>> {
+        let stored = self
+            .store
+            .layouts()
+            .iter()
+            .any(|(_, l)| Arc::ptr_eq(l, layout));
+        let at = Arc::as_ptr(layout) as usize;
+        let ids: Vec<_> = items.iter().map(|i| (at, id(i))).collect();
+        let mut got: Vec<Option<Arc<Pipeline>>> = if stored {
+            let mut shelf = self.store.pipelines();
+            ids.iter().map(|k| shelf.get(k)).collect()
+        } else {
+            vec![None; items.len()]
+        };
+        let missing: Vec<usize> = (0..items.len()).filter(|i| got[*i].is_none()).collect();
+        let built = self.build_pipelines(&missing, |&i| build(&items[i]))?;
+        let mut shelf = self.store.pipelines();
+        for (i, p) in missing.into_iter().zip(built) {
+            got[i] = Some(if stored {
+                shelf.insert(ids[i].clone(), p)
+            } else {
+                Arc::new(p)
+            });
+        }
+        Ok(got.into_iter().map(|p| p.expect("built")).collect())
+    }
+
+    /// Pipelines this context has built so far (the store's hits not counted).
+    pub fn pipelines_built(&self) -> u64 {
+        self.store.built.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// A pool sized for exactly one set, and that set with `bindings` written.
@@ -399,6 +474,7 @@ impl Context {
         }
         let raw = check("vkCreateGraphicsPipelines", r.map_err(|(_, e)| e))?[0];
         self.name(raw, d.name);
+        self.store.count_built(1);
         Ok(Pipeline {
             shared: self.shared.clone(),
             raw,

@@ -552,6 +552,9 @@ struct App<'o> {
     /// seconds from `run` to the first frame's submission (start-up).
     launched: Instant,
     pipelines_s: f64,
+    /// Pipelines built by then (the summary counts those built later: a
+    /// style or key that needed new ones).
+    pipelines_at_start: u64,
     first_frame_s: Option<f64>,
     /// CPU time per thread group at the start (the summary's CPU per frame).
     cpu_start: cpu::CpuSample,
@@ -715,6 +718,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         Ok(())
     })();
     let pipelines_s = t_built.elapsed().as_secs_f64();
+    let pipelines_at_start = ctx.pipelines_built();
     let opened = built.and(made).and_then(|(mut s, k)| {
         if let Some(n) = o.unplug_after {
             s = Box::new(crate::capture::source::Unplugging::new(
@@ -822,6 +826,7 @@ pub fn run(gpu: &ContextOptions, o: &LiveOptions) -> Result<LiveSummary> {
         started: Instant::now(),
         launched,
         pipelines_s,
+        pipelines_at_start,
         first_frame_s: None,
         cpu_start: cpu::CpuSample::now(),
     };

@@ -10,6 +10,7 @@ use crate::gpu::{
     MemoryLocation, Pipeline, PipelineLayout,
 };
 use font8x8::legacy::BASIC_LEGACY;
+use std::sync::Arc;
 
 /// Characters per frame the overlay holds (both boxes).
 const MAX_CHARS: usize = 64 * 160;
@@ -84,8 +85,8 @@ struct SlotState {
 
 /// The overlay's compute pass, with a text buffer per frame slot.
 pub struct OverlayPass {
-    layout: PipelineLayout,
-    pipeline: Pipeline,
+    layout: Arc<PipelineLayout>,
+    pipeline: Arc<Pipeline>,
     slots: Vec<SlotState>,
 }
 

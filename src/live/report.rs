@@ -79,6 +79,7 @@ impl App<'_> {
             totals,
             frames,
             pipelines_s,
+            pipelines_at_start,
             first_frame_s,
             allocs_from,
             allocs_to,
@@ -94,6 +95,7 @@ impl App<'_> {
         let [c50, c95, _] = percentiles(&gpu.cpu_ms);
         let [idle50, idle95, _] = percentiles(gpu.frames.gpu_idle_ms());
         drop(gpu);
+        let pipelines_later = ctx.pipelines_built() - pipelines_at_start;
         let finished = ctx.finish_checked();
         if let Some(e) = error.or(loop_error) {
             return Err(e);
@@ -128,7 +130,8 @@ impl App<'_> {
         );
         if let Some(first) = first_frame_s {
             text.push_str(&format!(
-                "\nstart-up: first frame submitted {first:.2} s after start, {pipelines_s:.2} s of it building pipelines"
+                "\nstart-up: first frame submitted {first:.2} s after start, {pipelines_s:.2} s of it building \
+                 {pipelines_at_start} pipelines; {pipelines_later} built later"
             ));
         }
         text.push_str(&format!(
@@ -212,6 +215,7 @@ impl App<'_> {
             let v = serde_json::json!({
                 "frames": frames, "seconds": elapsed,
                 "startup_s": {"first_frame": first_frame_s, "pipelines": pipelines_s},
+                "pipelines_built": {"at_start": pipelines_at_start, "later": pipelines_later},
                 "frame_ms": {"p50": f50, "p95": f95, "p99": f99,
                              "max": timing.frame_ms.iter().copied().fold(0.0, f64::max)},
                 "latency_ms": {"p50": l50, "p95": l95, "p99": l99},
