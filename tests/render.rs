@@ -243,7 +243,10 @@ fn switching_the_mesh_draws_exactly_what_a_new_renderer_draws() {
     let mut fresh = ObjectRenderer::new(&ctx, &sphere).unwrap();
     let want = fresh.render(&ctx, &white(), &p).unwrap();
     drop(fresh);
+    let built = ctx.pipelines_built();
     let mut r = ObjectRenderer::new(&ctx, &models::hex_nut()).unwrap();
+    // A second renderer takes the first one's pipelines from the store.
+    assert_eq!(ctx.pipelines_built(), built);
     let nut = r.render(&ctx, &white(), &p).unwrap();
     r.replace_mesh(&ctx, &sphere).unwrap();
     let got = r.render(&ctx, &white(), &p).unwrap();

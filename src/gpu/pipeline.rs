@@ -80,6 +80,32 @@ pub struct GraphicsPipelineDesc<'a> {
     pub fragment_spec: &'a [u32],
 }
 
+impl GraphicsPipelineDesc<'static> {
+    /// What sets this pipeline apart in the context's store (all but the name).
+    pub fn id(&self) -> PipelineId {
+        let depth = self.depth.map_or([u32::MAX; 3], |d| {
+            [
+                d.format.as_raw() as u32,
+                d.compare.as_raw() as u32,
+                d.write as u32,
+            ]
+        });
+        let mut words = vec![
+            self.stride,
+            self.cull.as_raw(),
+            self.polygon_mode.as_raw() as u32,
+            self.topology.as_raw() as u32,
+            self.dynamic_line_width as u32,
+            self.color_format.as_raw() as u32,
+        ];
+        words.extend(depth);
+        words.push(self.attributes.len() as u32);
+        words.extend(self.attributes);
+        words.extend(self.fragment_spec);
+        PipelineId::new(&[self.vertex_spirv, self.fragment_spirv], &words)
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct DepthTest {
     pub format: vk::Format,

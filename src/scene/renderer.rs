@@ -17,6 +17,7 @@ use crate::gpu::{
 };
 use crate::shaders;
 use glam::{Mat4, Vec3};
+use std::sync::Arc;
 
 pub use crate::style::Shading;
 
@@ -105,13 +106,13 @@ struct Geometry {
 
 /// Built field by field; a half-built renderer is dropped like a whole one.
 pub struct ObjectRenderer {
-    layout: PipelineLayout,
+    layout: Arc<PipelineLayout>,
     /// Toon, Gooch, Phong.
-    fill: Vec<Pipeline>,
-    outline_lines: Option<Pipeline>,
+    fill: Vec<Arc<Pipeline>>,
+    outline_lines: Option<Arc<Pipeline>>,
     /// Wide lines from a LINE_LIST of edges (with `outline_lines`).
-    outline_edges: Option<Pipeline>,
-    outline_offset: Option<Pipeline>,
+    outline_edges: Option<Arc<Pipeline>>,
+    outline_offset: Option<Arc<Pipeline>>,
     pool: Option<DescriptorPool>,
     /// Per frame slot: the uniforms the host writes while recording.
     ubos: Vec<Buffer>,
@@ -205,7 +206,7 @@ impl ObjectRenderer {
             ));
         }
         let stages = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
-        let layout = ctx.create_pipeline_layout(
+        let layout = ctx.shared_layout(
             "object layout",
             &[vk::DescriptorType::UNIFORM_BUFFER],
             stages,
@@ -310,7 +311,12 @@ impl ObjectRenderer {
                 )
             });
         }
-        let made = ctx.build_pipelines(&descs, |d| ctx.create_graphics_pipeline(layout, d))?;
+        let made = ctx.shared_pipelines(
+            layout,
+            &descs,
+            |d| d.id(),
+            |d| ctx.create_graphics_pipeline(layout, d),
+        )?;
         let mut made = made.into_iter();
         self.fill.extend(made.by_ref().take(3));
         self.outline_offset = made.next();
