@@ -139,7 +139,7 @@ impl Context {
         Ok(m)
     }
 
-    pub fn create_pipeline_layout(
+    fn create_pipeline_layout(
         &self,
         name: &str,
         bindings: &[vk::DescriptorType],
@@ -279,7 +279,7 @@ impl Context {
     }
 
     /// One pipeline per item: the store's where one was built on `layout`
-    /// with the same `id`, the rest built in parallel ([`Context::build_pipelines`])
+    /// with the same `id`, the rest built in parallel (`build_pipelines`)
     /// and kept in the store. `layout` should come from
     /// [`Context::shared_layout`]; on any other nothing is shared.
     pub fn shared_pipelines<T: Sync>(
@@ -512,7 +512,7 @@ impl Context {
     /// Builds one pipeline per item on all cores (creation is thread-safe,
     /// and compiling dominates start-up on lavapipe), in item order. On any
     /// failure the ones built are destroyed and the first error returned.
-    pub fn build_pipelines<T: Sync>(
+    fn build_pipelines<T: Sync>(
         &self,
         items: &[T],
         build: impl Fn(&T) -> Result<Pipeline> + Sync,
