@@ -498,9 +498,11 @@ impl FilterChain {
         if !self.histories.is_empty() && self.temporal.is_none() {
             self.temporal = Some(TemporalPass::new(ctx)?);
         }
-        if !self.blocks.is_empty() && self.pyramid.is_none() {
+        if !self.blocks.is_empty() {
+            // For this plan's factors (the store has those made before).
             let buffers = self.path == ExecPath::ComputeBuffer;
-            self.pyramid = Some(PyramidPass::new(ctx, buffers)?);
+            let factors: Vec<u32> = self.blocks.iter().map(|b| b.factor).collect();
+            self.pyramid = Some(PyramidPass::new(ctx, buffers, &factors)?);
         }
         Ok(())
     }

@@ -30,12 +30,14 @@ type Pass = (Arc<PipelineLayout>, Arc<Pipeline>);
 pub struct PyramidPass {
     /// Down and up on storage images (image and fragment chains only).
     images: Option<[Pass; 2]>,
-    /// Down and up at factors 2 and 4 (compute-buffer chains only).
-    buffers: Option<[[Pass; 2]; 2]>,
+    /// Down and up at factors 2 and 4, those the chain's blocks use
+    /// (compute-buffer chains only).
+    buffers: Option<[Option<[Pass; 2]>; 2]>,
 }
 
 impl PyramidPass {
-    pub fn new(ctx: &Context, buffers: bool) -> gpu::Result<PyramidPass> {
+    /// The passes for blocks at `factors` (2 or 4 each).
+    pub fn new(ctx: &Context, buffers: bool, factors: &[u32]) -> gpu::Result<PyramidPass> {
         use vk::DescriptorType as D;
         let bindings = [D::STORAGE_IMAGE; 3];
         let buffers = if buffers {
@@ -62,7 +64,8 @@ impl PyramidPass {
                     )?,
                 ])
             };
-            Some([pass(2)?, pass(4)?])
+            let used = |f: u32| factors.contains(&f).then(|| pass(f)).transpose();
+            Some([used(2)?, used(4)?])
         } else {
             None
         };
@@ -85,7 +88,9 @@ impl PyramidPass {
     /// The buffer path's down and up for a factor.
     fn buffer_passes(&self, factor: u32) -> &[Pass; 2] {
         let all = self.buffers.as_ref().expect("made for the buffer path");
-        &all[usize::from(factor == 4)]
+        all[usize::from(factor == 4)]
+            .as_ref()
+            .expect("made for the factors of the chain's blocks")
     }
 }
 
