@@ -303,7 +303,11 @@ impl Context {
             vec![None; items.len()]
         };
         let missing: Vec<usize> = (0..items.len()).filter(|i| got[*i].is_none()).collect();
-        let built = self.build_pipelines(&missing, |&i| build(&items[i]))?;
+        let built = if missing.is_empty() {
+            Vec::new()
+        } else {
+            self.build_pipelines(&missing, |&i| build(&items[i]))?
+        };
         let mut shelf = self.store.pipelines();
         for (i, p) in missing.into_iter().zip(built) {
             got[i] = Some(if stored {
