@@ -321,7 +321,7 @@ impl Context {
 
     /// Pipelines this context has built so far (the store's hits not counted).
     pub fn pipelines_built(&self) -> u64 {
-        self.store.built.load(std::sync::atomic::Ordering::Relaxed)
+        self.store.built()
     }
 
     /// A pool sized for exactly one set, and that set with `bindings` written.

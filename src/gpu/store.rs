@@ -120,9 +120,9 @@ impl<K: PartialEq, V> Shelf<K, V> {
 
 /// The context's shared pipelines and layouts, and how many it built.
 pub(crate) struct Store {
-    pub(crate) layouts: Mutex<Vec<(LayoutKey, Arc<PipelineLayout>)>>,
-    pub(crate) pipelines: Mutex<Shelf<(usize, PipelineId), Pipeline>>,
-    pub(crate) built: AtomicU64,
+    layouts: Mutex<Vec<(LayoutKey, Arc<PipelineLayout>)>>,
+    pipelines: Mutex<Shelf<(usize, PipelineId), Pipeline>>,
+    built: AtomicU64,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -148,6 +148,10 @@ impl Store {
 
     pub(crate) fn count_built(&self, n: usize) {
         self.built.fetch_add(n as u64, Ordering::Relaxed);
+    }
+
+    pub(crate) fn built(&self) -> u64 {
+        self.built.load(Ordering::Relaxed)
     }
 
     /// Drops everything held (before the context destroys what was dropped).
